@@ -1,0 +1,271 @@
+"""Batched collision checking of robot configurations and edges with Warp kernels.
+
+`Checker` uploads a `RobotModel` and a `Scene` once and answers batched queries; every call is one
+kernel launch, so callers should batch (a launch costs 10-25 us on the CPU, a state ~1 us).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .device import init_warp, resolve_device
+from .robot import JOINT_FIXED, RobotModel
+from .scene import OccupancyGrid, Scene, VoxelGrid, workspace_bounds
+
+BACKENDS = ("primitives", "voxels")
+DEFAULT_EDGE_RESOLUTION = 1.0 / 32.0  # joint-space distance between checked configurations (VAMP's)
+PRIM_CODES = {"box": 0, "cylinder": 1, "sphere": 2}
+
+
+@dataclass(frozen=True)
+class CheckerConfig:
+    backend: str = "primitives"
+    edge_resolution: float = DEFAULT_EDGE_RESOLUTION
+    # Safety margin (m) of the voxel backend: covers the error of trilinearly interpolating a
+    # centre-sampled distance field (at most (sqrt(3)-1)/2 voxel near occupied corners).
+    voxel_margin: float = 0.008
+
+
+def _transforms(mats: np.ndarray) -> np.ndarray:
+    """(N,4,4) -> (N,7) Warp transforms (position, quaternion xyzw)."""
+    return np.concatenate([mats[:, :3, 3], Rotation.from_matrix(mats[:, :3, :3]).as_quat()], axis=1)
+
+
+def _moving_links(robot: RobotModel) -> np.ndarray:
+    moving = np.zeros(len(robot.link_names), bool)
+    for i in range(len(robot.link_names)):
+        p = robot.link_parent[i]
+        moving[i] = robot.link_q_index[i] >= 0 or (p >= 0 and moving[p])
+    return moving
+
+
+class Checker:
+    """Validity of states and edges for one robot in one scene, on one device."""
+
+    def __init__(self, robot: RobotModel, scene: Scene, backend: str = "primitives",
+                 device: str | None = None, config: CheckerConfig | None = None):
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown collision backend {backend!r}; choose from {', '.join(BACKENDS)}")
+        if backend == "primitives" and scene.is_point_cloud:
+            raise ValueError("a point-cloud scene has no primitives; use backend 'voxels'")
+        self.wp = wp = init_warp()
+        from .kernels import collide, fk
+
+        self._collide, self._fk = collide, fk
+        self.robot, self.scene = robot, scene
+        self.config = config or CheckerConfig(backend=backend)
+        self.backend = backend
+        self.device = resolve_device(device)
+        self.grid = VoxelGrid.covering(*workspace_bounds(robot))
+        self._occupancy: OccupancyGrid | None = None
+        self._scratch: dict[str, object] = {}
+        self._robot_arrays = self._upload_robot()
+        self._env_arrays = self._upload_env()
+        self.static_collisions = self._static_collisions()
+        wp.load_module(collide, device=self.device)
+
+    # ------------------------------------------------------------------ set-up
+    def _upload_robot(self):
+        wp, r, dev = self.wp, self.robot, self.device
+        n = len(r.link_names)
+        moving = _moving_links(r)
+        start = np.searchsorted(r.sphere_link, np.arange(n + 1)).astype(np.int32)
+        bound_c, bound_r = np.zeros((n, 3)), np.zeros(n)
+        for l in range(n):
+            c, rad = r.sphere_center[start[l]:start[l + 1]], r.sphere_radius[start[l]:start[l + 1]]
+            if len(c):
+                bound_c[l] = (c.min(0) + c.max(0)) / 2
+                bound_r[l] = (np.linalg.norm(c - bound_c[l], axis=1) + rad).max()
+        link_pairs = np.unique(r.sphere_link[r.self_pairs], axis=0) if len(r.self_pairs) else np.zeros((0, 2), int)
+        env_links = [l for l in reversed(range(n)) if moving[l] and start[l + 1] > start[l]]
+        self._link_sphere_start = start
+        self._moving = moving
+
+        a = self._fk.RobotArrays()
+        a.link_parent = wp.array(r.link_parent, dtype=wp.int32, device=dev)
+        a.link_origin = wp.array(_transforms(r.link_origin), dtype=wp.transform, device=dev)
+        a.link_joint_type = wp.array(r.link_joint_type, dtype=wp.int32, device=dev)
+        a.link_axis = wp.array(r.link_axis, dtype=wp.vec3, device=dev)
+        a.link_q_index = wp.array(r.link_q_index, dtype=wp.int32, device=dev)
+        a.link_sphere_start = wp.array(start, dtype=wp.int32, device=dev)
+        a.link_bound_center = wp.array(bound_c, dtype=wp.vec3, device=dev)
+        a.link_bound_radius = wp.array(bound_r, dtype=float, device=dev)
+        a.sphere_center = wp.array(r.sphere_center, dtype=wp.vec3, device=dev)
+        a.sphere_radius = wp.array(r.sphere_radius, dtype=float, device=dev)
+        a.self_link_a = wp.array(link_pairs[:, 0].astype(np.int32), dtype=wp.int32, device=dev)
+        a.self_link_b = wp.array(link_pairs[:, 1].astype(np.int32), dtype=wp.int32, device=dev)
+        a.env_links = wp.array(np.asarray(env_links, np.int32), dtype=wp.int32, device=dev)
+        a.lower = wp.array(r.lower, dtype=float, device=dev)
+        a.upper = wp.array(r.upper, dtype=float, device=dev)
+        a.num_links = n
+        a.dof = r.dof
+        self._sphere_link = wp.array(r.sphere_link, dtype=wp.int32, device=dev)
+        return a
+
+    @property
+    def occupancy(self) -> OccupancyGrid:
+        """The scene's 2 cm occupancy grid over the robot's workspace (built on first use)."""
+        if self._occupancy is None:
+            self._occupancy = OccupancyGrid.from_scene(self.scene, self.grid)
+        return self._occupancy
+
+    def _upload_env(self):
+        wp, dev = self.wp, self.device
+        e = self._collide.EnvArrays()
+        prims = self.scene.primitives
+        e.backend = BACKENDS.index(self.backend)
+        e.num_prims = len(prims)
+        mats = np.tile(np.eye(4), (max(len(prims), 1), 1, 1))
+        size = np.zeros((max(len(prims), 1), 3))
+        for k, p in enumerate(prims):
+            mats[k, :3, :3] = p.rotation.T
+            mats[k, :3, 3] = -p.rotation.T @ p.position
+            size[k] = {"box": lambda: np.asarray(p.dims) / 2,
+                       "cylinder": lambda: [p.dims[1], p.dims[0] / 2, 0.0],
+                       "sphere": lambda: [p.dims[0], 0.0, 0.0]}[p.kind]()
+        e.prim_type = wp.array(np.array([PRIM_CODES[p.kind] for p in prims] or [0], np.int32), dtype=wp.int32, device=dev)
+        e.prim_world_to_local = wp.array(_transforms(mats), dtype=wp.transform, device=dev)
+        e.prim_size = wp.array(size, dtype=wp.vec3, device=dev)
+        e.prim_bound_center = wp.array(np.array([p.position for p in prims] or [np.zeros(3)]), dtype=wp.vec3, device=dev)
+        e.prim_bound_radius = wp.array(np.array([p.bounding_radius() for p in prims] or [0.0]), dtype=float, device=dev)
+        if self.backend == "voxels":
+            field = self.occupancy.distance_field()
+            e.field_margin = self.config.voxel_margin
+        else:
+            field = np.full((2, 2, 2), 1e6, np.float32)
+            e.field_margin = 0.0
+        e.field = wp.array(field, dtype=float, device=dev)
+        e.field_origin = wp.vec3(*(self.grid.origin + self.grid.size / 2))
+        e.field_inv_voxel = 1.0 / self.grid.size
+        return e
+
+    def _static_collisions(self) -> list[str]:
+        """Spheres of links that never move (base, fixed torso) are tested once, here."""
+        r = self.robot
+        frames = r._link_frames_at(np.zeros(r.dof))
+        static = ~self._moving[r.sphere_link]
+        if not static.any():
+            return []
+        centers = np.einsum("sij,sj->si", frames[r.sphere_link[static]],
+                            np.c_[r.sphere_center[static], np.ones(static.sum())])[:, :3]
+        radii, links = r.sphere_radius[static], r.sphere_link[static]
+        hits = set()
+        if self.backend == "voxels":
+            dist = self._field_distance_host(centers)
+            for s in np.flatnonzero(dist <= radii):
+                hits.add(f"{r.link_names[links[s]]}-occupied voxels")
+        else:
+            for prim in self.scene.primitives:
+                for s in np.flatnonzero(prim.signed_distance(centers) <= radii):
+                    hits.add(f"{r.link_names[links[s]]}-{prim.name}")
+        return sorted(hits)
+
+    def _field_distance_host(self, points: np.ndarray) -> np.ndarray:
+        from scipy.ndimage import map_coordinates
+
+        g = (points - (self.grid.origin + self.grid.size / 2)) / self.grid.size
+        return map_coordinates(self.occupancy.distance_field(), g.T, order=1, mode="nearest") - self.config.voxel_margin
+
+    # ------------------------------------------------------------------ queries
+    def _scratch_array(self, key: str, shape: tuple, dtype):
+        arr = self._scratch.get(key)
+        if arr is None or arr.shape[0] < shape[0]:
+            arr = self.wp.empty((max(shape[0], 16),) + shape[1:], dtype=dtype, device=self.device)
+            self._scratch[key] = arr
+        return arr
+
+    def _batch(self, q) -> np.ndarray:
+        q = np.asarray(q, np.float32)
+        if q.ndim == 1:
+            q = q[None]
+        if q.ndim != 2 or q.shape[1] != self.robot.dof:
+            raise ValueError(f"expected states of shape (B, {self.robot.dof}), got {q.shape}")
+        return q
+
+    def _link_pose_scratch(self, batch: int):
+        return self._scratch_array("link_pose", (batch, len(self.robot.link_names)), self.wp.transform)
+
+    def valid_states(self, q) -> np.ndarray:
+        """bool (B,): inside the joint limits, free of self- and environment collision."""
+        wp, q = self.wp, self._batch(q)
+        if self.static_collisions or len(q) == 0:
+            return np.zeros(len(q), bool)
+        out = wp.empty(len(q), dtype=wp.int32, device=self.device)
+        wp.launch(self._collide.valid_states_kernel, dim=len(q),
+                  inputs=[self._robot_arrays, self._env_arrays, wp.array(q, dtype=float, device=self.device),
+                          self._link_pose_scratch(len(q))],
+                  outputs=[out], device=self.device)
+        return out.numpy().astype(bool)
+
+    def edge_steps(self, a: np.ndarray, b: np.ndarray, resolution: float | None = None) -> np.ndarray:
+        resolution = resolution or self.config.edge_resolution
+        return np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=-1) / resolution)).astype(np.int32)
+
+    def valid_edges(self, a, b, resolution: float | None = None) -> np.ndarray:
+        """bool (B,): every configuration at `resolution` spacing along each straight edge is valid."""
+        wp, a, b = self.wp, self._batch(a), self._batch(b)
+        if a.shape != b.shape:
+            raise ValueError(f"edge endpoints differ in shape: {a.shape} vs {b.shape}")
+        if self.static_collisions or len(a) == 0:
+            return np.zeros(len(a), bool)
+        steps = self.edge_steps(a.astype(np.float64), b.astype(np.float64), resolution)
+        out = wp.empty(len(a), dtype=wp.int32, device=self.device)
+        wp.launch(self._collide.valid_edges_kernel, dim=len(a),
+                  inputs=[self._robot_arrays, self._env_arrays,
+                          wp.array(a, dtype=float, device=self.device), wp.array(b, dtype=float, device=self.device),
+                          wp.array(steps, dtype=wp.int32, device=self.device),
+                          self._scratch_array("edge_q", (len(a), self.robot.dof), float),
+                          self._link_pose_scratch(len(a))],
+                  outputs=[out], device=self.device)
+        return out.numpy().astype(bool)
+
+    def _sphere_report(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        wp = self.wp
+        clearance = wp.empty((len(q), self.robot.num_spheres), dtype=float, device=self.device)
+        nearest = wp.empty((len(q), self.robot.num_spheres), dtype=wp.int32, device=self.device)
+        wp.launch(self._collide.sphere_report_kernel, dim=len(q),
+                  inputs=[self._robot_arrays, self._env_arrays, self._sphere_link,
+                          wp.array(q, dtype=float, device=self.device), self._link_pose_scratch(len(q))],
+                  outputs=[clearance, nearest], device=self.device)
+        return clearance.numpy(), nearest.numpy()
+
+    def sphere_centers(self, q) -> np.ndarray:
+        """(B, S, 3) world centres of the robot's spheres."""
+        wp, q = self.wp, self._batch(q)
+        out = wp.empty((len(q), self.robot.num_spheres), dtype=wp.vec3, device=self.device)
+        wp.launch(self._fk.sphere_centers_kernel, dim=len(q),
+                  inputs=[self._robot_arrays, self._sphere_link, wp.array(q, dtype=float, device=self.device)],
+                  outputs=[self._link_pose_scratch(len(q)), out], device=self.device)
+        return out.numpy()
+
+    def link_poses(self, q) -> np.ndarray:
+        """(B, L, 7) world poses (position, quaternion xyzw) of every link."""
+        self.sphere_centers(q)
+        return self._scratch["link_pose"].numpy()[: len(self._batch(q))]
+
+    def clearance(self, q) -> np.ndarray:
+        """float (B,): smallest environment clearance over the moving spheres (m; < 0 = penetration)."""
+        q = self._batch(q)
+        clearance, _ = self._sphere_report(q)
+        return clearance[:, self._moving[self.robot.sphere_link]].min(axis=1)
+
+    def explain(self, q) -> list[str]:
+        """Why a single state is invalid (joint limits, obstacle contacts, self-contacts)."""
+        r = self.robot
+        q = self._batch(q)[:1]
+        reasons = [f"limit: {r.joint_names[j]}" for j in range(r.dof)
+                   if not (r.lower[j] <= q[0, j] <= r.upper[j])]
+        reasons += self.static_collisions
+        clearance, nearest = self._sphere_report(q)
+        for s in np.flatnonzero((clearance[0] <= 0) & self._moving[r.sphere_link]):
+            obstacle = "occupied voxels" if self.backend == "voxels" else self.scene.primitives[nearest[0, s]].name
+            reasons.append(f"{r.link_names[r.sphere_link[s]]}-{obstacle}")
+        centers = self.sphere_centers(q)[0]
+        sa, sb = r.self_pairs[:, 0], r.self_pairs[:, 1]
+        touching = np.linalg.norm(centers[sa] - centers[sb], axis=1) < r.sphere_radius[sa] + r.sphere_radius[sb]
+        for a, b in np.unique(r.sphere_link[r.self_pairs[touching]], axis=0):
+            reasons.append(f"self: {r.link_names[a]}-{r.link_names[b]}")
+        return list(dict.fromkeys(reasons))

@@ -1,0 +1,384 @@
+"""OMPL geometric planners over firewarp's batched collision checker.
+
+An :class:`OMPLPlanner` owns one ``ob.SpaceInformation`` over ``RealVectorStateSpace(D)`` bounded by
+the robot's joint limits, a Python ``StateValidityChecker`` calling ``Checker.valid_states`` and a
+``MotionValidator`` calling ``Checker.valid_edges``, so OMPL never interpolates or checks states on
+its own. Any planner class in ``ompl.geometric`` can be used by name (``"ompl:RRTConnect"``).
+
+Lifecycle (OMPL's): construct -> :meth:`OMPLPlanner.setup` (done lazily) -> :meth:`solve` (any
+number of queries; the planner's data structures are cleared between them) -> :meth:`close`.
+
+Notes on the OMPL 2.0.1 nanobind bindings (measured):
+
+* callbacks must return a Python ``bool``, never ``numpy.bool_``;
+* ``pdef.getStartState(i)`` can segfault, so start states are read (when needed) through
+  ``planner.getPlannerInputStates().nextStart()`` and otherwise taken from our own arrays;
+* states are allocated with ``si.allocState()`` (``space.allocState()`` leaks) and released with
+  ``si.freeState``; ``state[i]`` is unchecked, so only indices ``< D`` are ever used;
+* ``planner.params()`` is not usable from Python; planner parameters are set through their
+  ``setXxx`` methods (see ``params=`` of :class:`OMPLPlanner`).
+
+Seeding: OMPL draws every RNG's seed from one process-wide generator, and
+``ompl.util.RNG.setSeed`` only has effect before the first RNG exists. :func:`seed_ompl` therefore
+applies the *first* seed requested in a process (before any OMPL object is built); a different seed
+requested later is **not re-applied** (a warning is issued and ``stats["seed_applied"]`` is False).
+Runs are reproducible for the same seed *and* the same sequence of queries in a fresh process.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from typing import Any, Callable
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from .status import PlanResult, PlanStatus
+
+PREFIX = "ompl:"
+DEFAULT_PLANNER = "ompl:RRTConnect"
+
+# OMPL's INFO output ("RRTConnect: Created 5 states ...") swamps progress bars; keep warnings.
+ou.setLogLevel(ou.LOG_WARN)
+
+
+class UnknownPlannerError(ValueError):
+    """A planner name that does not resolve; the message lists the available names."""
+
+
+# ---------------------------------------------------------------------------------------- names
+def available_planners() -> list[str]:
+    """All OMPL geometric planners in the installed bindings, as ``"ompl:<Class>"``."""
+    names = []
+    for name in dir(og):
+        obj = getattr(og, name)
+        if not name.startswith("_") and isinstance(obj, type) and issubclass(obj, ob.Planner):
+            names.append(PREFIX + name)
+    return sorted(names)
+
+
+def resolve_planner(name: str) -> type:
+    """``"ompl:RRTConnect"`` (or plain ``"RRTConnect"``, any case) -> the ``og`` planner class."""
+    text = str(name).strip()
+    bare = text[len(PREFIX):] if text.lower().startswith(PREFIX) else text
+    if ":" in bare:
+        raise UnknownPlannerError(
+            f"unknown planner {name!r}: only the 'ompl:' family exists; choices: "
+            f"{', '.join(available_planners())}")
+    classes = {n[len(PREFIX):]: getattr(og, n[len(PREFIX):]) for n in available_planners()}
+    if bare in classes:
+        return classes[bare]
+    folded = {k.lower(): v for k, v in classes.items()}
+    if bare.lower() in folded:
+        return folded[bare.lower()]
+    raise UnknownPlannerError(f"unknown planner {name!r}; choices: {', '.join(available_planners())}")
+
+
+def canonical_name(name: str) -> str:
+    """``"rrtconnect"`` -> ``"ompl:RRTConnect"``."""
+    return PREFIX + resolve_planner(name).__name__
+
+
+# ---------------------------------------------------------------------------------------- seeds
+class _SeedState:
+    seed: int | None = None      # the seed OMPL's generator follows (set by us), if any
+    rng_started: bool = False    # whether we have built OMPL objects (RNGs) in this process
+    warned: set = set()
+
+
+def seed_ompl(seed: int | None) -> bool:
+    """Seed OMPL's process-wide RNG. Returns True if OMPL's sampling now follows ``seed``.
+
+    Only the first seed of a process is applied, and only if no OMPL object was built before it;
+    later (different) seeds are not re-applied and trigger a warning. ``None`` leaves OMPL alone.
+    """
+    if seed is None:
+        return False
+    seed = int(seed)
+    if seed <= 0:
+        raise ValueError(f"OMPL seeds must be positive integers, got {seed}")
+    if _SeedState.seed == seed:
+        return True
+    if _SeedState.seed is None and not _SeedState.rng_started:
+        ou.RNG.setSeed(seed)
+        if int(ou.RNG.getSeed()) == seed:
+            _SeedState.seed = seed
+            return True
+    key = (_SeedState.seed, seed)
+    if key not in _SeedState.warned:
+        _SeedState.warned.add(key)
+        first = (f"the first seed, {_SeedState.seed}," if _SeedState.seed is not None
+                 else "OMPL's unseeded generator")
+        warnings.warn(f"OMPL's RNG can be seeded only once per process, before first use; seed {seed} "
+                      f"is not re-applied ({first} stays in effect)", RuntimeWarning, stacklevel=3)
+    return False
+
+
+# ---------------------------------------------------------------------------------------- callbacks
+def _state_to_array(state, dim: int) -> np.ndarray:
+    return np.fromiter((state[i] for i in range(dim)), dtype=np.float64, count=dim)
+
+
+class _Counters:
+    __slots__ = ("states", "motions")
+
+    def __init__(self) -> None:
+        self.states = 0
+        self.motions = 0
+
+
+class _StateValidity(ob.StateValidityChecker):
+    def __init__(self, si, dim: int, fn: Callable[[np.ndarray], Any], counters: _Counters):
+        super().__init__(si)
+        self._dim, self._fn, self._counters = dim, fn, counters
+
+    def isValid(self, state) -> bool:
+        self._counters.states += 1
+        q = _state_to_array(state, self._dim)[None]
+        return bool(np.asarray(self._fn(q)).reshape(-1)[0])
+
+
+class _MotionValidity(ob.MotionValidator):
+    def __init__(self, si, dim: int, fn: Callable[[np.ndarray, np.ndarray], Any], counters: _Counters):
+        super().__init__(si)
+        self._dim, self._fn, self._counters = dim, fn, counters
+
+    def checkMotion(self, s1, s2) -> bool:
+        self._counters.motions += 1
+        a = _state_to_array(s1, self._dim)[None]
+        b = _state_to_array(s2, self._dim)[None]
+        return bool(np.asarray(self._fn(a, b)).reshape(-1)[0])
+
+
+# ---------------------------------------------------------------------------------------- planner
+class OMPLPlanner:
+    """One OMPL geometric planner bound to a robot and a collision checker (one scene).
+
+    Parameters
+    ----------
+    robot : firewarp.robot.RobotModel (joint names, limits, ``prepare_state``).
+    checker : firewarp.collision.Checker for the scene (``valid_states``/``valid_edges``/``explain``).
+    planner : ``"ompl:<Class>"``; see :func:`available_planners`.
+    range : the planner's maximum motion length (``setRange``), None for OMPL's default. Ignored
+        with a warning for planners without ``setRange``.
+    simplify : shortcut/smooth the solution with ``og.PathSimplifier`` (collision-checked).
+    simplify_time : seconds allowed for simplification (at least one pass is always made).
+    seed : see :func:`seed_ompl` (applied once per process).
+    edge_resolution : passed to ``Checker.valid_edges(resolution=...)``; None = checker default.
+    params : extra planner settings by setter name, e.g. ``{"GoalBias": 0.1}`` -> ``setGoalBias(0.1)``.
+    """
+
+    def __init__(self, robot, checker, planner: str = DEFAULT_PLANNER, *, range: float | None = None,
+                 simplify: bool = True, simplify_time: float = 1.0, seed: int | None = None,
+                 edge_resolution: float | None = None, params: dict[str, Any] | None = None):
+        self._cls = resolve_planner(planner)
+        self.name = PREFIX + self._cls.__name__
+        self.robot, self.checker = robot, checker
+        self.joint_names = tuple(robot.joint_names)
+        self.dim = len(self.joint_names)
+        self.range = None if range is None else float(range)
+        if self.range is not None and not self.range > 0:
+            raise ValueError(f"range must be positive, got {range}")
+        self.simplify = bool(simplify)
+        self.simplify_time = float(simplify_time)
+        self.seed = None if seed is None else int(seed)
+        self.edge_resolution = edge_resolution
+        self.params = dict(params or {})
+        self._seed_applied = seed_ompl(self.seed)
+        self._counters = _Counters()
+        self._si = self._planner = self._simplifier = None
+        self._used = False
+
+    # --------------------------------------------------------------- lifecycle
+    def setup(self) -> "OMPLPlanner":
+        if self._si is not None:
+            return self
+        _SeedState.rng_started = True
+        space = ob.RealVectorStateSpace(self.dim)
+        bounds = ob.RealVectorBounds(self.dim)
+        lower = np.asarray(self.robot.lower, np.float64)
+        upper = np.asarray(self.robot.upper, np.float64)
+        for i in range(self.dim):
+            bounds.setLow(i, float(lower[i]))
+            bounds.setHigh(i, float(upper[i]))
+            space.setDimensionName(i, self.joint_names[i])
+        space.setBounds(bounds)
+        si = ob.SpaceInformation(space)
+        si.setStateValidityChecker(_StateValidity(si, self.dim, self._valid_states, self._counters))
+        si.setMotionValidator(_MotionValidity(si, self.dim, self._valid_edges, self._counters))
+        si.setup()
+        planner = self._cls(si)
+        if self.range is not None:
+            if hasattr(planner, "setRange"):
+                planner.setRange(self.range)
+            else:
+                warnings.warn(f"{self.name} has no range setting; --range {self.range} is ignored",
+                              RuntimeWarning, stacklevel=2)
+        for key, value in self.params.items():
+            setter = getattr(planner, "set" + key[:1].upper() + key[1:], None)
+            if setter is None:
+                raise ValueError(f"{self.name} has no setting {key!r} (no set{key[:1].upper() + key[1:]})")
+            setter(value)
+        self._space, self._si, self._planner = space, si, planner
+        self._simplifier = og.PathSimplifier(si) if self.simplify else None
+        return self
+
+    def clear(self) -> None:
+        """Forget the previous query's data structures (OMPL ``Planner::clear``)."""
+        if self._planner is not None:
+            self._planner.clear()
+        self._used = False
+
+    def close(self) -> None:
+        """Release the OMPL objects (the planner can be set up again afterwards)."""
+        self._planner = self._simplifier = self._si = self._space = None
+
+    def __enter__(self) -> "OMPLPlanner":
+        return self.setup()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def range_in_use(self) -> float | None:
+        if self._planner is not None and hasattr(self._planner, "getRange"):
+            return float(self._planner.getRange())
+        return self.range
+
+    # --------------------------------------------------------------- callbacks
+    def _valid_states(self, q: np.ndarray):
+        return self.checker.valid_states(q)
+
+    def _valid_edges(self, a: np.ndarray, b: np.ndarray):
+        if self.edge_resolution is None:
+            return self.checker.valid_edges(a, b)
+        return self.checker.valid_edges(a, b, resolution=self.edge_resolution)
+
+    # --------------------------------------------------------------- queries
+    def check_endpoints(self, start, goal) -> tuple[PlanStatus | None, list[str], np.ndarray, np.ndarray]:
+        """Clamp start/goal to the limits and collision-check both in one batch.
+
+        Returns (INVALID_START | INVALID_GOAL | None, reasons, start, goal).
+        """
+        start = np.asarray(start, np.float64).reshape(-1)
+        goal = np.asarray(goal, np.float64).reshape(-1)
+        prepared = []
+        for which, q, status in (("start", start, PlanStatus.INVALID_START),
+                                 ("goal", goal, PlanStatus.INVALID_GOAL)):
+            if q.shape != (self.dim,) or not np.all(np.isfinite(q)):
+                return status, [f"{which} state must be {self.dim} finite values, got {q.tolist()}"], start, goal
+            try:
+                prepared.append(np.asarray(self.robot.prepare_state(q), np.float64))
+            except ValueError as exc:  # JointLimitError
+                return status, [f"limit: {exc}"], start, goal
+        start, goal = prepared
+        ok = np.asarray(self.checker.valid_states(np.stack([start, goal]))).reshape(-1)
+        if not ok[0]:
+            return PlanStatus.INVALID_START, self._explain(start), start, goal
+        if not ok[1]:
+            return PlanStatus.INVALID_GOAL, self._explain(goal), start, goal
+        return None, [], start, goal
+
+    def _explain(self, q: np.ndarray) -> list[str]:
+        try:
+            reasons = list(self.checker.explain(q))
+        except Exception as exc:  # explanation is best effort; the verdict stands
+            reasons = [f"explain failed: {type(exc).__name__}: {exc}"]
+        return reasons or ["invalid (checker gave no reason)"]
+
+    def solve(self, start, goal, time_limit: float = 10.0, problem: Any = None) -> PlanResult:
+        """Plan from ``start`` to ``goal`` (joint vectors) within ``time_limit`` seconds."""
+        t0 = time.perf_counter()
+        stats: dict[str, Any] = {"time_limit_s": float(time_limit), "seed_applied": self._seed_applied,
+                                 "rng_seed": _SeedState.seed}
+
+        def result(status: PlanStatus, path=(), reason=()) -> PlanResult:
+            stats["state_checks"] = self._counters.states
+            stats["motion_checks"] = self._counters.motions
+            return PlanResult(problem=problem, status=status, time_s=time.perf_counter() - t0,
+                              joint_names=self.joint_names, path=np.asarray(path, np.float64),
+                              planner=self.name, seed=self.seed, reason=list(reason), stats=stats)
+
+        self._counters.states = self._counters.motions = 0
+        bad, reasons, start, goal = self.check_endpoints(start, goal)
+        if bad is not None:
+            return result(bad, reason=reasons)
+
+        self.setup()
+        if self._used:
+            self.clear()
+        si, planner = self._si, self._planner
+        stats["range"] = self.range_in_use
+        pdef = ob.ProblemDefinition(si)
+        s_state, g_state = si.allocState(), si.allocState()
+        try:
+            for i in range(self.dim):
+                s_state[i] = float(start[i])
+                g_state[i] = float(goal[i])
+            pdef.setStartAndGoalStates(s_state, g_state)
+            planner.setProblemDefinition(pdef)
+            planner.setup()
+            self._used = True
+            t_plan = time.perf_counter()
+            ompl_status = planner.solve(max(float(time_limit), 1e-3))
+            stats["plan_time_s"] = time.perf_counter() - t_plan
+            stats["ompl_status"] = ompl_status.asString()
+            status = PlanStatus.from_ompl(ompl_status)
+            if status not in (PlanStatus.EXACT_SOLUTION, PlanStatus.APPROXIMATE_SOLUTION):
+                reason = [f"no solution within {float(time_limit):g} s"] if status is PlanStatus.TIMEOUT \
+                    else [stats["ompl_status"]]
+                return result(status, reason=reason)
+            path = pdef.getSolutionPath()
+            stats["raw_waypoints"] = int(path.getStateCount())
+            if self._simplifier is not None and status is PlanStatus.EXACT_SOLUTION:
+                t_simp = time.perf_counter()
+                self._simplifier.simplify(path, self.simplify_time)
+                stats["simplify_time_s"] = time.perf_counter() - t_simp
+            waypoints = np.array([_state_to_array(path.getState(i), self.dim)
+                                  for i in range(path.getStateCount())])
+            del path
+        finally:
+            si.freeState(s_state)
+            si.freeState(g_state)
+            planner.clear()
+            self._used = False
+            del pdef
+
+        if status is PlanStatus.EXACT_SOLUTION:
+            # OMPL copies the query states into the path; make the endpoints bit-exact anyway.
+            if len(waypoints) == 0:
+                waypoints = np.stack([start, goal])
+            if np.max(np.abs(waypoints[0] - start)) > 1e-9:
+                waypoints = np.vstack([start, waypoints])
+            waypoints[0] = start
+            if np.max(np.abs(waypoints[-1] - goal)) > 1e-9:
+                waypoints = np.vstack([waypoints, goal])
+            waypoints[-1] = goal
+            if len(waypoints) == 1:
+                waypoints = np.vstack([waypoints, goal])
+            reason: list[str] = []
+        else:
+            reason = [f"approximate solution only (goal not reached within {float(time_limit):g} s)"]
+        stats["waypoints"] = int(len(waypoints))
+        stats["path_length"] = float(np.linalg.norm(np.diff(waypoints, axis=0), axis=1).sum()) \
+            if len(waypoints) > 1 else 0.0
+        return result(status, path=waypoints, reason=reason)
+
+
+# ---------------------------------------------------------------------------------------- helpers
+def make_planner(name: str, robot, checker, **kwargs) -> OMPLPlanner:
+    """Planner factory by family prefix (``ompl:`` for now)."""
+    return OMPLPlanner(robot, checker, name, **kwargs)
+
+
+def plan_problem(problem, robot, checker, planner: str = DEFAULT_PLANNER, time_limit: float = 10.0,
+                 **kwargs) -> PlanResult:
+    """Solve one ``firewarp.datasets.mbm.Problem`` (``id``, ``start``, ``goal``) with a fresh planner."""
+    p = OMPLPlanner(robot, checker, planner, **kwargs)
+    try:
+        return p.solve(problem.start, problem.goal, time_limit=time_limit, problem=problem.id)
+    finally:
+        p.close()

@@ -1,0 +1,272 @@
+"""Workspaces: MBM scene YAML (boxes, cylinders, spheres) or point clouds, and their 2 cm voxel grids.
+
+Every scene also has an occupancy grid over the robot's reachable workspace: FIRE's local grids are
+cut from it, and the `voxels` collision backend reads its distance field.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+from scipy import ndimage
+
+VOXEL_SIZE = 0.02
+PRIMITIVE_KINDS = ("box", "cylinder", "sphere")
+
+
+class SceneFormatError(ValueError):
+    """A scene file that cannot be read as an MBM planning scene or a point cloud."""
+
+
+def quat_to_matrix(q_xyzw) -> np.ndarray:
+    x, y, z, w = np.asarray(q_xyzw, np.float64) / np.linalg.norm(q_xyzw)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """A solid obstacle in the robot's base frame (MoveIt's shape_msgs conventions).
+
+    box dims: full side lengths; cylinder dims: (height, radius), axis along local z; sphere: (radius,).
+    """
+
+    name: str
+    kind: str
+    dims: tuple[float, ...]
+    position: np.ndarray
+    quaternion: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
+
+    def __post_init__(self):
+        expected = {"box": 3, "cylinder": 2, "sphere": 1}
+        if self.kind not in expected:
+            raise SceneFormatError(f"{self.name}: unknown primitive type {self.kind!r}; "
+                                   f"supported: {', '.join(PRIMITIVE_KINDS)}")
+        if len(self.dims) != expected[self.kind] or min(self.dims) <= 0:
+            raise SceneFormatError(f"{self.name}: {self.kind} needs {expected[self.kind]} positive "
+                                   f"dimensions, got {list(self.dims)}")
+        if not np.isfinite(np.linalg.norm(self.quaternion)) or np.linalg.norm(self.quaternion) < 1e-9:
+            raise SceneFormatError(f"{self.name}: orientation {list(self.quaternion)} is not a rotation")
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return quat_to_matrix(self.quaternion)
+
+    def half_extents(self) -> np.ndarray:
+        """Half sizes along the local axes (a bounding box in the primitive's frame)."""
+        if self.kind == "box":
+            return np.asarray(self.dims) / 2
+        if self.kind == "cylinder":
+            return np.array([self.dims[1], self.dims[1], self.dims[0] / 2])
+        return np.full(3, self.dims[0])
+
+    def bounding_radius(self) -> float:
+        return float(np.linalg.norm(self.half_extents())) if self.kind != "sphere" else self.dims[0]
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Exact signed distance from world points (N,3) to the solid."""
+        x = (np.asarray(points) - self.position) @ self.rotation
+        if self.kind == "box":
+            d = np.abs(x) - self.half_extents()
+            return np.linalg.norm(np.maximum(d, 0), axis=-1) + np.minimum(d.max(-1), 0)
+        if self.kind == "cylinder":
+            d = np.stack([np.linalg.norm(x[:, :2], axis=-1) - self.dims[1], np.abs(x[:, 2]) - self.dims[0] / 2], -1)
+            return np.linalg.norm(np.maximum(d, 0), axis=-1) + np.minimum(d.max(-1), 0)
+        return np.linalg.norm(x, axis=-1) - self.dims[0]
+
+    def world_aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        extent = np.abs(self.rotation) @ self.half_extents()
+        return self.position - extent, self.position + extent
+
+
+@dataclass
+class Scene:
+    primitives: list[Primitive] = field(default_factory=list)
+    points: np.ndarray | None = None
+    name: str = ""
+
+    @property
+    def is_point_cloud(self) -> bool:
+        return self.points is not None
+
+    @classmethod
+    def from_mbm_yaml(cls, path: str | Path) -> "Scene":
+        path = Path(path)
+        try:
+            data = yaml.safe_load(path.read_text())
+        except (OSError, yaml.YAMLError) as exc:
+            raise SceneFormatError(f"{path}: cannot read scene YAML: {exc}") from exc
+        try:
+            objects = (data.get("world") or {}).get("collision_objects") or []
+        except AttributeError as exc:
+            raise SceneFormatError(f"{path}: not a MoveIt planning scene (no 'world' mapping)") from exc
+        prims = []
+        for obj in objects:
+            try:
+                frame = (obj.get("header") or {}).get("frame_id", "base_link")
+                if frame not in ("base_link", "", None):
+                    raise SceneFormatError(f"{path}: object {obj.get('id')} is in frame {frame!r}; "
+                                           "only base_link is supported")
+                shapes, poses = obj.get("primitives") or [], obj.get("primitive_poses") or []
+                if len(shapes) != len(poses):
+                    raise SceneFormatError(f"{path}: object {obj.get('id')} has {len(shapes)} "
+                                           f"primitives but {len(poses)} poses")
+                if obj.get("meshes"):
+                    raise SceneFormatError(f"{path}: object {obj.get('id')} has meshes; firewarp "
+                                           "reads primitives only (convert meshes to a point cloud)")
+                for k, (shape, pose) in enumerate(zip(shapes, poses)):
+                    name = obj["id"] if len(shapes) == 1 else f"{obj['id']}#{k}"
+                    prims.append(Primitive(name=str(name), kind=shape["type"],
+                                           dims=tuple(float(v) for v in shape["dimensions"]),
+                                           position=np.asarray(pose["position"], np.float64),
+                                           quaternion=np.asarray(pose.get("orientation", [0, 0, 0, 1]), np.float64)))
+            except (KeyError, TypeError, ValueError) as exc:
+                if isinstance(exc, SceneFormatError):
+                    raise
+                raise SceneFormatError(f"{path}: malformed collision object {obj!r:.120}: {exc}") from exc
+        return cls(primitives=prims, name=path.stem)
+
+    @classmethod
+    def from_points(cls, source, name: str = "") -> "Scene":
+        """A point cloud in the base frame: an (N,3) array, a .npy file or a .ply/.pcd-like mesh file."""
+        if isinstance(source, (str, Path)):
+            path = Path(source)
+            if not path.exists():
+                raise SceneFormatError(f"{path}: no such point-cloud file")
+            if path.suffix == ".npy":
+                pts = np.load(path)
+            else:
+                import trimesh
+
+                try:
+                    loaded = trimesh.load(path, process=False)
+                except Exception as exc:
+                    raise SceneFormatError(f"{path}: cannot read point cloud: {exc}") from exc
+                pts = np.asarray(loaded.vertices)
+            name = name or path.stem
+        else:
+            pts = np.asarray(source)
+        pts = np.asarray(pts, np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 3 or not np.isfinite(pts).all():
+            raise SceneFormatError(f"point cloud must be a finite N x 3 array, got shape {pts.shape}")
+        return cls(points=pts, name=name)
+
+
+@dataclass(frozen=True)
+class VoxelGrid:
+    """An axis-aligned grid; voxel (i,j,k) spans origin + [i,i+1) * size (per axis)."""
+
+    origin: np.ndarray
+    shape: tuple[int, int, int]
+    size: float = VOXEL_SIZE
+
+    @classmethod
+    def covering(cls, lo, hi, size: float = VOXEL_SIZE) -> "VoxelGrid":
+        lo = np.floor(np.asarray(lo) / size) * size
+        shape = tuple(int(n) for n in np.ceil((np.asarray(hi) - lo) / size - 1e-9))
+        return cls(origin=lo, shape=shape, size=size)
+
+    def centers(self, index: np.ndarray) -> np.ndarray:
+        return self.origin + (np.asarray(index) + 0.5) * self.size
+
+    def index_range(self, lo, hi) -> tuple[np.ndarray, np.ndarray]:
+        """Voxel index box [start, stop) touching the world box [lo, hi], clipped to the grid."""
+        start = np.clip(np.floor((np.asarray(lo) - self.origin) / self.size).astype(int), 0, self.shape)
+        stop = np.clip(np.floor((np.asarray(hi) - self.origin) / self.size).astype(int) + 1, 0, self.shape)
+        return start, stop
+
+
+def workspace_bounds(robot, margin: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned box holding every robot sphere over the whole joint range.
+
+    Each moving sphere lies within its lever arm of the first revolute joint's origin, whose height
+    varies with the prismatic torso; static spheres are added as they are.
+    """
+    q_lo, q_hi = np.zeros(robot.dof), np.zeros(robot.dof)
+    for link, q in enumerate(robot.link_q_index):
+        if q >= 0 and robot.link_joint_type[link] == 2:
+            q_lo[q], q_hi[q] = robot.lower[q], robot.upper[q]
+    frames_lo, frames_hi = robot._link_frames_at(q_lo), robot._link_frames_at(q_hi)
+    centers_lo = np.einsum("sij,sj->si", frames_lo[robot.sphere_link],
+                           np.c_[robot.sphere_center, np.ones(robot.num_spheres)])[:, :3]
+    lo = (centers_lo - robot.sphere_radius[:, None]).min(0)
+    hi = (centers_lo + robot.sphere_radius[:, None]).max(0)
+    revolute = [i for i in range(len(robot.link_names)) if robot.link_joint_type[i] == 1]
+    if revolute:
+        pivot = revolute[0]
+        desc = robot._descendant_mask()[pivot][robot.sphere_link]
+        reach = (np.linalg.norm(centers_lo[desc] - frames_lo[pivot][:3, 3], axis=1)
+                 + robot.sphere_radius[desc]).max()
+        for frames in (frames_lo, frames_hi):
+            lo = np.minimum(lo, frames[pivot][:3, 3] - reach)
+            hi = np.maximum(hi, frames[pivot][:3, 3] + reach)
+    return lo - margin, hi + margin
+
+
+def _box_overlaps_voxels(prim: Primitive, centers: np.ndarray, half: float) -> np.ndarray:
+    """Separating-axis test of an oriented box against axis-aligned cubes (exact)."""
+    rot, ext = prim.rotation, prim.half_extents()
+    axes = [np.eye(3)[i] for i in range(3)] + [rot[:, i] for i in range(3)]
+    axes += [np.cross(np.eye(3)[i], rot[:, j]) for i in range(3) for j in range(3)]
+    t = centers - prim.position
+    overlap = np.ones(len(centers), bool)
+    for axis in axes:
+        if np.linalg.norm(axis) < 1e-9:
+            continue
+        r_cube = half * np.abs(axis).sum()
+        r_box = (ext * np.abs(rot.T @ axis)).sum()
+        overlap &= np.abs(t @ axis) <= r_cube + r_box
+    return overlap
+
+
+@dataclass
+class OccupancyGrid:
+    """Occupied voxels (a voxel is occupied if any obstacle overlaps it at all) and distance field."""
+
+    grid: VoxelGrid
+    occupied: np.ndarray  # bool (nx, ny, nz)
+
+    @classmethod
+    def from_scene(cls, scene: Scene, grid: VoxelGrid) -> "OccupancyGrid":
+        occ = np.zeros(grid.shape, bool)
+        if scene.is_point_cloud:
+            idx = np.floor((scene.points - grid.origin) / grid.size).astype(int)
+            inside = np.all((idx >= 0) & (idx < grid.shape), axis=1)
+            occ[tuple(idx[inside].T)] = True
+        half = grid.size / 2
+        for prim in scene.primitives:
+            lo, hi = prim.world_aabb()
+            start, stop = grid.index_range(lo, hi)
+            if np.any(stop <= start):
+                continue
+            ranges = [np.arange(a, b) for a, b in zip(start, stop)]
+            index = np.stack(np.meshgrid(*ranges, indexing="ij"), -1).reshape(-1, 3)
+            centers = grid.centers(index)
+            if prim.kind == "box":
+                hit = _box_overlaps_voxels(prim, centers, half)
+            elif prim.kind == "sphere":  # exact: distance from the sphere centre to the cube
+                gap = np.maximum(np.abs(centers - prim.position) - half, 0)
+                hit = np.linalg.norm(gap, axis=1) <= prim.dims[0]
+            else:  # cylinder: conservative, the cube's circumscribed sphere touches the solid
+                hit = prim.signed_distance(centers) <= half * np.sqrt(3)
+            occ[tuple(index[hit].T)] = True
+        return cls(grid=grid, occupied=occ)
+
+    def distance_field(self) -> np.ndarray:
+        """Signed distance (m) at voxel centres to the boundary of the occupied region.
+
+        Centre-to-centre Euclidean distance transforms, shifted by half a voxel so the zero level
+        lies on voxel faces; negative inside obstacles.
+        """
+        h = self.grid.size
+        if not self.occupied.any():
+            return np.full(self.grid.shape, 1e6, np.float32)
+        outside = ndimage.distance_transform_edt(~self.occupied) * h
+        inside = ndimage.distance_transform_edt(self.occupied) * h
+        return np.where(self.occupied, -(inside - h / 2), outside - h / 2).astype(np.float32)

@@ -1,0 +1,96 @@
+"""Forward kinematics of a sphere-model robot: one `@wp.func` shared by every kernel."""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+JOINT_REVOLUTE = wp.constant(1)
+JOINT_PRISMATIC = wp.constant(2)
+
+
+@wp.struct
+class RobotArrays:
+    """Flat kinematic and collision tables of a `firewarp.robot.RobotModel`."""
+
+    link_parent: wp.array(dtype=wp.int32)
+    link_origin: wp.array(dtype=wp.transform)
+    link_joint_type: wp.array(dtype=wp.int32)
+    link_axis: wp.array(dtype=wp.vec3)
+    link_q_index: wp.array(dtype=wp.int32)
+    # Spheres are sorted by link: link l owns spheres [link_sphere_start[l], link_sphere_start[l+1]).
+    link_sphere_start: wp.array(dtype=wp.int32)
+    link_bound_center: wp.array(dtype=wp.vec3)  # bounding sphere of the link's spheres (link frame)
+    link_bound_radius: wp.array(dtype=float)
+    sphere_center: wp.array(dtype=wp.vec3)
+    sphere_radius: wp.array(dtype=float)
+    # Self-collision: link pairs whose spheres are tested against each other.
+    self_link_a: wp.array(dtype=wp.int32)
+    self_link_b: wp.array(dtype=wp.int32)
+    # Links tested against the environment, tip first; links that never move are tested once on the host.
+    env_links: wp.array(dtype=wp.int32)
+    lower: wp.array(dtype=float)
+    upper: wp.array(dtype=float)
+    num_links: int
+    dof: int
+
+
+@wp.func
+def fk_links(
+    # Model
+    robot: RobotArrays,
+    # In
+    q_in: wp.array2d(dtype=float),
+    row: int,
+    # Out
+    slot: int,
+    link_pose_out: wp.array2d(dtype=wp.transform),
+):
+    """World pose of every link for configuration `q_in[row]`, written to `link_pose_out[slot]`."""
+    for l in range(robot.num_links):
+        local = robot.link_origin[l]
+        qi = robot.link_q_index[l]
+        if qi >= 0:
+            value = q_in[row, qi]
+            axis = robot.link_axis[l]
+            if robot.link_joint_type[l] == JOINT_PRISMATIC:
+                local = wp.transform_multiply(local, wp.transform(axis * value, wp.quat_identity()))
+            else:
+                local = wp.transform_multiply(local, wp.transform(wp.vec3(0.0), wp.quat_from_axis_angle(axis, value)))
+        parent = robot.link_parent[l]
+        if parent >= 0:
+            local = wp.transform_multiply(link_pose_out[slot, parent], local)
+        link_pose_out[slot, l] = local
+
+
+@wp.func
+def interpolate_row(
+    # In
+    a_in: wp.array2d(dtype=float),
+    b_in: wp.array2d(dtype=float),
+    row: int,
+    t: float,
+    dof: int,
+    # Out
+    slot: int,
+    q_out: wp.array2d(dtype=float),
+):
+    for j in range(dof):
+        q_out[slot, j] = a_in[row, j] + t * (b_in[row, j] - a_in[row, j])
+
+
+@wp.kernel
+def sphere_centers_kernel(
+    # Model
+    robot: RobotArrays,
+    sphere_link: wp.array(dtype=wp.int32),
+    # In
+    q_in: wp.array2d(dtype=float),
+    # Out
+    link_pose_out: wp.array2d(dtype=wp.transform),
+    center_out: wp.array2d(dtype=wp.vec3),
+):
+    """World centres of all spheres for a batch of configurations (for tests and FIRE projections)."""
+    tid = wp.tid()
+    fk_links(robot, q_in, tid, tid, link_pose_out)
+    for s in range(center_out.shape[1]):
+        center_out[tid, s] = wp.transform_point(link_pose_out[tid, sphere_link[s]], robot.sphere_center[s])
