@@ -256,8 +256,8 @@ class Checker:
         """Why a single state is invalid (joint limits, obstacle contacts, self-contacts)."""
         r = self.robot
         q = self._batch(q)[:1]
-        reasons = [f"limit: {r.joint_names[j]}" for j in range(r.dof)
-                   if not (r.lower[j] <= q[0, j] <= r.upper[j])]
+        lower, upper = r.lower.astype(np.float32), r.upper.astype(np.float32)  # as the kernel sees them
+        reasons = [f"limit: {r.joint_names[j]}" for j in range(r.dof) if not (lower[j] <= q[0, j] <= upper[j])]
         reasons += self.static_collisions
         clearance, nearest = self._sphere_report(q)
         for s in np.flatnonzero((clearance[0] <= 0) & self._moving[r.sphere_link]):

@@ -13,8 +13,9 @@ Notes on the OMPL 2.0.1 nanobind bindings (measured):
 * callbacks must return a Python ``bool``, never ``numpy.bool_``;
 * ``pdef.getStartState(i)`` can segfault, so start states are read (when needed) through
   ``planner.getPlannerInputStates().nextStart()`` and otherwise taken from our own arrays;
-* states are allocated with ``si.allocState()`` (``space.allocState()`` leaks) and released with
-  ``si.freeState``; ``state[i]`` is unchecked, so only indices ``< D`` are ever used;
+* states are allocated with ``si.allocState()`` (``space.allocState()`` leaks); the returned object
+  owns its state, so it must NOT also be passed to ``si.freeState`` (double free, measured);
+  ``state[i]`` is unchecked, so only indices ``< D`` are ever used;
 * ``planner.params()`` is not usable from Python; planner parameters are set through their
   ``setXxx`` methods (see ``params=`` of :class:`OMPLPlanner`).
 
@@ -341,8 +342,6 @@ class OMPLPlanner:
                                   for i in range(path.getStateCount())])
             del path
         finally:
-            si.freeState(s_state)
-            si.freeState(g_state)
             planner.clear()
             self._used = False
             del pdef
