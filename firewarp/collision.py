@@ -42,6 +42,52 @@ def _moving_links(robot: RobotModel) -> np.ndarray:
     return moving
 
 
+def _primitive_table(prims) -> tuple[np.ndarray, ...]:
+    """Kernel tables of primitives: codes, world->local 4x4, size parameters, bounding spheres."""
+    n = len(prims)
+    codes = np.array([PRIM_CODES[p.kind] for p in prims], np.int32)
+    mats, size = np.tile(np.eye(4), (n, 1, 1)), np.zeros((n, 3))
+    for k, p in enumerate(prims):
+        mats[k, :3, :3] = p.rotation.T
+        mats[k, :3, 3] = -p.rotation.T @ p.position
+        if p.kind == "box":
+            size[k] = np.asarray(p.dims) / 2
+        elif p.kind == "cylinder":
+            size[k] = (p.dims[1], p.dims[0] / 2, 0.0)
+        else:
+            size[k] = (p.dims[0], 0.0, 0.0)
+    centers = np.array([p.position for p in prims]).reshape(n, 3)
+    radii = np.array([p.bounding_radius() for p in prims], np.float64)
+    return codes, mats, size, centers, radii
+
+
+def upload_environments(wp, collide, scenes, fields, grid, backend, voxel_margin, device):
+    """EnvArrays for several scenes at once (environment e = scenes[e])."""
+    e = collide.EnvArrays()
+    e.backend = BACKENDS.index(backend)
+    prims = [p for scene in scenes for p in scene.primitives]
+    start = np.cumsum([0] + [len(scene.primitives) for scene in scenes]).astype(np.int32)
+    codes, mats, size, centers, radii = _primitive_table(prims)
+    pad = max(len(prims), 1) - len(prims)  # Warp arrays must not be empty
+    e.prim_start = wp.array(start, dtype=wp.int32, device=device)
+    e.prim_type = wp.array(np.r_[codes, np.zeros(pad, np.int32)], dtype=wp.int32, device=device)
+    e.prim_world_to_local = wp.array(_transforms(np.concatenate([mats, np.tile(np.eye(4), (pad, 1, 1))])),
+                                     dtype=wp.transform, device=device)
+    e.prim_size = wp.array(np.r_[size, np.zeros((pad, 3))], dtype=wp.vec3, device=device)
+    e.prim_bound_center = wp.array(np.r_[centers, np.zeros((pad, 3))], dtype=wp.vec3, device=device)
+    e.prim_bound_radius = wp.array(np.r_[radii, np.zeros(pad)], dtype=float, device=device)
+    if backend == "voxels":
+        stacked = np.stack(fields).astype(np.float32)
+        e.field_margin = voxel_margin
+    else:
+        stacked = np.full((1, 2, 2, 2), 1e6, np.float32)
+        e.field_margin = 0.0
+    e.field = wp.array(stacked, dtype=float, device=device)
+    e.field_origin = wp.vec3(*(grid.origin + grid.size / 2))
+    e.field_inv_voxel = 1.0 / grid.size
+    return e
+
+
 class Checker:
     """Validity of states and edges for one robot in one scene, on one device."""
 
@@ -113,34 +159,9 @@ class Checker:
         return self._occupancy
 
     def _upload_env(self):
-        wp, dev = self.wp, self.device
-        e = self._collide.EnvArrays()
-        prims = self.scene.primitives
-        e.backend = BACKENDS.index(self.backend)
-        e.num_prims = len(prims)
-        mats = np.tile(np.eye(4), (max(len(prims), 1), 1, 1))
-        size = np.zeros((max(len(prims), 1), 3))
-        for k, p in enumerate(prims):
-            mats[k, :3, :3] = p.rotation.T
-            mats[k, :3, 3] = -p.rotation.T @ p.position
-            size[k] = {"box": lambda: np.asarray(p.dims) / 2,
-                       "cylinder": lambda: [p.dims[1], p.dims[0] / 2, 0.0],
-                       "sphere": lambda: [p.dims[0], 0.0, 0.0]}[p.kind]()
-        e.prim_type = wp.array(np.array([PRIM_CODES[p.kind] for p in prims] or [0], np.int32), dtype=wp.int32, device=dev)
-        e.prim_world_to_local = wp.array(_transforms(mats), dtype=wp.transform, device=dev)
-        e.prim_size = wp.array(size, dtype=wp.vec3, device=dev)
-        e.prim_bound_center = wp.array(np.array([p.position for p in prims] or [np.zeros(3)]), dtype=wp.vec3, device=dev)
-        e.prim_bound_radius = wp.array(np.array([p.bounding_radius() for p in prims] or [0.0]), dtype=float, device=dev)
-        if self.backend == "voxels":
-            field = self.occupancy.distance_field()
-            e.field_margin = self.config.voxel_margin
-        else:
-            field = np.full((2, 2, 2), 1e6, np.float32)
-            e.field_margin = 0.0
-        e.field = wp.array(field, dtype=float, device=dev)
-        e.field_origin = wp.vec3(*(self.grid.origin + self.grid.size / 2))
-        e.field_inv_voxel = 1.0 / self.grid.size
-        return e
+        field = self.occupancy.distance_field() if self.backend == "voxels" else None
+        return upload_environments(self.wp, self._collide, [self.scene], [field], self.grid,
+                                   self.backend, self.config.voxel_margin, self.device)
 
     def _static_collisions(self) -> list[str]:
         """Spheres of links that never move (base, fixed torso) are tested once, here."""

@@ -21,18 +21,22 @@ FAR = wp.constant(1.0e6)
 
 @wp.struct
 class EnvArrays:
-    """The environment: primitives (world->local poses, shape parameters) or a distance field."""
+    """E environments: primitives (world->local poses, shape parameters) or distance fields.
+
+    Environment e owns primitives [prim_start[e], prim_start[e+1]) and distance field field[e], so a
+    batched planner can serve many problems in one launch.
+    """
 
     backend: int
+    prim_start: wp.array(dtype=wp.int32)
     prim_type: wp.array(dtype=wp.int32)
     prim_world_to_local: wp.array(dtype=wp.transform)
     # box: half extents; cylinder: (radius, half height, 0); sphere: (radius, 0, 0)
     prim_size: wp.array(dtype=wp.vec3)
     prim_bound_center: wp.array(dtype=wp.vec3)  # world bounding sphere of each primitive
     prim_bound_radius: wp.array(dtype=float)
-    num_prims: int
     # Signed distance (m) to the occupied voxels, sampled at voxel centres.
-    field: wp.array3d(dtype=float)
+    field: wp.array4d(dtype=float)
     field_origin: wp.vec3  # centre of voxel (0, 0, 0)
     field_inv_voxel: float
     field_margin: float  # subtracted from interpolated distances (covers interpolation error)
@@ -57,12 +61,12 @@ def primitive_distance(env: EnvArrays, k: int, p: wp.vec3) -> float:
 
 
 @wp.func
-def field_distance(env: EnvArrays, p: wp.vec3) -> float:
+def field_distance(env: EnvArrays, e: int, p: wp.vec3) -> float:
     """Trilinearly interpolated distance field; outside the grid counts as free space."""
     g = (p - env.field_origin) * env.field_inv_voxel
-    nx = env.field.shape[0]
-    ny = env.field.shape[1]
-    nz = env.field.shape[2]
+    nx = env.field.shape[1]
+    ny = env.field.shape[2]
+    nz = env.field.shape[3]
     i = int(wp.floor(g[0]))
     j = int(wp.floor(g[1]))
     k = int(wp.floor(g[2]))
@@ -71,20 +75,20 @@ def field_distance(env: EnvArrays, p: wp.vec3) -> float:
     fx = g[0] - float(i)
     fy = g[1] - float(j)
     fz = g[2] - float(k)
-    c00 = wp.lerp(env.field[i, j, k], env.field[i + 1, j, k], fx)
-    c10 = wp.lerp(env.field[i, j + 1, k], env.field[i + 1, j + 1, k], fx)
-    c01 = wp.lerp(env.field[i, j, k + 1], env.field[i + 1, j, k + 1], fx)
-    c11 = wp.lerp(env.field[i, j + 1, k + 1], env.field[i + 1, j + 1, k + 1], fx)
+    c00 = wp.lerp(env.field[e, i, j, k], env.field[e, i + 1, j, k], fx)
+    c10 = wp.lerp(env.field[e, i, j + 1, k], env.field[e, i + 1, j + 1, k], fx)
+    c01 = wp.lerp(env.field[e, i, j, k + 1], env.field[e, i + 1, j, k + 1], fx)
+    c11 = wp.lerp(env.field[e, i, j + 1, k + 1], env.field[e, i + 1, j + 1, k + 1], fx)
     return wp.lerp(wp.lerp(c00, c10, fy), wp.lerp(c01, c11, fy), fz) - env.field_margin
 
 
 @wp.func
-def env_distance(env: EnvArrays, p: wp.vec3, radius: float) -> float:
-    """Signed distance from p to the environment; exact only where it is below `radius`."""
+def env_distance(env: EnvArrays, e: int, p: wp.vec3, radius: float) -> float:
+    """Signed distance from p to environment e; exact only where it is below `radius`."""
     if env.backend == BACKEND_VOXELS:
-        return field_distance(env, p)
+        return field_distance(env, e, p)
     best = FAR
-    for k in range(env.num_prims):
+    for k in range(env.prim_start[e], env.prim_start[e + 1]):
         # Bounding-sphere cull: a primitive farther than `radius` cannot decide the answer.
         if wp.length(p - env.prim_bound_center[k]) - env.prim_bound_radius[k] < wp.min(radius, best):
             best = wp.min(best, primitive_distance(env, k, p))
@@ -92,17 +96,17 @@ def env_distance(env: EnvArrays, p: wp.vec3, radius: float) -> float:
 
 
 @wp.func
-def link_env_free(robot: RobotArrays, env: EnvArrays, pose: wp.transform, l: int) -> bool:
+def link_env_free(robot: RobotArrays, env: EnvArrays, e: int, pose: wp.transform, l: int) -> bool:
     start = robot.link_sphere_start[l]
     end = robot.link_sphere_start[l + 1]
     if start == end:
         return True
     bound = robot.link_bound_radius[l]
-    if env_distance(env, wp.transform_point(pose, robot.link_bound_center[l]), bound) > bound:
+    if env_distance(env, e, wp.transform_point(pose, robot.link_bound_center[l]), bound) > bound:
         return True
     for s in range(start, end):
         r = robot.sphere_radius[s]
-        if env_distance(env, wp.transform_point(pose, robot.sphere_center[s]), r) <= r:
+        if env_distance(env, e, wp.transform_point(pose, robot.sphere_center[s]), r) <= r:
             return False
     return True
 
@@ -128,6 +132,7 @@ def config_valid(
     robot: RobotArrays,
     env: EnvArrays,
     # In
+    e: int,
     q_in: wp.array2d(dtype=float),
     row: int,
     # Scratch
@@ -140,7 +145,7 @@ def config_valid(
     fk_links(robot, q_in, row, slot, link_pose)
     for i in range(robot.env_links.shape[0]):
         l = robot.env_links[i]
-        if not link_env_free(robot, env, link_pose[slot, l], l):
+        if not link_env_free(robot, env, e, link_pose[slot, l], l):
             return False
     for p in range(robot.self_link_a.shape[0]):
         a = robot.self_link_a[p]
@@ -163,7 +168,7 @@ def valid_states_kernel(
     valid_out: wp.array(dtype=wp.int32),
 ):
     tid = wp.tid()
-    valid_out[tid] = wp.where(config_valid(robot, env, q_in, tid, tid, link_pose), 1, 0)
+    valid_out[tid] = wp.where(config_valid(robot, env, 0, q_in, tid, tid, link_pose), 1, 0)
 
 
 @wp.func
@@ -201,7 +206,7 @@ def valid_edges_kernel(
     result = int(1)
     for e in range(2):
         interpolate_row(a_in, b_in, tid, float(e), robot.dof, tid, q_scratch)
-        if result == 1 and not config_valid(robot, env, q_scratch, tid, tid, link_pose):
+        if result == 1 and not config_valid(robot, env, 0, q_scratch, tid, tid, link_pose):
             result = 0
     bits = int(0)
     while (int(1) << bits) < n:
@@ -212,7 +217,7 @@ def valid_edges_kernel(
         k = bit_reverse(i, bits)
         if k < n:
             interpolate_row(a_in, b_in, tid, float(k) / float(n), robot.dof, tid, q_scratch)
-            if not config_valid(robot, env, q_scratch, tid, tid, link_pose):
+            if not config_valid(robot, env, 0, q_scratch, tid, tid, link_pose):
                 result = 0
         i += 1
     valid_out[tid] = result
@@ -241,9 +246,9 @@ def sphere_report_kernel(
         best = FAR
         nearest = int(-1)
         if env.backend == BACKEND_VOXELS:
-            best = field_distance(env, p)
+            best = field_distance(env, 0, p)
         else:
-            for k in range(env.num_prims):
+            for k in range(env.prim_start[0], env.prim_start[1]):
                 d = primitive_distance(env, k, p)
                 if d < best:
                     best = d
