@@ -152,6 +152,16 @@ class Checker:
         return a
 
     @property
+    def robot_arrays(self):
+        """The robot's kernel tables (`kernels.fk.RobotArrays`) on this checker's device."""
+        return self._robot_arrays
+
+    @property
+    def env_arrays(self):
+        """The scene's kernel tables (`kernels.collide.EnvArrays`) on this checker's device."""
+        return self._env_arrays
+
+    @property
     def occupancy(self) -> OccupancyGrid:
         """The scene's 2 cm occupancy grid over the robot's workspace (built on first use)."""
         if self._occupancy is None:
@@ -192,9 +202,11 @@ class Checker:
 
     # ------------------------------------------------------------------ queries
     def _scratch_array(self, key: str, shape: tuple, dtype):
+        """Per-thread scratch rows; the CPU runs threads one after another, so one row serves all."""
+        rows = shape[0] if self.device.startswith("cuda") else 1
         arr = self._scratch.get(key)
-        if arr is None or arr.shape[0] < shape[0]:
-            arr = self.wp.empty((max(shape[0], 16),) + shape[1:], dtype=dtype, device=self.device)
+        if arr is None or arr.shape[0] < rows:
+            arr = self.wp.empty((rows,) + shape[1:], dtype=dtype, device=self.device)
             self._scratch[key] = arr
         return arr
 
@@ -209,6 +221,10 @@ class Checker:
     def _link_pose_scratch(self, batch: int):
         return self._scratch_array("link_pose", (batch, len(self.robot.link_names)), self.wp.transform)
 
+    def _sphere_scratch(self, batch: int):
+        columns = self.robot.num_spheres + len(self.robot.link_names)
+        return self._scratch_array("sphere_world", (batch, columns), self.wp.vec3)
+
     def valid_states(self, q) -> np.ndarray:
         """bool (B,): inside the joint limits, free of self- and environment collision."""
         wp, q = self.wp, self._batch(q)
@@ -217,7 +233,7 @@ class Checker:
         out = wp.empty(len(q), dtype=wp.int32, device=self.device)
         wp.launch(self._collide.valid_states_kernel, dim=len(q),
                   inputs=[self._robot_arrays, self._env_arrays, wp.array(q, dtype=float, device=self.device),
-                          self._link_pose_scratch(len(q))],
+                          self._link_pose_scratch(len(q)), self._sphere_scratch(len(q))],
                   outputs=[out], device=self.device)
         return out.numpy().astype(bool)
 
@@ -239,8 +255,8 @@ class Checker:
                           wp.array(a, dtype=float, device=self.device), wp.array(b, dtype=float, device=self.device),
                           wp.array(steps, dtype=wp.int32, device=self.device),
                           self._scratch_array("edge_q", (len(a), self.robot.dof), float),
-                          self._link_pose_scratch(len(a))],
-                  outputs=[out], device=self.device)
+                          self._link_pose_scratch(len(a)), self._sphere_scratch(len(a))],
+                  outputs=[wp.zeros(len(a), dtype=wp.int32, device=self.device), out], device=self.device)
         return out.numpy().astype(bool)
 
     def _sphere_report(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -248,8 +264,8 @@ class Checker:
         clearance = wp.empty((len(q), self.robot.num_spheres), dtype=float, device=self.device)
         nearest = wp.empty((len(q), self.robot.num_spheres), dtype=wp.int32, device=self.device)
         wp.launch(self._collide.sphere_report_kernel, dim=len(q),
-                  inputs=[self._robot_arrays, self._env_arrays, self._sphere_link,
-                          wp.array(q, dtype=float, device=self.device), self._link_pose_scratch(len(q))],
+                  inputs=[self._robot_arrays, self._env_arrays, wp.array(q, dtype=float, device=self.device),
+                          self._link_pose_scratch(len(q)), self._sphere_scratch(len(q))],
                   outputs=[clearance, nearest], device=self.device)
         return clearance.numpy(), nearest.numpy()
 
@@ -257,21 +273,26 @@ class Checker:
         """(B, S, 3) world centres of the robot's spheres."""
         wp, q = self.wp, self._batch(q)
         out = wp.empty((len(q), self.robot.num_spheres), dtype=wp.vec3, device=self.device)
+        poses = wp.empty((len(q), len(self.robot.link_names)), dtype=wp.transform, device=self.device)
         wp.launch(self._fk.sphere_centers_kernel, dim=len(q),
                   inputs=[self._robot_arrays, self._sphere_link, wp.array(q, dtype=float, device=self.device)],
-                  outputs=[self._link_pose_scratch(len(q)), out], device=self.device)
+                  outputs=[poses, out], device=self.device)
         return out.numpy()
 
     def link_poses(self, q) -> np.ndarray:
         """(B, L, 7) world poses (position, quaternion xyzw) of every link."""
-        self.sphere_centers(q)
-        return self._scratch["link_pose"].numpy()[: len(self._batch(q))]
+        wp, q = self.wp, self._batch(q)
+        poses = wp.empty((len(q), len(self.robot.link_names)), dtype=wp.transform, device=self.device)
+        centers = wp.empty((len(q), self.robot.num_spheres), dtype=wp.vec3, device=self.device)
+        wp.launch(self._fk.sphere_centers_kernel, dim=len(q),
+                  inputs=[self._robot_arrays, self._sphere_link, wp.array(q, dtype=float, device=self.device)],
+                  outputs=[poses, centers], device=self.device)
+        return poses.numpy()
 
     def clearance(self, q) -> np.ndarray:
-        """float (B,): smallest environment clearance over the moving spheres (m; < 0 = penetration)."""
-        q = self._batch(q)
-        clearance, _ = self._sphere_report(q)
-        return clearance[:, self._moving[self.robot.sphere_link]].min(axis=1)
+        """float (B,): smallest environment clearance over all spheres (m; < 0 = penetration)."""
+        clearance, _ = self._sphere_report(self._batch(q))
+        return clearance.min(axis=1)
 
     def explain(self, q) -> list[str]:
         """Why a single state is invalid (joint limits, obstacle contacts, self-contacts)."""

@@ -234,24 +234,36 @@ class RobotModel:
         return rng.uniform(self.lower, self.upper, size=(n, self.dof))
 
     def lever_arms(self) -> np.ndarray:
+        """Cached `_compute_lever_arms` (read by every dense path check)."""
+        cached = self.source.get("_lever_arms")
+        if cached is None:
+            cached = self.source["_lever_arms"] = self._compute_lever_arms()
+        return cached.copy()
+
+    def _compute_lever_arms(self) -> np.ndarray:
         """Upper bound on any sphere centre's speed per unit speed of each joint.
 
-        A revolute joint moves a downstream point at most by its distance from the joint origin
-        (measured at the zero pose, which rigid motion preserves); a prismatic joint by 1.
+        A revolute joint moves a downstream point at most by the point's distance from the joint
+        origin, which the triangle inequality along the chain of link frames bounds whatever the
+        other joints do (frame-to-frame offsets are fixed; prismatic joints add their travel).
+        A prismatic joint moves every downstream point by exactly its displacement.
         """
-        descendants = self._descendant_mask()
-        origins = self._link_frames_at(np.zeros(self.dof))
-        centers = np.einsum("sij,sj->si", origins[self.sphere_link],
-                            np.c_[self.sphere_center, np.ones(self.num_spheres)])[:, :3]
-        levers = np.zeros(self.dof)
+        n = len(self.link_names)
+        travel = np.zeros(n)
         for i, q in enumerate(self.link_q_index):
-            if q < 0:
-                continue
-            moved = descendants[i][self.sphere_link]
-            if self.link_joint_type[i] == JOINT_PRISMATIC:
-                levers[q] = 1.0
-            elif moved.any():
-                levers[q] = np.linalg.norm(centers[moved] - origins[i][:3, 3], axis=1).max()
+            if q >= 0 and self.link_joint_type[i] == JOINT_PRISMATIC:
+                travel[i] = max(abs(self.lower[q]), abs(self.upper[q]))
+        levers = np.zeros(self.dof)
+        for s in range(self.num_spheres):
+            reach = np.linalg.norm(self.sphere_center[s])  # from the sphere's link frame
+            link = self.sphere_link[s]
+            while link >= 0:
+                q = self.link_q_index[link]
+                if q >= 0:
+                    lever = 1.0 if self.link_joint_type[link] == JOINT_PRISMATIC else reach
+                    levers[q] = max(levers[q], lever)
+                reach += np.linalg.norm(self.link_origin[link][:3, 3]) + travel[link]
+                link = self.link_parent[link]
         return levers
 
     def _descendant_mask(self) -> np.ndarray:

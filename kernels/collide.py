@@ -7,7 +7,7 @@ spheres are tested first, gripper first (links are visited from the tip, where m
 
 import warp as wp
 
-from .fk import RobotArrays, fk_links, interpolate_row
+from .fk import RobotArrays, fk_links, interpolate_rows
 
 wp.set_module_options({"enable_backward": False})
 
@@ -43,11 +43,9 @@ class EnvArrays:
 
 
 @wp.func
-def primitive_distance(env: EnvArrays, k: int, p: wp.vec3) -> float:
-    """Exact signed distance from point p to primitive k."""
-    x = wp.transform_point(env.prim_world_to_local[k], p)
-    size = env.prim_size[k]
-    kind = env.prim_type[k]
+def primitive_distance(kind: int, world_to_local: wp.transform, size: wp.vec3, p: wp.vec3) -> float:
+    """Exact signed distance from point p to a box, cylinder or sphere."""
+    x = wp.transform_point(world_to_local, p)
     if kind == PRIM_BOX:
         d = wp.vec3(wp.abs(x[0]) - size[0], wp.abs(x[1]) - size[1], wp.abs(x[2]) - size[2])
         outside = wp.length(wp.vec3(wp.max(d[0], 0.0), wp.max(d[1], 0.0), wp.max(d[2], 0.0)))
@@ -61,69 +59,50 @@ def primitive_distance(env: EnvArrays, k: int, p: wp.vec3) -> float:
 
 
 @wp.func
-def field_distance(env: EnvArrays, e: int, p: wp.vec3) -> float:
+def field_distance(field: wp.array4d(dtype=float), e: int, origin: wp.vec3, inv_voxel: float, p: wp.vec3) -> float:
     """Trilinearly interpolated distance field; outside the grid counts as free space."""
-    g = (p - env.field_origin) * env.field_inv_voxel
-    nx = env.field.shape[1]
-    ny = env.field.shape[2]
-    nz = env.field.shape[3]
+    g = (p - origin) * inv_voxel
     i = int(wp.floor(g[0]))
     j = int(wp.floor(g[1]))
     k = int(wp.floor(g[2]))
-    if i < 0 or j < 0 or k < 0 or i >= nx - 1 or j >= ny - 1 or k >= nz - 1:
+    if i < 0 or j < 0 or k < 0 or i >= field.shape[1] - 1 or j >= field.shape[2] - 1 or k >= field.shape[3] - 1:
         return FAR
     fx = g[0] - float(i)
     fy = g[1] - float(j)
     fz = g[2] - float(k)
-    c00 = wp.lerp(env.field[e, i, j, k], env.field[e, i + 1, j, k], fx)
-    c10 = wp.lerp(env.field[e, i, j + 1, k], env.field[e, i + 1, j + 1, k], fx)
-    c01 = wp.lerp(env.field[e, i, j, k + 1], env.field[e, i + 1, j, k + 1], fx)
-    c11 = wp.lerp(env.field[e, i, j + 1, k + 1], env.field[e, i + 1, j + 1, k + 1], fx)
-    return wp.lerp(wp.lerp(c00, c10, fy), wp.lerp(c01, c11, fy), fz) - env.field_margin
+    c00 = wp.lerp(field[e, i, j, k], field[e, i + 1, j, k], fx)
+    c10 = wp.lerp(field[e, i, j + 1, k], field[e, i + 1, j + 1, k], fx)
+    c01 = wp.lerp(field[e, i, j, k + 1], field[e, i + 1, j, k + 1], fx)
+    c11 = wp.lerp(field[e, i, j + 1, k + 1], field[e, i + 1, j + 1, k + 1], fx)
+    return wp.lerp(wp.lerp(c00, c10, fy), wp.lerp(c01, c11, fy), fz)
 
 
 @wp.func
-def env_distance(env: EnvArrays, e: int, p: wp.vec3, radius: float) -> float:
-    """Signed distance from p to environment e; exact only where it is below `radius`."""
-    if env.backend == BACKEND_VOXELS:
-        return field_distance(env, e, p)
-    best = FAR
-    for k in range(env.prim_start[e], env.prim_start[e + 1]):
-        # Bounding-sphere cull: a primitive farther than `radius` cannot decide the answer.
-        if wp.length(p - env.prim_bound_center[k]) - env.prim_bound_radius[k] < wp.min(radius, best):
-            best = wp.min(best, primitive_distance(env, k, p))
-    return best
-
-
-@wp.func
-def link_env_free(robot: RobotArrays, env: EnvArrays, e: int, pose: wp.transform, l: int) -> bool:
-    start = robot.link_sphere_start[l]
-    end = robot.link_sphere_start[l + 1]
-    if start == end:
-        return True
-    bound = robot.link_bound_radius[l]
-    if env_distance(env, e, wp.transform_point(pose, robot.link_bound_center[l]), bound) > bound:
-        return True
-    for s in range(start, end):
-        r = robot.sphere_radius[s]
-        if env_distance(env, e, wp.transform_point(pose, robot.sphere_center[s]), r) <= r:
-            return False
-    return True
-
-
-@wp.func
-def links_overlap(robot: RobotArrays, pose_a: wp.transform, a: int, pose_b: wp.transform, b: int) -> bool:
-    ca = wp.transform_point(pose_a, robot.link_bound_center[a])
-    cb = wp.transform_point(pose_b, robot.link_bound_center[b])
-    if wp.length(ca - cb) >= robot.link_bound_radius[a] + robot.link_bound_radius[b]:
-        return False
-    for s in range(robot.link_sphere_start[a], robot.link_sphere_start[a + 1]):
-        ps = wp.transform_point(pose_a, robot.sphere_center[s])
-        for t in range(robot.link_sphere_start[b], robot.link_sphere_start[b + 1]):
-            pt = wp.transform_point(pose_b, robot.sphere_center[t])
-            if wp.length(ps - pt) < robot.sphere_radius[s] + robot.sphere_radius[t]:
-                return True
-    return False
+def robot_spheres(
+    # Model
+    robot: RobotArrays,
+    # In
+    q_in: wp.array2d(dtype=float),
+    row: int,
+    # Scratch
+    slot: int,
+    link_pose: wp.array2d(dtype=wp.transform),
+    # Out
+    sphere_out: wp.array2d(dtype=wp.vec3),
+):
+    """FK, then world centres: sphere s in column s, link l's bounding sphere in column S + l."""
+    fk_links(robot, q_in, row, slot, link_pose)
+    num_spheres = robot.sphere_radius.shape[0]
+    for l in range(robot.num_links):
+        start = robot.link_sphere_start[l]
+        end = robot.link_sphere_start[l + 1]
+        if end > start:
+            pose = link_pose[slot, l]
+            rot = wp.quat_to_matrix(wp.transform_get_rotation(pose))
+            pos = wp.transform_get_translation(pose)
+            sphere_out[slot, num_spheres + l] = rot * robot.link_bound_center[l] + pos
+            for s in range(start, end):
+                sphere_out[slot, s] = rot * robot.sphere_center[s] + pos
 
 
 @wp.func
@@ -138,20 +117,62 @@ def config_valid(
     # Scratch
     slot: int,
     link_pose: wp.array2d(dtype=wp.transform),
+    sphere_world: wp.array2d(dtype=wp.vec3),
 ) -> bool:
     for j in range(robot.dof):
         if q_in[row, j] < robot.lower[j] or q_in[row, j] > robot.upper[j]:
             return False
-    fk_links(robot, q_in, row, slot, link_pose)
+    robot_spheres(robot, q_in, row, slot, link_pose, sphere_world)
+    num_spheres = robot.sphere_radius.shape[0]
+    k0 = env.prim_start[e]
+    k1 = env.prim_start[e + 1]
+    voxels = env.backend == BACKEND_VOXELS
+    # Environment, tip links first; a link whose bounding sphere clears everything is skipped.
     for i in range(robot.env_links.shape[0]):
         l = robot.env_links[i]
-        if not link_env_free(robot, env, e, link_pose[slot, l], l):
-            return False
+        start = robot.link_sphere_start[l]
+        end = robot.link_sphere_start[l + 1]
+        bound = robot.link_bound_radius[l]
+        c = sphere_world[slot, num_spheres + l]
+        if voxels:
+            if field_distance(env.field, e, env.field_origin, env.field_inv_voxel, c) - env.field_margin > bound:
+                continue
+            for s in range(start, end):
+                d = field_distance(env.field, e, env.field_origin, env.field_inv_voxel, sphere_world[slot, s])
+                if d - env.field_margin <= robot.sphere_radius[s]:
+                    return False
+        else:
+            for k in range(k0, k1):
+                # Cheap cull on bounding spheres before the exact distance.
+                reach = bound + env.prim_bound_radius[k]
+                if wp.length_sq(c - env.prim_bound_center[k]) >= reach * reach:
+                    continue
+                kind = env.prim_type[k]
+                xf = env.prim_world_to_local[k]
+                size = env.prim_size[k]
+                if primitive_distance(kind, xf, size, c) > bound:
+                    continue
+                for s in range(start, end):
+                    if primitive_distance(kind, xf, size, sphere_world[slot, s]) <= robot.sphere_radius[s]:
+                        return False
+    # Self-collision between link pairs that can move relative to each other.
     for p in range(robot.self_link_a.shape[0]):
         a = robot.self_link_a[p]
         b = robot.self_link_b[p]
-        if links_overlap(robot, link_pose[slot, a], a, link_pose[slot, b], b):
-            return False
+        reach = robot.link_bound_radius[a] + robot.link_bound_radius[b]
+        if wp.length_sq(sphere_world[slot, num_spheres + a] - sphere_world[slot, num_spheres + b]) >= reach * reach:
+            continue
+        cb = sphere_world[slot, num_spheres + b]
+        rb = robot.link_bound_radius[b]
+        for s in range(robot.link_sphere_start[a], robot.link_sphere_start[a + 1]):
+            ps = sphere_world[slot, s]
+            rs = robot.sphere_radius[s]
+            if wp.length_sq(ps - cb) >= (rs + rb) * (rs + rb):
+                continue
+            for t in range(robot.link_sphere_start[b], robot.link_sphere_start[b + 1]):
+                touch = rs + robot.sphere_radius[t]
+                if wp.length_sq(ps - sphere_world[slot, t]) < touch * touch:
+                    return False
     return True
 
 
@@ -164,11 +185,13 @@ def valid_states_kernel(
     q_in: wp.array2d(dtype=float),
     # Scratch
     link_pose: wp.array2d(dtype=wp.transform),
+    sphere_world: wp.array2d(dtype=wp.vec3),
     # Out
     valid_out: wp.array(dtype=wp.int32),
 ):
     tid = wp.tid()
-    valid_out[tid] = wp.where(config_valid(robot, env, 0, q_in, tid, tid, link_pose), 1, 0)
+    slot = tid % link_pose.shape[0]  # the CPU runs threads in turn: one cache-hot scratch row
+    valid_out[tid] = wp.where(config_valid(robot, env, 0, q_in, tid, slot, link_pose, sphere_world), 1, 0)
 
 
 @wp.func
@@ -179,6 +202,59 @@ def bit_reverse(i: int, bits: int) -> int:
         r = r * 2 + n % 2
         n = n // 2
     return r
+
+
+@wp.func
+def segment_free(
+    # Model
+    robot: RobotArrays,
+    env: EnvArrays,
+    # In
+    e: int,
+    a_in: wp.array2d(dtype=float),
+    a_row: int,
+    b_in: wp.array2d(dtype=float),
+    b_row: int,
+    steps: int,
+    check_a: bool,
+    # Scratch
+    q_scratch: wp.array2d(dtype=float),
+    scratch_row: int,
+    link_pose: wp.array2d(dtype=wp.transform),
+    sphere_world: wp.array2d(dtype=wp.vec3),
+    slot: int,
+    # Out
+    checks_out: wp.array(dtype=wp.int32),
+    checks_row: int,
+) -> bool:
+    """Are all `steps` + 1 evenly spaced configurations from a to b valid?
+
+    The endpoints (a only when `check_a`), then the interior points coarse-to-fine in
+    bit-reversed order, so a colliding edge usually exits after a few checks.
+    """
+    checks = int(0)
+    free = bool(True)
+    first = int(1)
+    if check_a:
+        first = int(0)
+    for end in range(first, 2):
+        if free:
+            interpolate_rows(a_in, a_row, b_in, b_row, float(end), robot.dof, q_scratch, scratch_row)
+            checks += 1
+            free = config_valid(robot, env, e, q_scratch, scratch_row, slot, link_pose, sphere_world)
+    bits = int(0)
+    while (int(1) << bits) < steps:
+        bits += 1
+    i = int(1)
+    while free and i < (int(1) << bits):
+        k = bit_reverse(i, bits)
+        if k < steps:
+            interpolate_rows(a_in, a_row, b_in, b_row, float(k) / float(steps), robot.dof, q_scratch, scratch_row)
+            checks += 1
+            free = config_valid(robot, env, e, q_scratch, scratch_row, slot, link_pose, sphere_world)
+        i += 1
+    checks_out[checks_row] = checks_out[checks_row] + checks
+    return free
 
 
 @wp.kernel
@@ -193,34 +269,17 @@ def valid_edges_kernel(
     # Scratch
     q_scratch: wp.array2d(dtype=float),
     link_pose: wp.array2d(dtype=wp.transform),
+    sphere_world: wp.array2d(dtype=wp.vec3),
     # Out
+    checks_out: wp.array(dtype=wp.int32),
     valid_out: wp.array(dtype=wp.int32),
 ):
-    """Edge a->b is valid when all `steps_in` + 1 evenly spaced configurations are.
-
-    Endpoints first, then the interior points coarse-to-fine (bit-reversed order), so a collision
-    is usually found after a few checks and the loop exits.
-    """
+    """Edge a->b (both endpoints included) sampled at `steps_in` + 1 evenly spaced configurations."""
     tid = wp.tid()
-    n = steps_in[tid]
-    result = int(1)
-    for e in range(2):
-        interpolate_row(a_in, b_in, tid, float(e), robot.dof, tid, q_scratch)
-        if result == 1 and not config_valid(robot, env, 0, q_scratch, tid, tid, link_pose):
-            result = 0
-    bits = int(0)
-    while (int(1) << bits) < n:
-        bits += 1
-    m = int(1) << bits
-    i = int(1)
-    while result == 1 and i < m:
-        k = bit_reverse(i, bits)
-        if k < n:
-            interpolate_row(a_in, b_in, tid, float(k) / float(n), robot.dof, tid, q_scratch)
-            if not config_valid(robot, env, 0, q_scratch, tid, tid, link_pose):
-                result = 0
-        i += 1
-    valid_out[tid] = result
+    slot = tid % link_pose.shape[0]
+    free = segment_free(robot, env, 0, a_in, tid, b_in, tid, steps_in[tid], True,
+                        q_scratch, slot, link_pose, sphere_world, slot, checks_out, tid)
+    valid_out[tid] = wp.where(free, 1, 0)
 
 
 @wp.kernel
@@ -228,30 +287,30 @@ def sphere_report_kernel(
     # Model
     robot: RobotArrays,
     env: EnvArrays,
-    sphere_link: wp.array(dtype=wp.int32),
     # In
     q_in: wp.array2d(dtype=float),
     # Scratch
     link_pose: wp.array2d(dtype=wp.transform),
+    sphere_world: wp.array2d(dtype=wp.vec3),
     # Out
     clearance_out: wp.array2d(dtype=float),
     nearest_prim_out: wp.array2d(dtype=wp.int32),
 ):
     """Per-sphere clearance (distance minus radius) and nearest primitive, for reports and tests."""
     tid = wp.tid()
-    fk_links(robot, q_in, tid, tid, link_pose)
+    slot = tid % link_pose.shape[0]
+    robot_spheres(robot, q_in, tid, slot, link_pose, sphere_world)
     for s in range(robot.sphere_radius.shape[0]):
-        p = wp.transform_point(link_pose[tid, sphere_link[s]], robot.sphere_center[s])
-        r = robot.sphere_radius[s]
+        p = sphere_world[slot, s]
         best = FAR
         nearest = int(-1)
         if env.backend == BACKEND_VOXELS:
-            best = field_distance(env, 0, p)
+            best = field_distance(env.field, 0, env.field_origin, env.field_inv_voxel, p) - env.field_margin
         else:
             for k in range(env.prim_start[0], env.prim_start[1]):
-                d = primitive_distance(env, k, p)
+                d = primitive_distance(env.prim_type[k], env.prim_world_to_local[k], env.prim_size[k], p)
                 if d < best:
                     best = d
                     nearest = k
-        clearance_out[tid, s] = best - r
+        clearance_out[tid, s] = best - robot.sphere_radius[s]
         nearest_prim_out[tid, s] = nearest

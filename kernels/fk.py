@@ -63,19 +63,21 @@ def fk_links(
 
 
 @wp.func
-def interpolate_row(
+def interpolate_rows(
     # In
     a_in: wp.array2d(dtype=float),
+    a_row: int,
     b_in: wp.array2d(dtype=float),
-    row: int,
+    b_row: int,
     t: float,
     dof: int,
     # Out
-    slot: int,
     q_out: wp.array2d(dtype=float),
+    out_row: int,
 ):
+    """q_out[out_row] = a + t (b - a)."""
     for j in range(dof):
-        q_out[slot, j] = a_in[row, j] + t * (b_in[row, j] - a_in[row, j])
+        q_out[out_row, j] = a_in[a_row, j] + t * (b_in[b_row, j] - a_in[a_row, j])
 
 
 @wp.kernel

@@ -68,3 +68,14 @@ def mbm_scene_file(shared_data: Path):
         return p
 
     return get
+
+
+# Lines the comparison tests want shown even without `-s` (agreement numbers).
+SUMMARY: list[str] = []
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    if SUMMARY:
+        terminalreporter.section("collision agreement (firewarp vs numpy reference)")
+        for line in SUMMARY:
+            terminalreporter.write_line(line)

@@ -1,0 +1,314 @@
+"""Whole planning loops inside Warp kernels: RRT-Connect and bidirectional EST.
+
+One thread runs one planner instance (instance b plans in environment `env_in[b]`). A launch runs
+up to `iterations` iterations and returns, so the host can honour a termination condition; trees,
+random state and statistics live in arrays that persist between launches.
+
+Trees: instance b owns two trees (0 rooted at the start, 1 at the goal) of up to N nodes each;
+node i of tree t sits in row `(2 b + t) N + i` of `nodes`.
+"""
+
+import warp as wp
+
+from .collide import EnvArrays, segment_free
+from .fk import RobotArrays
+from .sampling import SamplerArrays, sample_near, sample_state, uniform01
+
+wp.set_module_options({"enable_backward": False})
+
+STATUS_RUNNING = wp.constant(0)
+STATUS_SOLVED = wp.constant(1)
+STATUS_FULL = wp.constant(2)
+
+# Columns of the per-instance statistics table.
+STAT_ITERATIONS = wp.constant(0)
+STAT_MIXTURE = wp.constant(1)
+STAT_UNIFORM = wp.constant(2)
+NUM_STATS = 3  # collision checks are counted in their own array (`checks`)
+
+
+@wp.kernel
+def seed_rng_kernel(seed_in: wp.array(dtype=wp.int32), rng_out: wp.array(dtype=wp.uint32)):
+    b = wp.tid()
+    rng_out[b] = wp.rand_init(seed_in[b])
+
+
+@wp.struct
+class PlannerParams:
+    range: float  # maximum extension length (joint-space L2)
+    resolution: float  # joint-space distance between checked configurations along an edge
+    max_nodes: int  # per tree
+    dynamic_domain: int  # RRT-Connect: restrict samples to each node's domain radius (VAMP)
+    balance: int  # RRT-Connect: always grow the smaller tree (VAMP) instead of alternating (OMPL)
+    dd_radius: float
+    dd_alpha: float
+    dd_min_radius: float
+    neighbor_range: float  # BiEST: density neighbourhood and connection radius (OMPL: range / 2)
+
+
+@wp.struct
+class TreeArrays:
+    nodes: wp.array2d(dtype=float)
+    parent: wp.array(dtype=wp.int32)
+    node_value: wp.array(dtype=float)  # RRT-Connect: domain radius; BiEST: neighbour count
+    count: wp.array2d(dtype=wp.int32)  # (B, 2)
+    weight_sum: wp.array2d(dtype=float)  # BiEST: sum of 1/(1+neighbours) per tree
+    # Scratch rows per instance: 0 sample/target, 1 candidate, 2 edge interpolation.
+    work: wp.array2d(dtype=float)
+    link_pose: wp.array2d(dtype=wp.transform)
+    sphere_world: wp.array2d(dtype=wp.vec3)
+
+
+@wp.func
+def tree_row(params: PlannerParams, b: int, t: int, i: int) -> int:
+    return (2 * b + t) * params.max_nodes + i
+
+
+@wp.func
+def dist_rows(a: wp.array2d(dtype=float), ra: int, b: wp.array2d(dtype=float), rb: int, dof: int) -> float:
+    d = float(0.0)
+    for j in range(dof):
+        x = a[ra, j] - b[rb, j]
+        d += x * x
+    return wp.sqrt(d)
+
+
+@wp.func
+def nearest_node(params: PlannerParams, trees: TreeArrays, b: int, t: int, target_row: int, dof: int) -> int:
+    """Row of tree t's node nearest to work[target_row] (linear scan: trees stay small)."""
+    best = float(1.0e30)
+    best_row = int(0)
+    base = tree_row(params, b, t, 0)
+    for i in range(trees.count[b, t]):
+        d = float(0.0)
+        for j in range(dof):
+            x = trees.nodes[base + i, j] - trees.work[target_row, j]
+            d += x * x
+        if d < best:
+            best = d
+            best_row = base + i
+    return best_row
+
+
+@wp.func
+def add_node(params: PlannerParams, trees: TreeArrays, b: int, t: int, src_row: int, parent_row: int,
+             value: float, dof: int) -> int:
+    """Append work[src_row] to tree t; returns its row, or -1 when the tree is full."""
+    n = trees.count[b, t]
+    if n >= params.max_nodes:
+        return -1
+    row = tree_row(params, b, t, n)
+    for j in range(dof):
+        trees.nodes[row, j] = trees.work[src_row, j]
+    trees.parent[row] = parent_row
+    trees.node_value[row] = value
+    trees.count[b, t] = n + 1
+    return row
+
+
+@wp.func
+def steer(trees: TreeArrays, from_row: int, to_row: int, out_row: int, max_len: float, dof: int) -> float:
+    """work[out_row] = the point at most max_len from nodes[from_row] towards work[to_row]."""
+    d = float(0.0)
+    for j in range(dof):
+        x = trees.work[to_row, j] - trees.nodes[from_row, j]
+        d += x * x
+    d = wp.sqrt(d)
+    t = float(1.0)
+    if d > max_len:
+        t = max_len / d
+    for j in range(dof):
+        trees.work[out_row, j] = trees.nodes[from_row, j] + t * (trees.work[to_row, j] - trees.nodes[from_row, j])
+    return d
+
+
+@wp.func
+def edge_steps(d: float, resolution: float) -> int:
+    return wp.max(int(wp.ceil(d / resolution)), 1)
+
+
+@wp.kernel
+def rrt_connect_kernel(
+    # Model
+    robot: RobotArrays,
+    env: EnvArrays,
+    sampler: SamplerArrays,
+    params: PlannerParams,
+    # In
+    env_in: wp.array(dtype=wp.int32),
+    iterations: int,
+    # In/Out (persist between launches)
+    trees: TreeArrays,
+    rng_state: wp.array(dtype=wp.uint32),
+    status: wp.array(dtype=wp.int32),
+    connection: wp.array2d(dtype=wp.int32),
+    stats: wp.array2d(dtype=wp.int32),
+    checks: wp.array(dtype=wp.int32),
+):
+    b = wp.tid()
+    if status[b] != STATUS_RUNNING:
+        return
+    e = env_in[b]
+    dof = robot.dof
+    sample_row = 3 * b
+    cand_row = 3 * b + 1
+    edge_row = 3 * b + 2
+    for _ in range(iterations):
+        it = stats[b, STAT_ITERATIONS]
+        stats[b, STAT_ITERATIONS] = it + 1
+        ta = it % 2
+        if params.balance != 0:
+            ta = wp.where(trees.count[b, 0] > trees.count[b, 1], 1, 0)
+        tb = 1 - ta
+        # Sample, then grow tree ta one step towards the sample.
+        if sample_state(sampler, robot, e, rng_state, b, trees.work, sample_row):
+            stats[b, STAT_MIXTURE] = stats[b, STAT_MIXTURE] + 1
+        else:
+            stats[b, STAT_UNIFORM] = stats[b, STAT_UNIFORM] + 1
+        near = nearest_node(params, trees, b, ta, sample_row, dof)
+        d = steer(trees, near, sample_row, cand_row, params.range, dof)
+        if params.dynamic_domain != 0 and d > trees.node_value[near]:
+            continue
+        step = wp.min(d, params.range)
+        if not segment_free(robot, env, e, trees.nodes, near, trees.work, cand_row, edge_steps(step, params.resolution),
+                            False, trees.work, edge_row, trees.link_pose, trees.sphere_world, b, checks, b):
+            if params.dynamic_domain != 0:
+                r = trees.node_value[near]
+                if r >= 1.0e30:
+                    trees.node_value[near] = params.dd_radius
+                else:
+                    trees.node_value[near] = wp.max(r * (1.0 - params.dd_alpha), params.dd_min_radius)
+            continue
+        if params.dynamic_domain != 0 and trees.node_value[near] < 1.0e30:
+            trees.node_value[near] = trees.node_value[near] * (1.0 + params.dd_alpha)
+        new_row = add_node(params, trees, b, ta, cand_row, near, 1.0e30, dof)
+        if new_row < 0:
+            status[b] = STATUS_FULL
+            break
+        # Connect: grow tree tb towards the new node until it is reached or blocked.
+        for j in range(dof):
+            trees.work[sample_row, j] = trees.nodes[new_row, j]
+        other = nearest_node(params, trees, b, tb, sample_row, dof)
+        while True:
+            d = steer(trees, other, sample_row, cand_row, params.range, dof)
+            reached = d <= params.range
+            if not segment_free(robot, env, e, trees.nodes, other, trees.work, cand_row,
+                                edge_steps(wp.min(d, params.range), params.resolution), False,
+                                trees.work, edge_row, trees.link_pose, trees.sphere_world, b, checks, b):
+                break
+            if reached:
+                status[b] = STATUS_SOLVED
+                connection[b, ta] = new_row
+                connection[b, tb] = other
+                break
+            grown = add_node(params, trees, b, tb, cand_row, other, 1.0e30, dof)
+            if grown < 0:
+                status[b] = STATUS_FULL
+                break
+            other = grown
+        if status[b] != STATUS_RUNNING:
+            break
+
+
+@wp.func
+def count_neighbors_and_update(params: PlannerParams, trees: TreeArrays, b: int, t: int, row: int, dof: int) -> float:
+    """BiEST density bookkeeping (OMPL's addMotion): neighbours within range gain one neighbour."""
+    base = tree_row(params, b, t, 0)
+    n = int(0)
+    delta = float(0.0)
+    for i in range(trees.count[b, t]):
+        r = base + i
+        if r != row and dist_rows(trees.nodes, r, trees.nodes, row, dof) <= params.neighbor_range:
+            n += 1
+            old = trees.node_value[r]
+            trees.node_value[r] = old + 1.0
+            delta += 1.0 / (old + 2.0) - 1.0 / (old + 1.0)
+    trees.node_value[row] = float(n)
+    return delta + 1.0 / (float(n) + 1.0)
+
+
+@wp.kernel
+def biest_kernel(
+    # Model
+    robot: RobotArrays,
+    env: EnvArrays,
+    sampler: SamplerArrays,
+    params: PlannerParams,
+    # In
+    env_in: wp.array(dtype=wp.int32),
+    iterations: int,
+    # In/Out (persist between launches)
+    trees: TreeArrays,
+    rng_state: wp.array(dtype=wp.uint32),
+    status: wp.array(dtype=wp.int32),
+    connection: wp.array2d(dtype=wp.int32),
+    stats: wp.array2d(dtype=wp.int32),
+    checks: wp.array(dtype=wp.int32),
+):
+    """Bidirectional EST as OMPL's BiEST: density-weighted node choice, expansion within range."""
+    b = wp.tid()
+    if status[b] != STATUS_RUNNING:
+        return
+    e = env_in[b]
+    dof = robot.dof
+    sample_row = 3 * b
+    cand_row = 3 * b + 1
+    edge_row = 3 * b + 2
+    for _ in range(iterations):
+        it = stats[b, STAT_ITERATIONS]
+        stats[b, STAT_ITERATIONS] = it + 1
+        ta = it % 2
+        tb = 1 - ta
+        # Choose a node with probability proportional to 1 / (1 + neighbours).
+        u = uniform01(rng_state, b) * trees.weight_sum[b, ta]
+        base = tree_row(params, b, ta, 0)
+        n = trees.count[b, ta]
+        chosen = base + n - 1
+        acc = float(0.0)
+        for i in range(n):
+            acc += 1.0 / (trees.node_value[base + i] + 1.0)
+            if acc >= u:
+                chosen = base + i
+                break
+        for j in range(dof):
+            trees.work[sample_row, j] = trees.nodes[chosen, j]
+        if sample_near(sampler, robot, e, rng_state, b, trees.work, sample_row, params.range, cand_row):
+            stats[b, STAT_MIXTURE] = stats[b, STAT_MIXTURE] + 1
+        else:
+            stats[b, STAT_UNIFORM] = stats[b, STAT_UNIFORM] + 1
+        d = dist_rows(trees.nodes, chosen, trees.work, cand_row, dof)
+        if not segment_free(robot, env, e, trees.nodes, chosen, trees.work, cand_row, edge_steps(d, params.resolution),
+                            False, trees.work, edge_row, trees.link_pose, trees.sphere_world, b, checks, b):
+            continue
+        new_row = add_node(params, trees, b, ta, cand_row, chosen, 0.0, dof)
+        if new_row < 0:
+            status[b] = STATUS_FULL
+            break
+        trees.weight_sum[b, ta] = trees.weight_sum[b, ta] + count_neighbors_and_update(params, trees, b, ta, new_row, dof)
+        # Try to connect to the other tree's nodes within the neighbour range, nearest first.
+        for j in range(dof):
+            trees.work[sample_row, j] = trees.nodes[new_row, j]
+        base_b = tree_row(params, b, tb, 0)
+        tried = int(0)
+        last = float(-1.0)
+        while status[b] == STATUS_RUNNING and tried < trees.count[b, tb]:
+            # next-nearest node beyond distance `last` (selection without a sorted list)
+            best = float(1.0e30)
+            best_row = int(-1)
+            for i in range(trees.count[b, tb]):
+                dd = dist_rows(trees.nodes, base_b + i, trees.nodes, new_row, dof)
+                if dd > last and dd < best:
+                    best = dd
+                    best_row = base_b + i
+            if best_row < 0 or best > params.neighbor_range:
+                break
+            tried += 1
+            last = best
+            if segment_free(robot, env, e, trees.nodes, new_row, trees.nodes, best_row,
+                            edge_steps(best, params.resolution), False, trees.work, edge_row, trees.link_pose, trees.sphere_world, b,
+                            checks, b):
+                status[b] = STATUS_SOLVED
+                connection[b, ta] = new_row
+                connection[b, tb] = best_row
+        if status[b] != STATUS_RUNNING:
+            break
