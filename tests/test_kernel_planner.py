@@ -1,0 +1,139 @@
+"""The Warp kernel planners: building blocks against numpy, and whole plans re-validated densely."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import warp as wp
+
+from firewarp.collision import Checker
+from firewarp.datasets.mbm import list_problems, load_problem
+from firewarp.kernels import planners
+from firewarp.planning.kernel_planner import Algorithm, KernelPlanner, KernelPlannerConfig
+from firewarp.planning.samplers import Sampler
+from firewarp.planning.status import PlanStatus
+from firewarp.planning.validate import validate_path
+from firewarp.robot import RobotModel
+
+from toy import boxed_in, toy_robot, wall_with_gap
+
+
+@wp.kernel
+def nearest_and_steer_kernel(params: planners.PlannerParams, trees: planners.TreeArrays, max_len: float,
+                             nearest_out: wp.array(dtype=wp.int32), dist_out: wp.array(dtype=float)):
+    b = wp.tid()
+    near = planners.nearest_node(params, trees, b, 0, 3 * b, 8)
+    nearest_out[b] = near
+    dist_out[b] = planners.steer(trees, near, 3 * b, 3 * b + 1, max_len, 8)
+
+
+def test_nearest_neighbour_and_steering_match_numpy():
+    rng = np.random.default_rng(0)
+    batch, n, dof, max_len = 5, 50, 8, 0.7
+    params = planners.PlannerParams()
+    params.max_nodes = n
+    nodes = rng.normal(size=(2 * batch * n, dof)).astype(np.float32)
+    work = rng.normal(size=(3 * batch, dof)).astype(np.float32)
+    counts = rng.integers(1, n, size=(batch, 2)).astype(np.int32)
+    trees = planners.TreeArrays()
+    trees.nodes = wp.array(nodes, dtype=float)
+    trees.work = wp.array(work, dtype=float)
+    trees.count = wp.array(counts, dtype=wp.int32)
+    nearest = wp.zeros(batch, dtype=wp.int32)
+    dist = wp.zeros(batch, dtype=float)
+    wp.launch(nearest_and_steer_kernel, dim=batch, inputs=[params, trees, max_len, nearest, dist])
+    out = trees.work.numpy()
+    for b in range(batch):
+        rows = np.arange(2 * b * n, 2 * b * n + counts[b, 0])
+        d = np.linalg.norm(nodes[rows] - work[3 * b], axis=1)
+        expected = rows[np.argmin(d)]
+        assert nearest.numpy()[b] == expected
+        assert dist.numpy()[b] == pytest.approx(d.min(), rel=1e-5)
+        step = work[3 * b] - nodes[expected]
+        target = nodes[expected] + step * min(1.0, max_len / np.linalg.norm(step))
+        np.testing.assert_allclose(out[3 * b + 1], target, rtol=1e-5, atol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def toy(tmp_path_factory):
+    return toy_robot(tmp_path_factory.mktemp("toy"))
+
+
+def test_edge_checks_match_dense_state_checks(toy):
+    checker = Checker(toy, wall_with_gap(0.2))
+    rng = np.random.default_rng(3)
+    a, b = toy.sample_uniform(300, rng), toy.sample_uniform(300, rng)
+    steps = checker.edge_steps(a, b)
+    dense = np.array([checker.valid_states(a[i] + np.linspace(0, 1, steps[i] + 1)[:, None] * (b[i] - a[i])).all()
+                      for i in range(len(a))])
+    assert 0.1 < dense.mean() < 0.9  # both outcomes occur
+    np.testing.assert_array_equal(checker.valid_edges(a, b), dense)
+
+
+def _median_plan_time(checker, sampler, start, goal, seeds=20):
+    times = []
+    for seed in range(seeds):
+        result = KernelPlanner(checker, sampler, KernelPlannerConfig(seed=seed, simplify=False)).solve(
+            start, goal, time_limit=10)
+        assert result.status is PlanStatus.EXACT_SOLUTION
+        assert validate_path(result.path, start, goal, checker, checker.robot).valid
+        times.append(result.time_s)
+    return float(np.median(times))
+
+
+def test_gmm_in_narrow_passage_beats_uniform(toy):
+    checker = Checker(toy, wall_with_gap(0.045))  # 5 mm of free width for a 2 cm sphere
+    start, goal = np.array([-0.8, -0.8]), np.array([0.8, -0.8])
+    uniform = _median_plan_time(checker, Sampler.uniform(2), start, goal)
+    gmm = _median_plan_time(checker, Sampler.gmm([[0.0, 0.5]], sigma2=0.001), start, goal)
+    assert gmm * 5 <= uniform, f"GMM median {gmm * 1e3:.1f} ms vs uniform {uniform * 1e3:.1f} ms"
+
+
+@pytest.mark.parametrize("algorithm", list(Algorithm))
+def test_time_limit_is_honoured(toy, algorithm):
+    checker = Checker(toy, boxed_in(center=(0.6, 0.0)))
+    planner = KernelPlanner(checker, config=KernelPlannerConfig(algorithm=algorithm)).setup()
+    t0 = time.perf_counter()
+    result = planner.solve([-0.8, -0.8], [0.6, 0.0], time_limit=0.5)
+    assert result.status is PlanStatus.TIMEOUT
+    assert time.perf_counter() - t0 < 0.6
+
+
+def test_invalid_endpoints_are_reported_not_planned(toy):
+    checker = Checker(toy, wall_with_gap(0.2))
+    planner = KernelPlanner(checker)
+    bad = planner.solve([0.0, -0.5], [0.8, 0.8], time_limit=1)
+    assert bad.status is PlanStatus.INVALID_START and "body-wall_low" in bad.reason
+    assert planner.solve([-0.8, 0.8], [0.0, -0.5], time_limit=1).status is PlanStatus.INVALID_GOAL
+    limit = planner.solve([-0.8, 0.8], [0.8, 1.5], time_limit=1)
+    assert limit.status is PlanStatus.INVALID_GOAL and "y" in limit.reason[0]
+
+
+@pytest.mark.parametrize("algorithm", list(Algorithm))
+def test_toy_plans_are_valid_and_counted(toy, algorithm):
+    checker = Checker(toy, wall_with_gap(0.1))
+    config = KernelPlannerConfig(algorithm=algorithm, instances=3, seed=5)
+    result = KernelPlanner(checker, Sampler.gmm([[0.0, 0.5]], sigma2=0.01), config).solve(
+        [-0.8, -0.8], [0.8, -0.8], time_limit=5)
+    assert result.status is PlanStatus.EXACT_SOLUTION
+    assert validate_path(result.path, [-0.8, -0.8], [0.8, -0.8], checker, toy).valid
+    stats = result.stats
+    assert stats["iterations"] > 0 and stats["checks"] > 0
+    assert stats["mixture_samples"] > 0 and stats["uniform_samples"] > 0
+
+
+@pytest.mark.parametrize("algorithm,set_name", [(Algorithm.RRT_CONNECT, "bookshelf_small"),
+                                                (Algorithm.BIEST, "table_under_pick")])
+def test_mbm_problems_solve_and_revalidate(shared_data, algorithm, set_name):
+    robot = RobotModel.fetch()
+    files = list_problems(shared_data / "mbm" / "problems" / set_name)[:3]
+    config = KernelPlannerConfig(algorithm=algorithm, range=1.0, dynamic_domain=algorithm is Algorithm.RRT_CONNECT,
+                                 balance=algorithm is Algorithm.RRT_CONNECT)
+    for f in files:
+        problem = load_problem(f, robot)
+        checker = Checker(robot, problem.scene)
+        result = KernelPlanner(checker, config=config).solve(problem.start, problem.goal, time_limit=20)
+        assert result.status is PlanStatus.EXACT_SOLUTION, (f.id, result.reason)
+        assert validate_path(result.path, problem.start, problem.goal, checker, robot).valid
