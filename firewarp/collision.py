@@ -225,17 +225,43 @@ class Checker:
         columns = self.robot.num_spheres + len(self.robot.link_names)
         return self._scratch_array("sphere_world", (batch, columns), self.wp.vec3)
 
+    def _recorded(self, name: str, kernel, batch: int, columns: dict[str, tuple], params):
+        """A recorded launch over preallocated arrays (capacity >= batch), re-used across calls.
+
+        Packing a launch's struct arguments costs more than checking a few states, so small
+        queries (OMPL's one state or one edge at a time) re-launch a recorded command instead.
+        `params(io, capacity)` lists the kernel's arguments. Returns (launch, {column: array}).
+        """
+        cached = self._scratch.get(("launch", name))
+        if cached is None or cached[2] < batch:
+            capacity = 1 << max(0, int(batch - 1).bit_length())
+            io = {key: self.wp.zeros((capacity,) + shape, dtype=dtype, device=self.device)
+                  for key, (shape, dtype) in columns.items()}
+            launch = self.wp.launch(kernel, dim=capacity, inputs=params(io, capacity), device=self.device,
+                                    record_cmd=True)
+            cached = self._scratch[("launch", name)] = (launch, io, capacity)
+        return cached[0], cached[1]
+
+    def _fill(self, array, values: np.ndarray) -> None:
+        if self.device == "cpu":
+            array.numpy()[: len(values)] = values  # zero-copy view of host memory
+        else:
+            self.wp.copy(array, self.wp.array(values, dtype=array.dtype, device=self.device), count=values.size)
+
     def valid_states(self, q) -> np.ndarray:
         """bool (B,): inside the joint limits, free of self- and environment collision."""
-        wp, q = self.wp, self._batch(q)
+        q = self._batch(q)
         if self.static_collisions or len(q) == 0:
             return np.zeros(len(q), bool)
-        out = wp.empty(len(q), dtype=wp.int32, device=self.device)
-        wp.launch(self._collide.valid_states_kernel, dim=len(q),
-                  inputs=[self._robot_arrays, self._env_arrays, wp.array(q, dtype=float, device=self.device),
-                          self._link_pose_scratch(len(q)), self._sphere_scratch(len(q))],
-                  outputs=[out], device=self.device)
-        return out.numpy().astype(bool)
+        launch, io = self._recorded(
+            "states", self._collide.valid_states_kernel, len(q),
+            {"q": ((self.robot.dof,), float), "out": ((), self.wp.int32)},
+            lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], self._link_pose_scratch(n),
+                           self._sphere_scratch(n), io["out"]])
+        self._fill(io["q"], q)
+        launch.set_dim(len(q))
+        launch.launch()
+        return io["out"].numpy()[: len(q)].astype(bool)
 
     def edge_steps(self, a: np.ndarray, b: np.ndarray, resolution: float | None = None) -> np.ndarray:
         resolution = resolution or self.config.edge_resolution
@@ -243,21 +269,25 @@ class Checker:
 
     def valid_edges(self, a, b, resolution: float | None = None) -> np.ndarray:
         """bool (B,): every configuration at `resolution` spacing along each straight edge is valid."""
-        wp, a, b = self.wp, self._batch(a), self._batch(b)
+        a, b = self._batch(a), self._batch(b)
         if a.shape != b.shape:
             raise ValueError(f"edge endpoints differ in shape: {a.shape} vs {b.shape}")
         if self.static_collisions or len(a) == 0:
             return np.zeros(len(a), bool)
-        steps = self.edge_steps(a.astype(np.float64), b.astype(np.float64), resolution)
-        out = wp.empty(len(a), dtype=wp.int32, device=self.device)
-        wp.launch(self._collide.valid_edges_kernel, dim=len(a),
-                  inputs=[self._robot_arrays, self._env_arrays,
-                          wp.array(a, dtype=float, device=self.device), wp.array(b, dtype=float, device=self.device),
-                          wp.array(steps, dtype=wp.int32, device=self.device),
-                          self._scratch_array("edge_q", (len(a), self.robot.dof), float),
-                          self._link_pose_scratch(len(a)), self._sphere_scratch(len(a))],
-                  outputs=[wp.zeros(len(a), dtype=wp.int32, device=self.device), out], device=self.device)
-        return out.numpy().astype(bool)
+        wp, dof = self.wp, self.robot.dof
+        launch, io = self._recorded(
+            "edges", self._collide.valid_edges_kernel, len(a),
+            {"a": ((dof,), float), "b": ((dof,), float), "steps": ((), wp.int32),
+             "checks": ((), wp.int32), "out": ((), wp.int32)},
+            lambda io, n: [self._robot_arrays, self._env_arrays, io["a"], io["b"], io["steps"],
+                           self._scratch_array("edge_q", (n, dof), float), self._link_pose_scratch(n),
+                           self._sphere_scratch(n), io["checks"], io["out"]])
+        self._fill(io["a"], a)
+        self._fill(io["b"], b)
+        self._fill(io["steps"], self.edge_steps(a.astype(np.float64), b.astype(np.float64), resolution))
+        launch.set_dim(len(a))
+        launch.launch()
+        return io["out"].numpy()[: len(a)].astype(bool)
 
     def _sphere_report(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         wp = self.wp

@@ -1,0 +1,75 @@
+"""Collision-checking throughput: configurations/s per batch size and edges/s, per device and backend.
+
+    python scripts/bench_collision.py [--problems DIR] [--devices cpu,cuda] [--repeat 5]
+
+Uses the first scene of an MBM set when one is given (default: ../shared/data/mbm/problems/
+bookshelf_small if present), else the bundled demo shelf. Every row is measured in this run.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+import numpy as np
+
+from firewarp.collision import Checker
+from firewarp.device import init_warp
+from firewarp.robot import RobotModel
+from firewarp.scene import Scene
+
+DEFAULT_SET = Path(__file__).resolve().parents[2] / "shared" / "data" / "mbm" / "problems" / "bookshelf_small"
+DEMO_SCENE = Path(__file__).resolve().parents[1] / "assets" / "scenes" / "demo" / "scene0001.yaml"
+BATCHES = (1, 64, 1024, 16384)
+
+
+def _best_of(repeat: int, fn) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+@click.command()
+@click.option("--problems", type=click.Path(path_type=Path), default=DEFAULT_SET, show_default=True)
+@click.option("--devices", default="cpu,cuda", show_default=True, help="comma-separated; missing ones are skipped")
+@click.option("--repeat", default=5, show_default=True)
+@click.option("--edges", "num_edges", default=1024, show_default=True)
+def main(problems: Path, devices: str, repeat: int, num_edges: int) -> None:
+    wp = init_warp()
+    robot = RobotModel.fetch()
+    scene_file = problems / "scene0001.yaml" if problems.is_dir() else DEMO_SCENE
+    scene = Scene.from_mbm_yaml(scene_file)
+    rng = np.random.default_rng(0)
+    q = robot.sample_uniform(max(BATCHES), rng)
+    a, b = robot.sample_uniform(num_edges, rng), robot.sample_uniform(num_edges, rng)
+    # Edges of planner-like length (range 1.0) from valid configurations.
+    b = a + (b - a) / np.linalg.norm(b - a, axis=1, keepdims=True)
+    b = np.clip(b, robot.lower, robot.upper)
+    click.echo(f"scene: {scene_file} ({len(scene.primitives)} primitives), {robot.num_spheres} spheres, "
+               f"{len(robot.self_pairs)} self sphere pairs")
+    header = f"{'device':8} {'backend':10} " + " ".join(f"{'B=' + str(n):>12}" for n in BATCHES) + f" {'edges/s':>12} {'cfg/edge':>9}"
+    click.echo("configurations per second (best of %d)" % repeat)
+    click.echo(header)
+    for device in devices.split(","):
+        if device.startswith("cuda") and not wp.is_cuda_available():
+            click.echo(f"{device:8} (no CUDA device: skipped)")
+            continue
+        for backend in ("primitives", "voxels"):
+            checker = Checker(robot, scene, backend=backend, device=device)
+            rates = []
+            for n in BATCHES:
+                checker.valid_states(q[:n])  # warm-up (allocations)
+                rates.append(n / _best_of(repeat, lambda: checker.valid_states(q[:n])))
+            checker.valid_edges(a, b)
+            edge_rate = num_edges / _best_of(repeat, lambda: checker.valid_edges(a, b))
+            steps = checker.edge_steps(a, b).mean() + 1
+            click.echo(f"{device:8} {backend:10} " + " ".join(f"{r:12.3g}" for r in rates)
+                       + f" {edge_rate:12.3g} {steps:9.1f}")
+
+
+if __name__ == "__main__":
+    main()
