@@ -267,8 +267,16 @@ class Checker:
         resolution = resolution or self.config.edge_resolution
         return np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=-1) / resolution)).astype(np.int32)
 
-    def valid_edges(self, a, b, resolution: float | None = None) -> np.ndarray:
-        """bool (B,): every configuration at `resolution` spacing along each straight edge is valid."""
+    def workspace_steps(self, a: np.ndarray, b: np.ndarray, max_motion: float = 0.01) -> np.ndarray:
+        """Steps such that no sphere centre moves more than `max_motion` (m) between checks."""
+        motion = np.abs(np.asarray(b, np.float64) - np.asarray(a, np.float64)) @ self.robot.lever_arms()
+        return np.maximum(1, np.ceil(motion / max_motion)).astype(np.int32)
+
+    def valid_edges(self, a, b, resolution: float | None = None, steps: np.ndarray | None = None) -> np.ndarray:
+        """bool (B,): every configuration at `resolution` spacing along each straight edge is valid.
+
+        `steps` (B,) overrides the spacing: edge i is checked at steps[i] + 1 configurations.
+        """
         a, b = self._batch(a), self._batch(b)
         if a.shape != b.shape:
             raise ValueError(f"edge endpoints differ in shape: {a.shape} vs {b.shape}")
@@ -284,7 +292,9 @@ class Checker:
                            self._sphere_scratch(n), io["checks"], io["out"]])
         self._fill(io["a"], a)
         self._fill(io["b"], b)
-        self._fill(io["steps"], self.edge_steps(a.astype(np.float64), b.astype(np.float64), resolution))
+        if steps is None:
+            steps = self.edge_steps(a.astype(np.float64), b.astype(np.float64), resolution)
+        self._fill(io["steps"], np.asarray(steps, np.int32))
         launch.set_dim(len(a))
         launch.launch()
         return io["out"].numpy()[: len(a)].astype(bool)

@@ -18,7 +18,6 @@ def init_warp():
         wp.config.enable_backward = False
         wp.config.log_level = 30  # warnings and errors only (logging.WARNING)
         wp.config.cache_kernels = True
-        wp.config.kernel_cache_dir = os.environ["WARP_CACHE_PATH"]
         wp.init()
         _initialised = True
     return wp

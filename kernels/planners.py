@@ -19,18 +19,13 @@ wp.set_module_options({"enable_backward": False})
 STATUS_RUNNING = wp.constant(0)
 STATUS_SOLVED = wp.constant(1)
 STATUS_FULL = wp.constant(2)
+STATUS_STOPPED = wp.constant(3)  # set by the host: another instance solved the same problem
 
 # Columns of the per-instance statistics table.
 STAT_ITERATIONS = wp.constant(0)
 STAT_MIXTURE = wp.constant(1)
 STAT_UNIFORM = wp.constant(2)
 NUM_STATS = 3  # collision checks are counted in their own array (`checks`)
-
-
-@wp.kernel
-def seed_rng_kernel(seed_in: wp.array(dtype=wp.int32), rng_out: wp.array(dtype=wp.uint32)):
-    b = wp.tid()
-    rng_out[b] = wp.rand_init(seed_in[b])
 
 
 @wp.struct
@@ -312,3 +307,39 @@ def biest_kernel(
                 connection[b, tb] = best_row
         if status[b] != STATUS_RUNNING:
             break
+
+
+@wp.kernel
+def reset_trees_kernel(
+    # Model
+    params: PlannerParams,
+    # In
+    start_in: wp.array2d(dtype=float),
+    goal_in: wp.array2d(dtype=float),
+    seed_in: wp.array(dtype=wp.int32),
+    root_value: float,
+    # Out
+    trees: TreeArrays,
+    rng_state: wp.array(dtype=wp.uint32),
+    status: wp.array(dtype=wp.int32),
+    stats: wp.array2d(dtype=wp.int32),
+    checks: wp.array(dtype=wp.int32),
+):
+    """Instance b: tree 0 = {start_in[b]}, tree 1 = {goal_in[b]}, fresh random state and counters."""
+    b = wp.tid()
+    for t in range(2):
+        row = tree_row(params, b, t, 0)
+        for j in range(start_in.shape[1]):
+            if t == 0:
+                trees.nodes[row, j] = start_in[b, j]
+            else:
+                trees.nodes[row, j] = goal_in[b, j]
+        trees.parent[row] = -1
+        trees.node_value[row] = root_value
+        trees.count[b, t] = 1
+        trees.weight_sum[b, t] = 1.0
+    rng_state[b] = wp.rand_init(seed_in[b])
+    status[b] = STATUS_RUNNING
+    for k in range(stats.shape[1]):
+        stats[b, k] = 0
+    checks[b] = 0

@@ -11,7 +11,7 @@ import warp as wp
 from firewarp.collision import Checker
 from firewarp.datasets.mbm import list_problems, load_problem
 from firewarp.kernels import planners
-from firewarp.planning.kernel_planner import Algorithm, KernelPlanner, KernelPlannerConfig
+from firewarp.planning.kernel_planner import Algorithm, KernelPlanner, KernelPlannerConfig, plan_batch
 from firewarp.planning.samplers import Sampler
 from firewarp.planning.status import PlanStatus
 from firewarp.planning.validate import validate_path
@@ -137,3 +137,15 @@ def test_mbm_problems_solve_and_revalidate(shared_data, algorithm, set_name):
         result = KernelPlanner(checker, config=config).solve(problem.start, problem.goal, time_limit=20)
         assert result.status is PlanStatus.EXACT_SOLUTION, (f.id, result.reason)
         assert validate_path(result.path, problem.start, problem.goal, checker, robot).valid
+
+
+def test_batched_planning_solves_every_problem(toy):
+    checkers = [Checker(toy, wall_with_gap(gap)) for gap in (0.1, 0.15, 0.2)]
+    starts = [[-0.8, -0.8], [-0.8, 0.9], [-0.5, -0.2]]
+    goals = [[0.8, -0.8], [0.7, 0.9], [0.9, 0.0]]
+    config = KernelPlannerConfig(instances=2, seed=1)
+    results, timing = plan_batch(toy, checkers, starts, goals, config=config, time_limit=10)
+    assert timing["search_s"] <= timing["total_s"]
+    for checker, result, s, g in zip(checkers, results, starts, goals):
+        assert result.status is PlanStatus.EXACT_SOLUTION
+        assert validate_path(result.path, s, g, checker, toy).valid

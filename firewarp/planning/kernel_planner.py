@@ -16,10 +16,11 @@ from typing import Callable
 
 import numpy as np
 
-from ..collision import Checker
+from ..collision import Checker, upload_environments
 from ..robot import JointLimitError, RobotModel
 from .samplers import Sampler, upload_samplers
 from .status import PlanResult, PlanStatus
+from .validate import DEFAULT_MAX_STEP as DENSE_MAX_MOTION
 from .validate import validate_path
 
 
@@ -62,21 +63,132 @@ def default_range(robot: RobotModel) -> float:
     return SELF_CONFIG_RANGE_FRACTION * float(np.linalg.norm(robot.upper - robot.lower))
 
 
-@dataclass
-class _Trees:
-    nodes: object
-    parent: object
-    node_value: object
-    count: object
-    weight_sum: object
-    work: object
-    link_pose: object
-    sphere_world: object
-    rng: object
-    status: object
-    connection: object
-    stats: object
-    checks: object
+class _Engine:
+    """Kernel arrays for B = P x instances planner instances over P environments (problems)."""
+
+    def __init__(self, planners, robot: RobotModel, config: KernelPlannerConfig, range_: float,
+                 robot_arrays, env_arrays, sampler_arrays, problems: int, device: str):
+        import warp as wp
+
+        self.wp, self.planners, self.config, self.device = wp, planners, config, device
+        self.robot_arrays, self.env_arrays, self.sampler_arrays = robot_arrays, env_arrays, sampler_arrays
+        self.problems, dof = problems, robot.dof
+        self.batch = b = problems * config.instances
+        rows = 2 * b * config.max_nodes
+        self.params = p = planners.PlannerParams()
+        p.range, p.resolution, p.max_nodes = range_, config.resolution, config.max_nodes
+        p.dynamic_domain, p.balance = int(config.dynamic_domain), int(config.balance)
+        p.dd_radius, p.dd_alpha, p.dd_min_radius = config.dd_radius, config.dd_alpha, config.dd_min_radius
+        p.neighbor_range = config.neighbor_fraction * range_
+        zeros = lambda shape, dtype=float: wp.zeros(shape, dtype=dtype, device=device)  # noqa: E731
+        self.trees = t = planners.TreeArrays()
+        t.nodes, t.parent, t.node_value = zeros((rows, dof)), zeros(rows, wp.int32), zeros(rows)
+        t.count, t.weight_sum = zeros((b, 2), wp.int32), zeros((b, 2))
+        t.work = zeros((3 * b, dof))
+        t.link_pose = zeros((b, len(robot.link_names)), wp.transform)
+        t.sphere_world = zeros((b, robot.num_spheres + len(robot.link_names)), wp.vec3)
+        self.rng, self.status = zeros(b, wp.uint32), zeros(b, wp.int32)
+        self.connection = zeros((b, 2), wp.int32)
+        self.stats, self.checks = zeros((b, planners.NUM_STATS), wp.int32), zeros(b, wp.int32)
+        self.env_index = wp.array(np.repeat(np.arange(problems), config.instances).astype(np.int32),
+                                  dtype=wp.int32, device=device)
+        self.chunk = 32
+        wp.load_module(planners, device=device)
+
+    def reset(self, starts: np.ndarray, goals: np.ndarray, seeds: np.ndarray) -> None:
+        wp, n = self.wp, self.config.instances
+        root = 1.0e30 if self.config.algorithm is Algorithm.RRT_CONNECT else 0.0
+        arr = lambda x, dtype=float: wp.array(np.repeat(x, n, axis=0), dtype=dtype, device=self.device)  # noqa: E731
+        wp.launch(self.planners.reset_trees_kernel, dim=self.batch,
+                  inputs=[self.params, arr(starts.astype(np.float32)), arr(goals.astype(np.float32)),
+                          wp.array(seeds.astype(np.int32), dtype=wp.int32, device=self.device), root],
+                  outputs=[self.trees, self.rng, self.status, self.stats, self.checks], device=self.device)
+
+    def run(self, stop: Callable[[], bool], active: np.ndarray) -> np.ndarray:
+        """Launch chunks until every active problem has a solved instance, trees fill, or stop().
+
+        Returns, per problem, the index of its solving instance or -1.
+        """
+        wp, cfg, P = self.wp, self.config, self.planners
+        kernel = P.rrt_connect_kernel if cfg.algorithm is Algorithm.RRT_CONNECT else P.biest_kernel
+        winner = np.full(self.problems, -1)
+        status = self.status.numpy()
+        stopped = np.repeat(~active, cfg.instances)
+        status[stopped] = P.STATUS_STOPPED
+        self.status.assign(status)
+        while not stop():
+            t_launch = time.perf_counter()
+            wp.launch(kernel, dim=self.batch,
+                      inputs=[self.robot_arrays, self.env_arrays, self.sampler_arrays, self.params, self.env_index,
+                              int(self.chunk), self.trees, self.rng, self.status, self.connection, self.stats,
+                              self.checks], device=self.device)
+            status = self.status.numpy()  # synchronises
+            elapsed = time.perf_counter() - t_launch
+            # Adapt the chunk so that one launch takes about chunk_seconds.
+            self.chunk = int(np.clip(self.chunk * cfg.chunk_seconds / max(elapsed, 1e-6), 4, 1 << 16))
+            per_problem = status.reshape(self.problems, cfg.instances)
+            newly = (winner < 0) & active & (per_problem == P.STATUS_SOLVED).any(axis=1)
+            if newly.any():
+                winner[newly] = np.argmax(per_problem[newly] == P.STATUS_SOLVED, axis=1)
+                per_problem[newly] = np.where(per_problem[newly] == P.STATUS_RUNNING, P.STATUS_STOPPED,
+                                              per_problem[newly])
+                self.status.assign(per_problem.reshape(-1))
+            if not (per_problem == P.STATUS_RUNNING).any():
+                break
+        return winner
+
+    def path(self, problem: int, instance: int) -> np.ndarray:
+        b, n = problem * self.config.instances + instance, self.config.max_nodes
+        nodes, parent = self.trees.nodes.numpy(), self.trees.parent.numpy()
+        ends = self.connection.numpy()[b]
+        halves = []
+        for tree in (0, 1):
+            row, chain = int(ends[tree]), []
+            while row >= 0:
+                chain.append(nodes[row].astype(np.float64))
+                row = int(parent[row])
+            halves.append(chain)
+        assert (2 * b) * n <= ends[0] < (2 * b + 1) * n, "connection row outside the instance's start tree"
+        return np.array(halves[0][::-1] + halves[1])
+
+    def problem_stats(self, problem: int) -> dict:
+        rows = slice(problem * self.config.instances, (problem + 1) * self.config.instances)
+        s, P = self.stats.numpy()[rows].sum(0), self.planners
+        return {"iterations": int(s[P.STAT_ITERATIONS]), "mixture_samples": int(s[P.STAT_MIXTURE]),
+                "uniform_samples": int(s[P.STAT_UNIFORM]), "checks": int(self.checks.numpy()[rows].sum()),
+                "tree_sizes": self.trees.count.numpy()[rows].sum(0).tolist()}
+
+
+def _accumulate(stats: dict, new: dict) -> None:
+    for key in ("iterations", "mixture_samples", "uniform_samples", "checks"):
+        stats[key] = stats.get(key, 0) + new[key]
+    stats["tree_sizes"] = new["tree_sizes"]
+
+
+def _endpoint_failure(robot: RobotModel, checker: Checker, start, goal):
+    """(status, reasons, start, goal): clamp both to the limits and check them in one batch."""
+    prepared = []
+    for q, status in ((start, PlanStatus.INVALID_START), (goal, PlanStatus.INVALID_GOAL)):
+        try:
+            prepared.append(robot.prepare_state(q))
+        except (JointLimitError, ValueError) as exc:
+            return status, [f"limit: {exc}"], None, None
+    ok = checker.valid_states(np.stack(prepared))
+    if not ok[0]:
+        return PlanStatus.INVALID_START, checker.explain(prepared[0]), None, None
+    if not ok[1]:
+        return PlanStatus.INVALID_GOAL, checker.explain(prepared[1]), None, None
+    return None, [], prepared[0], prepared[1]
+
+
+def finish_path(checker: Checker, path: np.ndarray, start, goal, config: KernelPlannerConfig,
+                rng: np.random.Generator):
+    """Shortcut (optional) and densely re-validate a raw tree path; None if it fails the dense check."""
+    path[0], path[-1] = start, goal
+    if config.simplify:
+        path = shortcut(checker, path, config.shortcut_rounds, rng)
+    check = validate_path(path, start, goal, checker, checker.robot)
+    return (path, None) if check.valid else (None, check.describe())
 
 
 class KernelPlanner:
@@ -84,16 +196,15 @@ class KernelPlanner:
 
     def __init__(self, checker: Checker, sampler: Sampler | None = None,
                  config: KernelPlannerConfig | None = None):
-        from ..kernels import collide, planners, sampling
+        from ..kernels import planners, sampling
 
         self.checker, self.robot = checker, checker.robot
-        self.wp, self.device = checker.wp, checker.device
-        self._planners, self._sampling, self._collide = planners, sampling, collide
+        self.device = checker.device
+        self._planners, self._sampling = planners, sampling
         self.config = config or KernelPlannerConfig()
         self.sampler = sampler or Sampler.uniform(self.robot.dof)
-        self._trees: _Trees | None = None
-        self._chunk = 32
-        self._seed_counter = 0
+        self._engine: _Engine | None = None
+        self._attempt = 0
 
     @property
     def name(self) -> str:
@@ -103,161 +214,121 @@ class KernelPlanner:
     def range(self) -> float:
         return self.config.range if self.config.range is not None else default_range(self.robot)
 
-    # ------------------------------------------------------------------ lifecycle
     def setup(self) -> "KernelPlanner":
-        if self._trees is not None:
-            return self
-        wp, dev, cfg, dof = self.wp, self.device, self.config, self.robot.dof
-        b = cfg.instances
-        rows = 2 * b * cfg.max_nodes
-        self._params = p = self._planners.PlannerParams()
-        p.range, p.resolution, p.max_nodes = self.range, cfg.resolution, cfg.max_nodes
-        p.dynamic_domain, p.balance = int(cfg.dynamic_domain), int(cfg.balance)
-        p.dd_radius, p.dd_alpha, p.dd_min_radius = cfg.dd_radius, cfg.dd_alpha, cfg.dd_min_radius
-        p.neighbor_range = cfg.neighbor_fraction * self.range
-        self._sampler_arrays = upload_samplers(wp, self._sampling, [self.sampler] * b, dof, dev)
-        self._trees = _Trees(
-            nodes=wp.zeros((rows, dof), dtype=float, device=dev),
-            parent=wp.zeros(rows, dtype=wp.int32, device=dev),
-            node_value=wp.zeros(rows, dtype=float, device=dev),
-            count=wp.zeros((b, 2), dtype=wp.int32, device=dev),
-            weight_sum=wp.zeros((b, 2), dtype=float, device=dev),
-            work=wp.zeros((3 * b, dof), dtype=float, device=dev),
-            link_pose=wp.zeros((b, len(self.robot.link_names)), dtype=wp.transform, device=dev),
-            sphere_world=wp.zeros((b, self.robot.num_spheres + len(self.robot.link_names)), dtype=wp.vec3,
-                                  device=dev),
-            rng=wp.zeros(b, dtype=wp.uint32, device=dev),
-            status=wp.zeros(b, dtype=wp.int32, device=dev),
-            connection=wp.zeros((b, 2), dtype=wp.int32, device=dev),
-            stats=wp.zeros((b, self._planners.NUM_STATS), dtype=wp.int32, device=dev),
-            checks=wp.zeros(b, dtype=wp.int32, device=dev),
-        )
-        tree_struct = self._planners.TreeArrays()
-        for name in ("nodes", "parent", "node_value", "count", "weight_sum", "work", "link_pose", "sphere_world"):
-            setattr(tree_struct, name, getattr(self._trees, name))
-        self._tree_struct = tree_struct
-        self._env_index = wp.zeros(b, dtype=wp.int32, device=dev)
-        wp.load_module(self._planners, device=dev)
+        if self._engine is None:
+            sampler_arrays = upload_samplers(self.checker.wp, self._sampling, [self.sampler], self.robot.dof,
+                                             self.device)
+            self._engine = _Engine(self._planners, self.robot, self.config, self.range, self.checker.robot_arrays,
+                                   self.checker.env_arrays, sampler_arrays, 1, self.device)
         return self
 
+    def set_sampler(self, sampler: Sampler) -> None:
+        """Swap the sampler (e.g. FIRE's per-problem GMM) without re-allocating the trees."""
+        self.sampler = sampler
+        if self._engine is not None:
+            self._engine.sampler_arrays = upload_samplers(self.checker.wp, self._sampling, [sampler],
+                                                          self.robot.dof, self.device)
+
     def clear(self) -> None:
-        """Forget the trees (the next solve starts afresh); allocations are kept."""
-        self._seed_counter = 0
+        """Forget previous queries: the next solve starts with fresh trees and seeds."""
+        self._attempt = 0
 
-    def _reset(self, start: np.ndarray, goal: np.ndarray) -> None:
-        wp, t, cfg = self.wp, self._trees, self.config
-        b, n, dof = cfg.instances, cfg.max_nodes, self.robot.dof
-        nodes = np.zeros((2 * b * n, dof), np.float32)
-        for i in range(b):
-            nodes[(2 * i) * n], nodes[(2 * i + 1) * n] = start, goal
-        t.nodes.assign(nodes)
-        first_value = 1.0e30 if cfg.algorithm is Algorithm.RRT_CONNECT else 0.0
-        t.node_value.fill_(first_value)
-        t.parent.fill_(-1)
-        t.count.fill_(1)
-        t.weight_sum.fill_(1.0)
-        t.status.zero_()
-        t.connection.zero_()
-        t.stats.zero_()
-        t.checks.zero_()
-        self._seed_counter += 1
-        seeds = np.random.default_rng([cfg.seed, self._seed_counter]).integers(1, 2**31 - 1, size=b)
-        wp.launch(self._planners.seed_rng_kernel, dim=b, inputs=[wp.array(seeds.astype(np.int32), dtype=wp.int32,
-                                                                          device=self.device)],
-                  outputs=[t.rng], device=self.device)
-
-    # ------------------------------------------------------------------ solving
     def solve(self, start, goal, time_limit: float = 10.0,
               terminate: Callable[[], bool] | None = None, problem=None) -> PlanResult:
         """Plan start -> goal until solved, `time_limit` seconds pass, or `terminate()` is true."""
         t0 = time.perf_counter()
         deadline = t0 + time_limit
-        stop = (lambda: time.perf_counter() >= deadline or terminate()) if terminate else \
-            (lambda: time.perf_counter() >= deadline)
-        self.setup()
-        stats = {"iterations": 0, "checks": 0, "mixture_samples": 0, "uniform_samples": 0,
-                 "restarts": 0, "range": self.range, "tree_sizes": [0, 0]}
+        stop = lambda: time.perf_counter() >= deadline or bool(terminate and terminate())  # noqa: E731
+        stats = {"restarts": 0, "range": self.range}
 
         def result(status, path=(), reason=()):
             return PlanResult(problem=problem, status=status, time_s=time.perf_counter() - t0,
                               joint_names=self.robot.joint_names, path=np.asarray(path, np.float64),
                               planner=self.name, seed=self.config.seed, reason=list(reason), stats=stats)
 
-        try:
-            start = self.robot.prepare_state(start)
-        except JointLimitError as exc:
-            return result(PlanStatus.INVALID_START, reason=[f"limit: {exc}"])
-        try:
-            goal = self.robot.prepare_state(goal)
-        except JointLimitError as exc:
-            return result(PlanStatus.INVALID_GOAL, reason=[f"limit: {exc}"])
-        ok = self.checker.valid_states(np.stack([start, goal]))
-        if not ok[0]:
-            return result(PlanStatus.INVALID_START, reason=self.checker.explain(start))
-        if not ok[1]:
-            return result(PlanStatus.INVALID_GOAL, reason=self.checker.explain(goal))
-
+        bad, reasons, start, goal = _endpoint_failure(self.robot, self.checker, start, goal)
+        if bad is not None:
+            return result(bad, reason=reasons)
+        engine = self.setup()._engine
         while not stop():
-            self._reset(start, goal)
-            winner = self._search(stop, stats)
-            if winner is None:
+            self._attempt += 1
+            seeds = np.random.default_rng([self.config.seed, self._attempt]).integers(1, 2**31 - 1, engine.batch)
+            engine.reset(start[None], goal[None], seeds)
+            winner = engine.run(stop, np.ones(1, bool))[0]
+            _accumulate(stats, engine.problem_stats(0))
+            if winner < 0:
                 break
-            path = self._extract_path(winner)
-            path[0], path[-1] = start, goal
-            if self.config.simplify:
-                path = shortcut(self.checker, path, self.config.shortcut_rounds,
-                                np.random.default_rng([self.config.seed, stats["restarts"]]))
-            check = validate_path(path, start, goal, self.checker, self.robot)
-            if check.valid:
+            path, failure = finish_path(self.checker, engine.path(0, winner), start, goal, self.config,
+                                        np.random.default_rng([self.config.seed, self._attempt]))
+            if path is not None:
                 stats["waypoints"] = len(path)
                 return result(PlanStatus.EXACT_SOLUTION, path)
             stats["restarts"] += 1  # a sub-resolution contact: search again with fresh trees
-            stats.setdefault("dense_failures", []).append(check.describe())
+            stats.setdefault("dense_failures", []).append(failure)
         return result(PlanStatus.TIMEOUT, reason=[f"no solution within {time_limit:g} s"])
 
-    def _search(self, stop, stats) -> int | None:
-        """Launch chunks until an instance solves (returns its index) or `stop()`/full trees."""
-        wp, t, cfg = self.wp, self._trees, self.config
-        kernel = (self._planners.rrt_connect_kernel if cfg.algorithm is Algorithm.RRT_CONNECT
-                  else self._planners.biest_kernel)
-        c = self.checker
-        winner = None
-        while winner is None and not stop():
-            t_launch = time.perf_counter()
-            wp.launch(kernel, dim=cfg.instances,
-                      inputs=[c.robot_arrays, c.env_arrays, self._sampler_arrays, self._params,
-                              self._env_index, int(self._chunk), self._tree_struct, t.rng, t.status,
-                              t.connection, t.stats, t.checks], device=self.device)
-            status = t.status.numpy()
-            elapsed = time.perf_counter() - t_launch
-            # Adapt the chunk so one launch takes about chunk_seconds.
-            self._chunk = int(np.clip(self._chunk * cfg.chunk_seconds / max(elapsed, 1e-6), 4, 1 << 16))
-            solved = np.flatnonzero(status == self._planners.STATUS_SOLVED)
-            if len(solved):
-                winner = int(solved[0])
-            elif np.all(status != self._planners.STATUS_RUNNING):
-                break  # every instance ran out of tree memory
-        s = t.stats.numpy().sum(0)
-        stats["iterations"] += int(s[self._planners.STAT_ITERATIONS])
-        stats["mixture_samples"] += int(s[self._planners.STAT_MIXTURE])
-        stats["uniform_samples"] += int(s[self._planners.STAT_UNIFORM])
-        stats["checks"] += int(t.checks.numpy().sum())
-        stats["tree_sizes"] = t.count.numpy()[winner if winner is not None else 0].tolist()
-        return winner
 
-    def _extract_path(self, b: int) -> np.ndarray:
-        t, n = self._trees, self.config.max_nodes
-        nodes, parent = t.nodes.numpy().astype(np.float64), t.parent.numpy()
-        ends = t.connection.numpy()[b]
-        halves = []
-        for tree in (0, 1):
-            row, chain = int(ends[tree]), []
-            while row >= 0:
-                chain.append(nodes[row])
-                row = int(parent[row])
-            halves.append(chain)
-        assert all(len(h) for h in halves) and (2 * b) * n <= ends[0] < (2 * b + 1) * n
-        return np.array(halves[0][::-1] + halves[1])
+def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, samplers: list[Sampler] | None = None,
+               config: KernelPlannerConfig | None = None, time_limit: float = 10.0,
+               device: str | None = None) -> tuple[list[PlanResult], dict]:
+    """Plan P problems in one launch per chunk (each with `config.instances` tree pairs).
+
+    The form that fills a GPU. `checkers[p]` supplies problem p's scene (its own device is used for
+    the final dense validation); the planning arrays live on `device` (default: the first checker's).
+    Returns the results and timings {"search_s", "total_s"}.
+    """
+    from ..kernels import collide, planners, sampling
+
+    config = config or KernelPlannerConfig()
+    t0 = time.perf_counter()
+    first = checkers[0]
+    device = device or first.device
+    wp = first.wp
+    samplers = samplers or [Sampler.uniform(robot.dof)] * len(checkers)
+    backend = first.backend
+    fields = [c.occupancy.distance_field() for c in checkers] if backend == "voxels" else [None] * len(checkers)
+    env_arrays = upload_environments(wp, collide, [c.scene for c in checkers], fields, first.grid, backend,
+                                     first.config.voxel_margin, device)
+    robot_arrays = first.robot_arrays if first.device == device else Checker(robot, first.scene, backend,
+                                                                              device).robot_arrays
+    range_ = config.range if config.range is not None else default_range(robot)
+    engine = _Engine(planners, robot, config, range_, robot_arrays, env_arrays,
+                     upload_samplers(wp, sampling, samplers, robot.dof, device), len(checkers), device)
+    results: list[PlanResult | None] = [None] * len(checkers)
+    prepared_s, prepared_g = np.zeros((len(checkers), robot.dof)), np.zeros((len(checkers), robot.dof))
+    for i, c in enumerate(checkers):
+        bad, reasons, s, g = _endpoint_failure(robot, c, starts[i], goals[i])
+        if bad is not None:
+            results[i] = PlanResult(problem=i, status=bad, time_s=0.0, joint_names=robot.joint_names, path=[],
+                                    planner=f"{config.algorithm.value}:batch", seed=config.seed, reason=reasons)
+        else:
+            prepared_s[i], prepared_g[i] = s, g
+    deadline = t0 + time_limit
+    active = np.array([r is None for r in results])
+    search_s, attempt = 0.0, 0
+    while active.any() and time.perf_counter() < deadline:
+        seeds = np.random.default_rng([config.seed, attempt]).integers(1, 2**31 - 1, engine.batch)
+        engine.reset(prepared_s, prepared_g, seeds)
+        t_search = time.perf_counter()
+        winner = engine.run(lambda: time.perf_counter() >= deadline, active)
+        search_s += time.perf_counter() - t_search
+        for i in np.flatnonzero(active & (winner >= 0)):
+            path, failure = finish_path(checkers[i], engine.path(i, winner[i]), prepared_s[i], prepared_g[i],
+                                        config, np.random.default_rng([config.seed, i]))
+            if path is None:
+                continue  # a sub-resolution contact: planned again in the next round
+            active[i] = False
+            results[i] = PlanResult(problem=i, status=PlanStatus.EXACT_SOLUTION, time_s=search_s,
+                                    joint_names=robot.joint_names, path=path, planner=f"{config.algorithm.value}:batch",
+                                    seed=config.seed, stats=engine.problem_stats(i))
+        if not (winner[active] >= 0).any():
+            break  # nothing left that a restart could fix within the limit
+        attempt += 1
+    for i in np.flatnonzero(active):
+        results[i] = PlanResult(problem=i, status=PlanStatus.TIMEOUT, time_s=search_s, joint_names=robot.joint_names,
+                                path=[], planner=f"{config.algorithm.value}:batch", seed=config.seed,
+                                reason=[f"no solution within {time_limit:g} s"], stats=engine.problem_stats(i))
+    return results, {"search_s": search_s, "total_s": time.perf_counter() - t0}
 
 
 def shortcut(checker: Checker, path: np.ndarray, rounds: int, rng: np.random.Generator,
@@ -266,13 +337,19 @@ def shortcut(checker: Checker, path: np.ndarray, rounds: int, rng: np.random.Gen
 
     First greedy vertex shortcutting (from each kept waypoint, jump to the farthest waypoint it can
     see; one launch per kept waypoint), then OMPL-style partial shortcuts between random points on
-    the path: each round tests `candidates` pairs in one launch and keeps the best gain.
+    the path: each round tests `candidates` pairs in one launch and keeps the best gain. New edges
+    are checked at the dense validation spacing, so shortcuts never introduce a contact that the
+    final re-validation would find.
     """
     path = np.asarray(path, np.float64)
+
+    def visible(qa, qb):
+        return checker.valid_edges(qa, qb, steps=checker.workspace_steps(qa, qb, DENSE_MAX_MOTION))
+
     kept, i = [path[0]], 0
     while i < len(path) - 1:
         far = np.arange(len(path) - 1, i + 1, -1)
-        ok = checker.valid_edges(np.repeat(path[i][None], len(far), 0), path[far]) if len(far) else []
+        ok = visible(np.repeat(path[i][None], len(far), 0), path[far]) if len(far) else []
         i = int(far[np.argmax(ok)]) if np.any(ok) else i + 1
         kept.append(path[i])
     path = np.array(kept)
@@ -291,7 +368,7 @@ def shortcut(checker: Checker, path: np.ndarray, rounds: int, rng: np.random.Gen
         qa = path[ia] + ((s[:, 0] - total[ia]) / seg[ia])[:, None] * (path[ia + 1] - path[ia])
         qb = path[ib] + ((s[:, 1] - total[ib]) / seg[ib])[:, None] * (path[ib + 1] - path[ib])
         gain = (s[:, 1] - s[:, 0]) - np.linalg.norm(qb - qa, axis=1)
-        ok = checker.valid_edges(qa, qb) & (gain > 1e-6)
+        ok = visible(qa, qb) & (gain > 1e-6)
         if not ok.any():
             continue
         k = int(np.argmax(np.where(ok, gain, -1)))

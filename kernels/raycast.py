@@ -1,0 +1,225 @@
+"""Simulated depth cameras: exact ray casts against boxes, cylinders and spheres.
+
+`depth_image_kernel` renders z-depth images (pinhole, principal point cx, cy; pixel centres at
+u + 0.5, v + 0.5); `sense_voxels_kernel` casts the same rays and accumulates hit points into a voxel
+grid (count and sum per voxel, so the cloud is one mean surface point per occupied voxel, as an
+octomap of the sensed scene keeps one cell per hit voxel); `first_hit_kernel` casts arbitrary rays
+(visibility tests).
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+PRIM_BOX = wp.constant(0)
+PRIM_CYLINDER = wp.constant(1)
+PRIM_SPHERE = wp.constant(2)
+NO_HIT = wp.constant(1.0e30)
+
+
+@wp.func
+def ray_box(o: wp.vec3, d: wp.vec3, h: wp.vec3) -> float:
+    """Smallest t >= 0 with o + t d on the surface of the box |x_i| <= h_i (NO_HIT if none)."""
+    t0 = float(-1.0e30)
+    t1 = float(1.0e30)
+    for i in range(3):
+        if wp.abs(d[i]) < 1.0e-12:
+            if wp.abs(o[i]) > h[i]:
+                return NO_HIT
+        else:
+            inv = 1.0 / d[i]
+            a = (-h[i] - o[i]) * inv
+            b = (h[i] - o[i]) * inv
+            t0 = wp.max(t0, wp.min(a, b))
+            t1 = wp.min(t1, wp.max(a, b))
+    if t1 < t0 or t1 < 0.0:
+        return NO_HIT
+    if t0 >= 0.0:
+        return t0
+    return t1  # origin inside: the exit point
+
+
+@wp.func
+def ray_cylinder(o: wp.vec3, d: wp.vec3, radius: float, half: float) -> float:
+    """Cylinder about local z, |z| <= half, x^2 + y^2 <= radius^2."""
+    best = float(NO_HIT)
+    a = d[0] * d[0] + d[1] * d[1]
+    if a > 1.0e-18:
+        b = o[0] * d[0] + o[1] * d[1]
+        c = o[0] * o[0] + o[1] * o[1] - radius * radius
+        disc = b * b - a * c
+        if disc >= 0.0:
+            s = wp.sqrt(disc)
+            for k in range(2):
+                t = (-b - s) / a
+                if k == 1:
+                    t = (-b + s) / a
+                if t >= 0.0 and t < best and wp.abs(o[2] + t * d[2]) <= half:
+                    best = t
+    if wp.abs(d[2]) > 1.0e-12:
+        for k in range(2):
+            zc = -half
+            if k == 1:
+                zc = half
+            t = (zc - o[2]) / d[2]
+            if t >= 0.0 and t < best:
+                x = o[0] + t * d[0]
+                y = o[1] + t * d[1]
+                if x * x + y * y <= radius * radius:
+                    best = t
+    return best
+
+
+@wp.func
+def ray_sphere(o: wp.vec3, d: wp.vec3, radius: float) -> float:
+    a = wp.dot(d, d)
+    b = wp.dot(o, d)
+    c = wp.dot(o, o) - radius * radius
+    disc = b * b - a * c
+    if disc < 0.0:
+        return NO_HIT
+    s = wp.sqrt(disc)
+    t = (-b - s) / a
+    if t >= 0.0:
+        return t
+    t = (-b + s) / a
+    if t >= 0.0:
+        return t
+    return NO_HIT
+
+
+@wp.func
+def cast_ray(
+    # Model
+    prim_type: wp.array(dtype=wp.int32),
+    prim_world_to_local: wp.array(dtype=wp.transform),
+    prim_size: wp.array(dtype=wp.vec3),
+    prim_bound_center: wp.array(dtype=wp.vec3),
+    prim_bound_radius: wp.array(dtype=float),
+    # In
+    origin: wp.vec3,
+    direction: wp.vec3,
+) -> float:
+    """Parameter t of the first hit of origin + t direction (t >= 0) over all primitives."""
+    best = float(NO_HIT)
+    dd = wp.dot(direction, direction)
+    for k in range(prim_type.shape[0]):
+        # Bounding-sphere cull: distance from the centre to the ray's line.
+        oc = prim_bound_center[k] - origin
+        along = wp.dot(oc, direction)
+        r = prim_bound_radius[k]
+        if along < 0.0 and wp.dot(oc, oc) > r * r:
+            continue
+        if wp.dot(oc, oc) - along * along / dd > r * r:
+            continue
+        xf = prim_world_to_local[k]
+        o = wp.transform_point(xf, origin)
+        d = wp.transform_vector(xf, direction)
+        size = prim_size[k]
+        kind = prim_type[k]
+        t = float(NO_HIT)
+        if kind == PRIM_BOX:
+            t = ray_box(o, d, size)
+        elif kind == PRIM_CYLINDER:
+            t = ray_cylinder(o, d, size[0], size[1])
+        else:
+            t = ray_sphere(o, d, size[0])
+        if t < best:
+            best = t
+    return best
+
+
+@wp.func
+def pixel_ray(camera: wp.transform, u: int, v: int, fx: float, fy: float, cx: float, cy: float) -> wp.vec3:
+    """World direction of pixel (u, v) scaled so that its camera-frame z component is 1."""
+    local = wp.vec3((float(u) + 0.5 - cx) / fx, (float(v) + 0.5 - cy) / fy, 1.0)
+    return wp.transform_vector(camera, local)
+
+
+@wp.kernel
+def depth_image_kernel(
+    # Model
+    prim_type: wp.array(dtype=wp.int32),
+    prim_world_to_local: wp.array(dtype=wp.transform),
+    prim_size: wp.array(dtype=wp.vec3),
+    prim_bound_center: wp.array(dtype=wp.vec3),
+    prim_bound_radius: wp.array(dtype=float),
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    z_near: float,
+    z_far: float,
+    # In
+    camera_in: wp.array(dtype=wp.transform),
+    # Out
+    depth_out: wp.array3d(dtype=float),
+):
+    """depth_out[c, v, u]: z-depth of the first surface along pixel (u, v) of camera c; 0 = no return."""
+    c, v, u = wp.tid()
+    cam = camera_in[c]
+    d = pixel_ray(cam, u, v, fx, fy, cx, cy)
+    t = cast_ray(prim_type, prim_world_to_local, prim_size, prim_bound_center, prim_bound_radius,
+                 wp.transform_get_translation(cam), d)
+    depth = float(0.0)
+    if t >= z_near and t <= z_far:
+        depth = t
+    depth_out[c, v, u] = depth
+
+
+@wp.kernel
+def sense_voxels_kernel(
+    # Model
+    prim_type: wp.array(dtype=wp.int32),
+    prim_world_to_local: wp.array(dtype=wp.transform),
+    prim_size: wp.array(dtype=wp.vec3),
+    prim_bound_center: wp.array(dtype=wp.vec3),
+    prim_bound_radius: wp.array(dtype=float),
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    z_near: float,
+    z_far: float,
+    grid_origin: wp.vec3,
+    inv_voxel: float,
+    # In
+    camera_in: wp.array(dtype=wp.transform),
+    # Out
+    count_out: wp.array3d(dtype=wp.int32),
+    sum_out: wp.array3d(dtype=wp.vec3),
+):
+    """Every pixel's hit point (within [z_near, z_far)) is added to its voxel of the grid."""
+    c, v, u = wp.tid()
+    cam = camera_in[c]
+    d = pixel_ray(cam, u, v, fx, fy, cx, cy)
+    o = wp.transform_get_translation(cam)
+    t = cast_ray(prim_type, prim_world_to_local, prim_size, prim_bound_center, prim_bound_radius, o, d)
+    if t >= z_near and t < z_far * 0.999:
+        p = o + t * d
+        g = (p - grid_origin) * inv_voxel
+        i = int(wp.floor(g[0]))
+        j = int(wp.floor(g[1]))
+        k = int(wp.floor(g[2]))
+        if i >= 0 and j >= 0 and k >= 0 and i < count_out.shape[0] and j < count_out.shape[1] and k < count_out.shape[2]:
+            wp.atomic_add(count_out, i, j, k, 1)
+            wp.atomic_add(sum_out, i, j, k, p)
+
+
+@wp.kernel
+def first_hit_kernel(
+    # Model
+    prim_type: wp.array(dtype=wp.int32),
+    prim_world_to_local: wp.array(dtype=wp.transform),
+    prim_size: wp.array(dtype=wp.vec3),
+    prim_bound_center: wp.array(dtype=wp.vec3),
+    prim_bound_radius: wp.array(dtype=float),
+    # In
+    origin_in: wp.array(dtype=wp.vec3),
+    direction_in: wp.array(dtype=wp.vec3),
+    # Out
+    t_out: wp.array(dtype=float),
+):
+    tid = wp.tid()
+    t_out[tid] = cast_ray(prim_type, prim_world_to_local, prim_size, prim_bound_center, prim_bound_radius,
+                          origin_in[tid], direction_in[tid])
