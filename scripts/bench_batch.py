@@ -1,0 +1,76 @@
+"""Batched planning: P problems in one launch per chunk vs one problem at a time, same run.
+
+    python scripts/bench_batch.py --problems DIR [--count 100] [--device cuda] [--instances 4]
+
+Problems beyond those in DIR are repeated with other seeds (say so in reports). Prints total wall time,
+problems per second, and the per-problem median of the sequential CPU run.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+import numpy as np
+
+from firewarp.collision import Checker
+from firewarp.datasets.mbm import list_problems, load_problem
+from firewarp.planning.kernel_planner import KernelPlanner, KernelPlannerConfig, plan_batch
+from firewarp.planning.status import PlanStatus
+from firewarp.robot import RobotModel
+
+
+@click.command()
+@click.option("--problems", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True)
+@click.option("--count", default=100, show_default=True)
+@click.option("--device", default="cuda", show_default=True)
+@click.option("--instances", default=4, show_default=True, help="tree pairs per problem in the batch")
+@click.option("--time-limit", default=30.0, show_default=True)
+@click.option("--sequential/--no-sequential", default=True, help="also plan one at a time on the CPU")
+def main(problems: Path, count: int, device: str, instances: int, time_limit: float, sequential: bool) -> None:
+    robot = RobotModel.fetch()
+    files = list_problems(problems)
+    loaded = [load_problem(f, robot) for f in files]
+    valid = []
+    for p in loaded:
+        c = Checker(robot, p.scene, device="cpu")
+        if c.valid_states(np.stack([robot.prepare_state(p.start), robot.prepare_state(p.goal)])).all():
+            valid.append(p)
+    chosen = [valid[i % len(valid)] for i in range(count)]
+    click.echo(f"{problems.name}: {len(valid)} valid problems, planning {count} "
+               f"({'repeats included' if count > len(valid) else 'no repeats'})")
+    base = dict(range=1.0, dynamic_domain=True, balance=True, max_nodes=8192)
+
+    rows = []
+    if sequential:
+        times, solved = [], 0
+        t0 = time.perf_counter()
+        for i, p in enumerate(chosen):
+            planner = KernelPlanner(Checker(robot, p.scene, device="cpu"), config=KernelPlannerConfig(seed=i, **base))
+            r = planner.solve(p.start, p.goal, time_limit=time_limit)
+            solved += r.status is PlanStatus.EXACT_SOLUTION
+            times.append(r.time_s)
+        wall = time.perf_counter() - t0
+        rows.append(("cpu, one at a time", wall, count / wall, float(np.median(times)), solved))
+
+    checkers = [Checker(robot, p.scene, device=device) for p in chosen]
+    config = KernelPlannerConfig(instances=instances, **base)
+    plan_batch(robot, checkers[:2], [p.start for p in chosen[:2]], [p.goal for p in chosen[:2]], config=config,
+               time_limit=time_limit, device=device)  # compile and warm up
+    t0 = time.perf_counter()
+    results, timing = plan_batch(robot, checkers, [p.start for p in chosen], [p.goal for p in chosen],
+                                 config=config, time_limit=time_limit, device=device)
+    wall = time.perf_counter() - t0
+    solved = sum(r.status is PlanStatus.EXACT_SOLUTION for r in results)
+    rows.append((f"{device}, batch of {count} x {instances}", wall, count / wall, float("nan"), solved))
+
+    click.echo(f"{'mode':32} {'wall s':>8} {'problems/s':>11} {'median s':>9} {'solved':>7}")
+    for mode, w, rate, med, ok in rows:
+        click.echo(f"{mode:32} {w:8.2f} {rate:11.2f} {med:9.4f} {ok:4d}/{count}")
+    click.echo(f"batch search {timing['search_s']:.2f} s of {timing['total_s']:.2f} s (rest: set-up, paths, "
+               "shortcutting and dense validation)")
+
+
+if __name__ == "__main__":
+    main()
