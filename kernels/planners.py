@@ -20,6 +20,8 @@ STATUS_RUNNING = wp.constant(0)
 STATUS_SOLVED = wp.constant(1)
 STATUS_FULL = wp.constant(2)
 STATUS_STOPPED = wp.constant(3)  # set by the host: another instance solved the same problem
+# Below this many nodes a linear scan beats the kd-tree (8 dimensions, cache-friendly rows).
+KD_MIN_NODES = wp.constant(192)
 
 # Columns of the per-instance statistics table.
 STAT_ITERATIONS = wp.constant(0)
@@ -50,6 +52,12 @@ class TreeArrays:
     weight_sum: wp.array2d(dtype=float)  # BiEST: sum of 1/(1+neighbours) per tree
     # Scratch rows per instance: 0 sample/target, 1 candidate, 2 edge interpolation.
     work: wp.array2d(dtype=float)
+    # Insert-only kd-tree per tree (child rows, split dimension) and a per-instance search stack.
+    kd_left: wp.array(dtype=wp.int32)
+    kd_right: wp.array(dtype=wp.int32)
+    kd_dim: wp.array(dtype=wp.int32)
+    kd_stack: wp.array2d(dtype=wp.int32)
+    kd_bound: wp.array2d(dtype=float)
     link_pose: wp.array2d(dtype=wp.transform)
     sphere_world: wp.array2d(dtype=wp.vec3)
 
@@ -69,20 +77,94 @@ def dist_rows(a: wp.array2d(dtype=float), ra: int, b: wp.array2d(dtype=float), r
 
 
 @wp.func
-def nearest_node(params: PlannerParams, trees: TreeArrays, b: int, t: int, target_row: int, dof: int) -> int:
-    """Row of tree t's node nearest to work[target_row] (linear scan: trees stay small)."""
+def dist2_row_work(trees: TreeArrays, row: int, target_row: int, dof: int) -> float:
+    d = float(0.0)
+    for j in range(dof):
+        x = trees.nodes[row, j] - trees.work[target_row, j]
+        d += x * x
+    return d
+
+
+@wp.func
+def nearest_beyond(params: PlannerParams, trees: TreeArrays, b: int, t: int, target_row: int, exclude_d2: float,
+                   dof: int) -> int:
+    """Row of tree t's node nearest to work[target_row] among those with squared distance > exclude_d2
+    (-1 if none). Linear scan for small trees, else a branch-and-bound kd-tree search."""
     best = float(1.0e30)
-    best_row = int(0)
+    best_row = int(-1)
     base = tree_row(params, b, t, 0)
-    for i in range(trees.count[b, t]):
-        d = float(0.0)
-        for j in range(dof):
-            x = trees.nodes[base + i, j] - trees.work[target_row, j]
-            d += x * x
-        if d < best:
+    n = trees.count[b, t]
+    depth_limit = trees.kd_stack.shape[1] - 2
+    sp = int(0)
+    if n >= KD_MIN_NODES:
+        trees.kd_stack[b, 0] = base
+        trees.kd_bound[b, 0] = 0.0
+        sp = 1
+    else:
+        for i in range(n):
+            d = dist2_row_work(trees, base + i, target_row, dof)
+            if d > exclude_d2 and d < best:
+                best = d
+                best_row = base + i
+    while sp > 0:
+        sp -= 1
+        node = trees.kd_stack[b, sp]
+        if trees.kd_bound[b, sp] >= best:
+            continue
+        d = dist2_row_work(trees, node, target_row, dof)
+        if d > exclude_d2 and d < best:
             best = d
-            best_row = base + i
+            best_row = node
+        k = trees.kd_dim[node]
+        diff = trees.work[target_row, k] - trees.nodes[node, k]
+        near = trees.kd_right[node]
+        far = trees.kd_left[node]
+        if diff < 0.0:
+            near = trees.kd_left[node]
+            far = trees.kd_right[node]
+        if sp >= depth_limit:  # deeper than the stack: finish with an exact scan
+            sp = 0
+            for i in range(n):
+                d2 = dist2_row_work(trees, base + i, target_row, dof)
+                if d2 > exclude_d2 and d2 < best:
+                    best = d2
+                    best_row = base + i
+        else:
+            if far >= 0 and diff * diff < best:
+                trees.kd_stack[b, sp] = far
+                trees.kd_bound[b, sp] = diff * diff
+                sp += 1
+            if near >= 0:
+                trees.kd_stack[b, sp] = near
+                trees.kd_bound[b, sp] = 0.0
+                sp += 1
     return best_row
+
+
+@wp.func
+def nearest_node(params: PlannerParams, trees: TreeArrays, b: int, t: int, target_row: int, dof: int) -> int:
+    """Row of tree t's node nearest to work[target_row]."""
+    return nearest_beyond(params, trees, b, t, target_row, -1.0, dof)
+
+
+@wp.func
+def kd_insert(params: PlannerParams, trees: TreeArrays, b: int, t: int, row: int, dof: int):
+    trees.kd_left[row] = -1
+    trees.kd_right[row] = -1
+    node = tree_row(params, b, t, 0)
+    while True:
+        k = trees.kd_dim[node]
+        if trees.nodes[row, k] < trees.nodes[node, k]:
+            if trees.kd_left[node] < 0:
+                trees.kd_left[node] = row
+                break
+            node = trees.kd_left[node]
+        else:
+            if trees.kd_right[node] < 0:
+                trees.kd_right[node] = row
+                break
+            node = trees.kd_right[node]
+    trees.kd_dim[row] = (trees.kd_dim[node] + 1) % dof
 
 
 @wp.func
@@ -98,6 +180,7 @@ def add_node(params: PlannerParams, trees: TreeArrays, b: int, t: int, src_row: 
     trees.parent[row] = parent_row
     trees.node_value[row] = value
     trees.count[b, t] = n + 1
+    kd_insert(params, trees, b, t, row, dof)
     return row
 
 
@@ -206,18 +289,42 @@ def rrt_connect_kernel(
 
 
 @wp.func
-def count_neighbors_and_update(params: PlannerParams, trees: TreeArrays, b: int, t: int, row: int, dof: int) -> float:
-    """BiEST density bookkeeping (OMPL's addMotion): neighbours within range gain one neighbour."""
+def count_neighbors_and_update(params: PlannerParams, trees: TreeArrays, b: int, t: int, row: int,
+                               target_row: int, dof: int) -> float:
+    """BiEST density bookkeeping (OMPL's addMotion): nodes within the neighbour range of the new node
+    (also in work[target_row]) gain one neighbour; returns the change of the tree's weight sum."""
     base = tree_row(params, b, t, 0)
+    r2 = params.neighbor_range * params.neighbor_range
     n = int(0)
     delta = float(0.0)
-    for i in range(trees.count[b, t]):
-        r = base + i
-        if r != row and dist_rows(trees.nodes, r, trees.nodes, row, dof) <= params.neighbor_range:
+    trees.kd_stack[b, 0] = base
+    trees.kd_bound[b, 0] = 0.0
+    sp = int(1)
+    depth_limit = trees.kd_stack.shape[1] - 2
+    while sp > 0:
+        sp -= 1
+        node = trees.kd_stack[b, sp]
+        if trees.kd_bound[b, sp] > r2:
+            continue
+        if node != row and dist2_row_work(trees, node, target_row, dof) <= r2:
             n += 1
-            old = trees.node_value[r]
-            trees.node_value[r] = old + 1.0
+            old = trees.node_value[node]
+            trees.node_value[node] = old + 1.0
             delta += 1.0 / (old + 2.0) - 1.0 / (old + 1.0)
+        k = trees.kd_dim[node]
+        diff = trees.work[target_row, k] - trees.nodes[node, k]
+        for side in range(2):
+            child = trees.kd_left[node]
+            plane = float(0.0)
+            if side == 1:
+                child = trees.kd_right[node]
+            if (side == 0 and diff >= 0.0) or (side == 1 and diff < 0.0):
+                plane = diff * diff
+            if child >= 0 and plane <= r2:
+                if sp < depth_limit:
+                    trees.kd_stack[b, sp] = child
+                    trees.kd_bound[b, sp] = plane
+                    sp += 1
     trees.node_value[row] = float(n)
     return delta + 1.0 / (float(n) + 1.0)
 
@@ -279,26 +386,23 @@ def biest_kernel(
         if new_row < 0:
             status[b] = STATUS_FULL
             break
-        trees.weight_sum[b, ta] = trees.weight_sum[b, ta] + count_neighbors_and_update(params, trees, b, ta, new_row, dof)
-        # Try to connect to the other tree's nodes within the neighbour range, nearest first.
+        # Density bookkeeping and connection attempts both measure from the new node.
         for j in range(dof):
             trees.work[sample_row, j] = trees.nodes[new_row, j]
-        base_b = tree_row(params, b, tb, 0)
+        trees.weight_sum[b, ta] = trees.weight_sum[b, ta] + count_neighbors_and_update(
+            params, trees, b, ta, new_row, sample_row, dof)
+        # Try to connect to the other tree's nodes within the neighbour range, nearest first.
         tried = int(0)
         last = float(-1.0)
         while status[b] == STATUS_RUNNING and tried < trees.count[b, tb]:
-            # next-nearest node beyond distance `last` (selection without a sorted list)
-            best = float(1.0e30)
-            best_row = int(-1)
-            for i in range(trees.count[b, tb]):
-                dd = dist_rows(trees.nodes, base_b + i, trees.nodes, new_row, dof)
-                if dd > last and dd < best:
-                    best = dd
-                    best_row = base_b + i
-            if best_row < 0 or best > params.neighbor_range:
+            best_row = nearest_beyond(params, trees, b, tb, sample_row, last, dof)
+            if best_row < 0:
+                break
+            best = dist_rows(trees.nodes, best_row, trees.nodes, new_row, dof)
+            if best > params.neighbor_range:
                 break
             tried += 1
-            last = best
+            last = best * best
             if segment_free(robot, env, e, trees.nodes, new_row, trees.nodes, best_row,
                             edge_steps(best, params.resolution), False, trees.work, edge_row, trees.link_pose, trees.sphere_world, b,
                             checks, b):
@@ -335,6 +439,9 @@ def reset_trees_kernel(
             else:
                 trees.nodes[row, j] = goal_in[b, j]
         trees.parent[row] = -1
+        trees.kd_left[row] = -1
+        trees.kd_right[row] = -1
+        trees.kd_dim[row] = 0
         trees.node_value[row] = root_value
         trees.count[b, t] = 1
         trees.weight_sum[b, t] = 1.0

@@ -56,6 +56,52 @@ def test_nearest_neighbour_and_steering_match_numpy():
         np.testing.assert_allclose(out[3 * b + 1], target, rtol=1e-5, atol=1e-6)
 
 
+@wp.kernel
+def grow_and_query_kernel(params: planners.PlannerParams, trees: planners.TreeArrays, points: wp.array2d(dtype=float),
+                          queries: wp.array2d(dtype=float), nearest_out: wp.array(dtype=wp.int32)):
+    """Instance 0: insert `points` into tree 0 (BiEST bookkeeping on), then answer nearest queries."""
+    for i in range(points.shape[0]):
+        for j in range(8):
+            trees.work[0, j] = points[i, j]
+        row = planners.add_node(params, trees, 0, 0, 0, -1, 0.0, 8)
+        planners.count_neighbors_and_update(params, trees, 0, 0, row, 0, 8)
+    for q in range(queries.shape[0]):
+        for j in range(8):
+            trees.work[0, j] = queries[q, j]
+        nearest_out[q] = planners.nearest_node(params, trees, 0, 0, 0, 8)
+
+
+def test_kd_tree_nearest_and_neighbour_counts_match_numpy():
+    rng = np.random.default_rng(1)
+    n, dof = 3000, 8
+    params = planners.PlannerParams()
+    params.max_nodes = n + 1
+    params.neighbor_range = 1.2
+    trees = planners.TreeArrays()
+    rows = 2 * (n + 1)
+    trees.nodes = wp.zeros((rows, dof), dtype=float)
+    trees.parent, trees.node_value = wp.zeros(rows, dtype=wp.int32), wp.zeros(rows, dtype=float)
+    trees.kd_left = wp.full(rows, -1, dtype=wp.int32)
+    trees.kd_right = wp.full(rows, -1, dtype=wp.int32)
+    trees.kd_dim = wp.zeros(rows, dtype=wp.int32)
+    trees.kd_stack, trees.kd_bound = wp.zeros((1, 96), dtype=wp.int32), wp.zeros((1, 96), dtype=float)
+    trees.count = wp.array(np.ones((1, 2), np.int32), dtype=wp.int32)  # the root (row 0) is all zeros
+    trees.work = wp.zeros((3, dof), dtype=float)
+    points = rng.uniform(-1, 1, size=(n, dof)).astype(np.float32)
+    queries = rng.uniform(-1.2, 1.2, size=(500, dof)).astype(np.float32)
+    nearest = wp.zeros(len(queries), dtype=wp.int32)
+    wp.launch(grow_and_query_kernel, dim=1, inputs=[params, trees, wp.array(points, dtype=float),
+                                                    wp.array(queries, dtype=float), nearest])
+    all_nodes = np.vstack([np.zeros((1, dof), np.float32), points])
+    d = np.linalg.norm(queries[:, None] - all_nodes[None], axis=2)
+    np.testing.assert_array_equal(nearest.numpy(), d.argmin(axis=1))
+    # Each node's neighbour count = nodes inserted after it within range + those before it.
+    pair = np.linalg.norm(all_nodes[:, None] - all_nodes[None], axis=2) <= params.neighbor_range
+    expected = pair.sum(1) - 1
+    expected[0] = pair[0, 1:].sum()  # the root was never counted at insertion; later nodes count it
+    np.testing.assert_array_equal(trees.node_value.numpy()[: n + 1].astype(int), expected)
+
+
 @pytest.fixture(scope="module")
 def toy(tmp_path_factory):
     return toy_robot(tmp_path_factory.mktemp("toy"))

@@ -29,6 +29,8 @@ class Algorithm(enum.Enum):
     BIEST = "biest"
 
 
+KD_STACK = 96  # kd-tree search depth before falling back to a linear scan
+
 # OMPL's SelfConfig: default range = 0.2 x the space's maximum extent (diagonal of the joint box).
 SELF_CONFIG_RANGE_FRACTION = 0.2
 
@@ -85,6 +87,8 @@ class _Engine:
         t.nodes, t.parent, t.node_value = zeros((rows, dof)), zeros(rows, wp.int32), zeros(rows)
         t.count, t.weight_sum = zeros((b, 2), wp.int32), zeros((b, 2))
         t.work = zeros((3 * b, dof))
+        t.kd_left, t.kd_right, t.kd_dim = zeros(rows, wp.int32), zeros(rows, wp.int32), zeros(rows, wp.int32)
+        t.kd_stack, t.kd_bound = zeros((b, KD_STACK), wp.int32), zeros((b, KD_STACK))
         t.link_pose = zeros((b, len(robot.link_names)), wp.transform)
         t.sphere_world = zeros((b, robot.num_spheres + len(robot.link_names)), wp.vec3)
         self.rng, self.status = zeros(b, wp.uint32), zeros(b, wp.int32)
