@@ -88,6 +88,37 @@ def upload_environments(wp, collide, scenes, fields, grid, backend, voxel_margin
     return e
 
 
+class _RecordedLaunch:
+    """A recorded kernel launch and its preallocated input/output arrays (host views on the CPU)."""
+
+    def __init__(self, launch, io: dict, capacity: int, device: str):
+        self.launch_cmd, self.io, self.capacity, self.device = launch, io, capacity, device
+        self.views = {k: a.numpy() for k, a in io.items()} if device == "cpu" else None
+        self.dim = capacity
+
+    def resize(self, batch: int) -> None:
+        if batch != self.dim:
+            self.launch_cmd.set_dim(batch)
+            self.dim = batch
+
+    def put(self, key: str, values: np.ndarray) -> None:
+        if self.views is not None:
+            self.views[key][: len(values)] = values  # zero-copy view of host memory
+        else:
+            import warp as wp
+
+            arr = self.io[key]
+            wp.copy(arr, wp.array(values, dtype=arr.dtype, device=self.device), count=int(np.size(values)))
+
+    def launch(self) -> None:
+        self.launch_cmd.launch()
+
+    def get(self, key: str, n: int) -> np.ndarray:
+        if self.views is not None:
+            return self.views[key][:n]
+        return self.io[key].numpy()[:n]
+
+
 class Checker:
     """Validity of states and edges for one robot in one scene, on one device."""
 
@@ -233,35 +264,29 @@ class Checker:
         `params(io, capacity)` lists the kernel's arguments. Returns (launch, {column: array}).
         """
         cached = self._scratch.get(("launch", name))
-        if cached is None or cached[2] < batch:
+        if cached is None or cached.capacity < batch:
             capacity = 1 << max(0, int(batch - 1).bit_length())
             io = {key: self.wp.zeros((capacity,) + shape, dtype=dtype, device=self.device)
                   for key, (shape, dtype) in columns.items()}
             launch = self.wp.launch(kernel, dim=capacity, inputs=params(io, capacity), device=self.device,
                                     record_cmd=True)
-            cached = self._scratch[("launch", name)] = (launch, io, capacity)
-        return cached[0], cached[1]
-
-    def _fill(self, array, values: np.ndarray) -> None:
-        if self.device == "cpu":
-            array.numpy()[: len(values)] = values  # zero-copy view of host memory
-        else:
-            self.wp.copy(array, self.wp.array(values, dtype=array.dtype, device=self.device), count=values.size)
+            cached = self._scratch[("launch", name)] = _RecordedLaunch(launch, io, capacity, self.device)
+        cached.resize(batch)
+        return cached
 
     def valid_states(self, q) -> np.ndarray:
         """bool (B,): inside the joint limits, free of self- and environment collision."""
         q = self._batch(q)
         if self.static_collisions or len(q) == 0:
             return np.zeros(len(q), bool)
-        launch, io = self._recorded(
+        run = self._recorded(
             "states", self._collide.valid_states_kernel, len(q),
             {"q": ((self.robot.dof,), float), "out": ((), self.wp.int32)},
             lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], self._link_pose_scratch(n),
                            self._sphere_scratch(n), io["out"]])
-        self._fill(io["q"], q)
-        launch.set_dim(len(q))
-        launch.launch()
-        return io["out"].numpy()[: len(q)].astype(bool)
+        run.put("q", q)
+        run.launch()
+        return run.get("out", len(q)).astype(bool)
 
     def edge_steps(self, a: np.ndarray, b: np.ndarray, resolution: float | None = None) -> np.ndarray:
         resolution = resolution or self.config.edge_resolution
@@ -283,21 +308,20 @@ class Checker:
         if self.static_collisions or len(a) == 0:
             return np.zeros(len(a), bool)
         wp, dof = self.wp, self.robot.dof
-        launch, io = self._recorded(
+        run = self._recorded(
             "edges", self._collide.valid_edges_kernel, len(a),
             {"a": ((dof,), float), "b": ((dof,), float), "steps": ((), wp.int32),
              "checks": ((), wp.int32), "out": ((), wp.int32)},
             lambda io, n: [self._robot_arrays, self._env_arrays, io["a"], io["b"], io["steps"],
                            self._scratch_array("edge_q", (n, dof), float), self._link_pose_scratch(n),
                            self._sphere_scratch(n), io["checks"], io["out"]])
-        self._fill(io["a"], a)
-        self._fill(io["b"], b)
+        run.put("a", a)
+        run.put("b", b)
         if steps is None:
             steps = self.edge_steps(a.astype(np.float64), b.astype(np.float64), resolution)
-        self._fill(io["steps"], np.asarray(steps, np.int32))
-        launch.set_dim(len(a))
-        launch.launch()
-        return io["out"].numpy()[: len(a)].astype(bool)
+        run.put("steps", np.asarray(steps, np.int32))
+        run.launch()
+        return run.get("out", len(a)).astype(bool)
 
     def _sphere_report(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         wp = self.wp

@@ -68,3 +68,11 @@ class KernelOMPLPlanner(ob.Planner):
     def clear(self):
         super().clear()
         self.kernel.clear()
+
+
+def space_information(robot, checker):
+    """An OMPL SpaceInformation over the robot's joint box, validity and motions by `checker`
+    (the same edge resolution as the kernel planners)."""
+    from .ompl_planners import OMPLPlanner
+
+    return OMPLPlanner(robot, checker, edge_resolution="default").setup().space_information

@@ -11,8 +11,14 @@ number of queries; the planner's data structures are cleared between them) -> :m
 Notes on the OMPL 2.0.1 nanobind bindings (measured):
 
 * callbacks must return a Python ``bool``, never ``numpy.bool_``;
-* ``pdef.getStartState(i)`` can segfault, so start states are read (when needed) through
-  ``planner.getPlannerInputStates().nextStart()`` and otherwise taken from our own arrays;
+* ``pdef.getStartState(i)`` can segfault: start/goal are never read back from OMPL (we keep our own
+  arrays); should that be needed, use ``planner.getPlannerInputStates().nextStart()``;
+* the 3-argument ``checkMotion(s1, s2, lastValid)`` cannot be overridden from Python: the binding
+  falls back to the 2-argument check and leaves ``lastValid`` untouched (fraction 0), so KPIECE-family
+  planners discard partially valid motions instead of keeping their valid prefix (correct, slower);
+* the SpaceInformation keeps the Python validity checker/motion validator alive from C++, out of
+  the garbage collector's sight: they must not reference the OMPLPlanner (or anything holding the
+  SpaceInformation), or the whole object graph leaks (nanobind reports it at exit);
 * states are allocated with ``si.allocState()`` (``space.allocState()`` leaks); the returned object
   owns its state, so it must NOT also be passed to ``si.freeState`` (double free, measured);
   ``state[i]`` is unchecked, so only indices ``< D`` are ever used;
@@ -30,7 +36,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from ompl import base as ob
@@ -41,6 +47,10 @@ from .status import PlanResult, PlanStatus
 
 PREFIX = "ompl:"
 DEFAULT_PLANNER = "ompl:RRTConnect"
+DEFAULT_EDGE_STEP = 0.01  # m of sphere motion between checked edge configurations (= validation's)
+# Range used by the CLI when none is given: OMPL's own default, 0.2 x the space's extent (~2.7 rad for
+# the Fetch), solved 2 of bookshelf_small 1-10 in 10 s with RRTConnect; 0.5 solved 7 (measured).
+RECOMMENDED_RANGE = 0.5
 
 # OMPL's INFO output ("RRTConnect: Created 5 states ...") swamps progress bars; keep warnings.
 ou.setLogLevel(ou.LOG_WARN)
@@ -132,26 +142,53 @@ class _Counters:
 
 
 class _StateValidity(ob.StateValidityChecker):
-    def __init__(self, si, dim: int, fn: Callable[[np.ndarray], Any], counters: _Counters):
+    # Holds the checker, never the OMPLPlanner: the SpaceInformation keeps this object alive from
+    # C++, where Python's GC cannot see it, so a reference back to the planner would leak the lot.
+    def __init__(self, si, dim: int, checker, counters: _Counters):
         super().__init__(si)
-        self._dim, self._fn, self._counters = dim, fn, counters
+        self._dim, self._checker, self._counters = dim, checker, counters
 
     def isValid(self, state) -> bool:
         self._counters.states += 1
         q = _state_to_array(state, self._dim)[None]
-        return bool(np.asarray(self._fn(q)).reshape(-1)[0])
+        return bool(np.asarray(self._checker.valid_states(q)).reshape(-1)[0])
 
 
 class _MotionValidity(ob.MotionValidator):
-    def __init__(self, si, dim: int, fn: Callable[[np.ndarray, np.ndarray], Any], counters: _Counters):
+    """Straight joint-space edge check through ``Checker.valid_edges``.
+
+    With ``edge_step`` (metres) the per-edge resolution is chosen so that no robot sphere moves more
+    than ``edge_step`` between checked configurations (the lever-arm bound also used by
+    :func:`firewarp.planning.validate.validate_path`); with ``resolution`` (joint-space distance) the
+    checker's fixed-resolution semantics are used instead.
+    """
+
+    def __init__(self, si, dim: int, checker, counters: _Counters, *, lever: np.ndarray | None,
+                 edge_step: float | None, resolution: float | None):
         super().__init__(si)
-        self._dim, self._fn, self._counters = dim, fn, counters
+        self._dim, self._checker, self._counters = dim, checker, counters
+        self._lever, self._edge_step, self._resolution = lever, edge_step, resolution
 
     def checkMotion(self, s1, s2) -> bool:
         self._counters.motions += 1
-        a = _state_to_array(s1, self._dim)[None]
-        b = _state_to_array(s2, self._dim)[None]
-        return bool(np.asarray(self._fn(a, b)).reshape(-1)[0])
+        a = _state_to_array(s1, self._dim)
+        b = _state_to_array(s2, self._dim)
+        resolution = self._resolution
+        if self._edge_step is not None:
+            d = b - a
+            norm = float(np.sqrt(d @ d))
+            motion = float(np.abs(d) @ self._lever)
+            if norm == 0.0 or motion == 0.0:
+                resolution = None
+            else:
+                steps = max(1, int(np.ceil(motion / self._edge_step)))
+                # Checker.valid_edges uses ceil(norm / resolution) steps; aim a hair below.
+                resolution = norm / (steps - 0.5) if steps > 1 else norm * 1.0001
+        if resolution is None:
+            ok = self._checker.valid_edges(a[None], b[None])
+        else:
+            ok = self._checker.valid_edges(a[None], b[None], resolution=resolution)
+        return bool(np.asarray(ok).reshape(-1)[0])
 
 
 # ---------------------------------------------------------------------------------------- planner
@@ -160,21 +197,32 @@ class OMPLPlanner:
 
     Parameters
     ----------
-    robot : firewarp.robot.RobotModel (joint names, limits, ``prepare_state``).
+    robot : firewarp.robot.RobotModel (joint names, limits, ``prepare_state``, ``lever_arms``).
     checker : firewarp.collision.Checker for the scene (``valid_states``/``valid_edges``/``explain``).
     planner : ``"ompl:<Class>"``; see :func:`available_planners`.
     range : the planner's maximum motion length (``setRange``), None for OMPL's default. Ignored
         with a warning for planners without ``setRange``.
     simplify : shortcut/smooth the solution with ``og.PathSimplifier`` (collision-checked).
-    simplify_time : seconds allowed for simplification (at least one pass is always made).
+    simplify_time : seconds allowed for simplification, within what is left of the query's time
+        limit (at least one pass is always made, so ``time_s`` can exceed the limit slightly).
     seed : see :func:`seed_ompl` (applied once per process).
-    edge_resolution : passed to ``Checker.valid_edges(resolution=...)``; None = checker default.
+    edge_step : metres of sphere motion between the configurations checked along an edge (lever-arm
+        bound, the same criterion as :func:`~firewarp.planning.validate.validate_path`); default 1 cm.
+        The checker's own default (1/32 joint-space distance) lets spheres move up to ~7 cm
+        between checks, and its paths fail the 1 cm dense validation (2 of 7 measured).
+    edge_resolution : use the checker's fixed joint-space resolution instead (``valid_edges(...,
+        resolution=edge_resolution)``; ``"default"`` = the checker's own default, 1/32).
     params : extra planner settings by setter name, e.g. ``{"GoalBias": 0.1}`` -> ``setGoalBias(0.1)``.
+
+    Each :meth:`solve` builds a fresh OMPL planner object over the shared ``SpaceInformation``
+    (construct -> configure -> ``setProblemDefinition`` -> ``setup`` -> ``solve`` -> ``clear``),
+    so no state leaks from one query to the next.
     """
 
     def __init__(self, robot, checker, planner: str = DEFAULT_PLANNER, *, range: float | None = None,
                  simplify: bool = True, simplify_time: float = 1.0, seed: int | None = None,
-                 edge_resolution: float | None = None, params: dict[str, Any] | None = None):
+                 edge_step: float | None = DEFAULT_EDGE_STEP, edge_resolution: float | str | None = None,
+                 params: dict[str, Any] | None = None):
         self._cls = resolve_planner(planner)
         self.name = PREFIX + self._cls.__name__
         self.robot, self.checker = robot, checker
@@ -186,15 +234,27 @@ class OMPLPlanner:
         self.simplify = bool(simplify)
         self.simplify_time = float(simplify_time)
         self.seed = None if seed is None else int(seed)
-        self.edge_resolution = edge_resolution
+        if edge_resolution is not None:
+            edge_step = None
+            edge_resolution = None if edge_resolution == "default" else float(edge_resolution)
+            self._edge_mode = "checker-default" if edge_resolution is None else f"joint {edge_resolution:g}"
+        elif edge_step is not None:
+            edge_step = float(edge_step)
+            if not edge_step > 0:
+                raise ValueError(f"edge_step must be positive, got {edge_step}")
+            self._edge_mode = f"sphere {edge_step:g} m"
+        else:
+            self._edge_mode = "checker-default"
+        self.edge_step, self.edge_resolution = edge_step, edge_resolution
         self.params = dict(params or {})
         self._seed_applied = seed_ompl(self.seed)
         self._counters = _Counters()
-        self._si = self._planner = self._simplifier = None
-        self._used = False
+        self._si = self._space = self._simplifier = self._planner = None
+        self._range_warned = False
 
     # --------------------------------------------------------------- lifecycle
     def setup(self) -> "OMPLPlanner":
+        """Build the state space and SpaceInformation (idempotent)."""
         if self._si is not None:
             return self
         _SeedState.rng_started = True
@@ -208,55 +268,52 @@ class OMPLPlanner:
             space.setDimensionName(i, self.joint_names[i])
         space.setBounds(bounds)
         si = ob.SpaceInformation(space)
-        si.setStateValidityChecker(_StateValidity(si, self.dim, self._valid_states, self._counters))
-        si.setMotionValidator(_MotionValidity(si, self.dim, self._valid_edges, self._counters))
+        lever = None
+        if self.edge_step is not None:
+            from .validate import DEFAULT_LEVER_MARGIN
+            lever = np.asarray(self.robot.lever_arms(), np.float64) * DEFAULT_LEVER_MARGIN
+        si.setStateValidityChecker(_StateValidity(si, self.dim, self.checker, self._counters))
+        si.setMotionValidator(_MotionValidity(si, self.dim, self.checker, self._counters, lever=lever,
+                                              edge_step=self.edge_step, resolution=self.edge_resolution))
         si.setup()
-        planner = self._cls(si)
+        self._space, self._si = space, si
+        self._simplifier = og.PathSimplifier(si) if self.simplify else None
+        self._make_planner()  # fail early on bad settings
+        return self
+
+    def _make_planner(self):
+        planner = self._cls(self._si)
         if self.range is not None:
             if hasattr(planner, "setRange"):
                 planner.setRange(self.range)
-            else:
-                warnings.warn(f"{self.name} has no range setting; --range {self.range} is ignored",
-                              RuntimeWarning, stacklevel=2)
+            elif not self._range_warned:
+                self._range_warned = True
+                warnings.warn(f"{self.name} has no range setting; range {self.range:g} is ignored",
+                              RuntimeWarning, stacklevel=3)
         for key, value in self.params.items():
-            setter = getattr(planner, "set" + key[:1].upper() + key[1:], None)
+            setter_name = "set" + key[:1].upper() + key[1:]
+            setter = getattr(planner, setter_name, None)
             if setter is None:
-                raise ValueError(f"{self.name} has no setting {key!r} (no set{key[:1].upper() + key[1:]})")
+                raise ValueError(f"{self.name} has no setting {key!r} (no {setter_name})")
             setter(value)
-        self._space, self._si, self._planner = space, si, planner
-        self._simplifier = og.PathSimplifier(si) if self.simplify else None
-        return self
+        return planner
 
     def clear(self) -> None:
         """Forget the previous query's data structures (OMPL ``Planner::clear``)."""
         if self._planner is not None:
             self._planner.clear()
-        self._used = False
+            self._planner = None
 
     def close(self) -> None:
         """Release the OMPL objects (the planner can be set up again afterwards)."""
-        self._planner = self._simplifier = self._si = self._space = None
+        self.clear()
+        self._simplifier = self._si = self._space = None
 
     def __enter__(self) -> "OMPLPlanner":
         return self.setup()
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-    @property
-    def range_in_use(self) -> float | None:
-        if self._planner is not None and hasattr(self._planner, "getRange"):
-            return float(self._planner.getRange())
-        return self.range
-
-    # --------------------------------------------------------------- callbacks
-    def _valid_states(self, q: np.ndarray):
-        return self.checker.valid_states(q)
-
-    def _valid_edges(self, a: np.ndarray, b: np.ndarray):
-        if self.edge_resolution is None:
-            return self.checker.valid_edges(a, b)
-        return self.checker.valid_edges(a, b, resolution=self.edge_resolution)
 
     # --------------------------------------------------------------- queries
     def check_endpoints(self, start, goal) -> tuple[PlanStatus | None, list[str], np.ndarray, np.ndarray]:
@@ -291,10 +348,15 @@ class OMPLPlanner:
         return reasons or ["invalid (checker gave no reason)"]
 
     def solve(self, start, goal, time_limit: float = 10.0, problem: Any = None) -> PlanResult:
-        """Plan from ``start`` to ``goal`` (joint vectors) within ``time_limit`` seconds."""
+        """Plan from ``start`` to ``goal`` (joint vectors) within ``time_limit`` seconds.
+
+        Start and goal are clamped with ``robot.prepare_state`` and checked first; an invalid one
+        gives ``INVALID_START``/``INVALID_GOAL`` with the checker's explanation, without planning.
+        """
         t0 = time.perf_counter()
         stats: dict[str, Any] = {"time_limit_s": float(time_limit), "seed_applied": self._seed_applied,
-                                 "rng_seed": _SeedState.seed}
+                                 "rng_seed": _SeedState.seed, "edge_check": self._edge_mode}
+        self._counters.states = self._counters.motions = 0
 
         def result(status: PlanStatus, path=(), reason=()) -> PlanResult:
             stats["state_checks"] = self._counters.states
@@ -303,67 +365,66 @@ class OMPLPlanner:
                               joint_names=self.joint_names, path=np.asarray(path, np.float64),
                               planner=self.name, seed=self.seed, reason=list(reason), stats=stats)
 
-        self._counters.states = self._counters.motions = 0
         bad, reasons, start, goal = self.check_endpoints(start, goal)
         if bad is not None:
             return result(bad, reason=reasons)
 
         self.setup()
-        if self._used:
-            self.clear()
-        si, planner = self._si, self._planner
-        stats["range"] = self.range_in_use
+        self.clear()
+        si = self._si
+        planner = self._planner = self._make_planner()
         pdef = ob.ProblemDefinition(si)
+        # si.allocState() objects own their memory: never si.freeState() them (double free).
         s_state, g_state = si.allocState(), si.allocState()
+        for i in range(self.dim):
+            s_state[i] = float(start[i])
+            g_state[i] = float(goal[i])
+        pdef.setStartAndGoalStates(s_state, g_state)
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+        # OMPL picks its default range during setup(); report what was used.
+        stats["range"] = float(planner.getRange()) if hasattr(planner, "getRange") else None
         try:
-            for i in range(self.dim):
-                s_state[i] = float(start[i])
-                g_state[i] = float(goal[i])
-            pdef.setStartAndGoalStates(s_state, g_state)
-            planner.setProblemDefinition(pdef)
-            planner.setup()
-            self._used = True
             t_plan = time.perf_counter()
             ompl_status = planner.solve(max(float(time_limit), 1e-3))
             stats["plan_time_s"] = time.perf_counter() - t_plan
             stats["ompl_status"] = ompl_status.asString()
             status = PlanStatus.from_ompl(ompl_status)
             if status not in (PlanStatus.EXACT_SOLUTION, PlanStatus.APPROXIMATE_SOLUTION):
-                reason = [f"no solution within {float(time_limit):g} s"] if status is PlanStatus.TIMEOUT \
-                    else [stats["ompl_status"]]
+                reason = ([f"no solution within {float(time_limit):g} s"] if status is PlanStatus.TIMEOUT
+                          else [stats["ompl_status"]])
                 return result(status, reason=reason)
             path = pdef.getSolutionPath()
             stats["raw_waypoints"] = int(path.getStateCount())
             if self._simplifier is not None and status is PlanStatus.EXACT_SOLUTION:
                 t_simp = time.perf_counter()
-                self._simplifier.simplify(path, self.simplify_time)
+                # Within the query's time limit (one pass is always made), at most simplify_time.
+                budget = min(self.simplify_time, float(time_limit) - (t_simp - t0))
+                self._simplifier.simplify(path, max(budget, 0.0), True)
                 stats["simplify_time_s"] = time.perf_counter() - t_simp
             waypoints = np.array([_state_to_array(path.getState(i), self.dim)
-                                  for i in range(path.getStateCount())])
+                                  for i in range(path.getStateCount())]).reshape(-1, self.dim)
             del path
         finally:
-            planner.clear()
-            self._used = False
+            self.clear()
             del pdef
 
         if status is PlanStatus.EXACT_SOLUTION:
-            # OMPL copies the query states into the path; make the endpoints bit-exact anyway.
-            if len(waypoints) == 0:
-                waypoints = np.stack([start, goal])
-            if np.max(np.abs(waypoints[0] - start)) > 1e-9:
-                waypoints = np.vstack([start, waypoints])
-            waypoints[0] = start
-            if np.max(np.abs(waypoints[-1] - goal)) > 1e-9:
-                waypoints = np.vstack([waypoints, goal])
-            waypoints[-1] = goal
+            # OMPL copies the query states into the path; snap float noise so the endpoints are
+            # bit-exact (anything further off is left for validation to report, never patched over
+            # with an unchecked segment).
             if len(waypoints) == 1:
-                waypoints = np.vstack([waypoints, goal])
+                waypoints = np.vstack([waypoints, waypoints])
+            if np.max(np.abs(waypoints[0] - start)) <= 1e-9:
+                waypoints[0] = start
+            if np.max(np.abs(waypoints[-1] - goal)) <= 1e-9:
+                waypoints[-1] = goal
             reason: list[str] = []
         else:
             reason = [f"approximate solution only (goal not reached within {float(time_limit):g} s)"]
         stats["waypoints"] = int(len(waypoints))
-        stats["path_length"] = float(np.linalg.norm(np.diff(waypoints, axis=0), axis=1).sum()) \
-            if len(waypoints) > 1 else 0.0
+        stats["path_length"] = (float(np.linalg.norm(np.diff(waypoints, axis=0), axis=1).sum())
+                                if len(waypoints) > 1 else 0.0)
         return result(status, path=waypoints, reason=reason)
 
 

@@ -20,9 +20,9 @@ import numpy as np
 DEFAULT_MAX_STEP = 0.01     # metres of sphere-centre motion between checked configurations
 DEFAULT_BATCH = 8192        # configurations per valid_states call
 DEFAULT_TOL = 1e-6          # endpoint tolerance (joint units)
-# robot.lever_arms() measures distances at the zero pose; over random poses of the Fetch model the
-# true maximum exceeds it by up to ~0.4% (shoulder_lift, elbow_flex), so check a little denser.
-DEFAULT_LEVER_MARGIN = 1.05
+# robot.lever_arms() is a rigorous bound (triangle inequality along the chain); a margin > 1
+# checks denser still.
+DEFAULT_LEVER_MARGIN = 1.0
 
 
 @dataclass

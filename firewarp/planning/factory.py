@@ -1,0 +1,97 @@
+"""Planners by name for one query: the kernel planners (`rrtc`, `biest`, with any sampler) and OMPL's.
+
+Names: `rrtc`, `biest`, `ompl:<Planner>`. Ranges: a number, `None` (OMPL's SelfConfig default,
+0.2 x the joint box diagonal), or `"tuned"` (what scripts/tune_range.py found, stored in
+assets/planners/tuned_ranges.yaml).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from importlib import resources
+
+import yaml
+
+from .kernel_planner import Algorithm, KernelPlanner, KernelPlannerConfig
+from .status import PlanResult
+
+KERNEL_PLANNERS = {"rrtc": Algorithm.RRT_CONNECT, "biest": Algorithm.BIEST}
+SAMPLERS = ("uniform", "fire", "flame", "static")
+
+
+def tuned_range(planner: str) -> float:
+    """The tuned range of a kernel planner (ompl:RRTConnect shares rrtc's)."""
+    key = "rrtc" if planner in ("rrtc", "ompl:RRTConnect") else planner
+    text = (resources.files("firewarp.assets") / "planners" / "tuned_ranges.yaml").read_text()
+    table = yaml.safe_load(text)
+    if key not in table:
+        raise ValueError(f"no tuned range for {planner!r}; tuned: {', '.join(k for k in table if k != 'source')}")
+    return float(table[key]["range"])
+
+
+def resolve_range(value, planner: str) -> float | None:
+    if value is None or isinstance(value, float):
+        return value
+    if str(value).lower() == "tuned":
+        return tuned_range(planner)
+    try:
+        number = float(value)
+    except ValueError:
+        raise ValueError(f"range must be a positive number or 'tuned', got {value!r}") from None
+    if not number > 0:
+        raise ValueError(f"range must be positive, got {number}")
+    return number
+
+
+@dataclass(frozen=True)
+class SamplerSpec:
+    """Which sampler a kernel planner uses, and the experience files it needs."""
+
+    kind: str = "uniform"
+    db: str | None = None
+    model: str | None = None
+
+
+def is_kernel_planner(name: str) -> bool:
+    return name in KERNEL_PLANNERS
+
+
+def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=None, seed: int | None = None,
+               simplify: bool = True, dynamic_domain: bool = False, sampler: SamplerSpec = SamplerSpec(),
+               edge_step: float | None = None) -> PlanResult:
+    """Plan one `firewarp.datasets.mbm.Problem`; retrieval time counts as planning time."""
+    range_ = resolve_range(range_, name)
+    if is_kernel_planner(name):
+        t0 = time.perf_counter()
+        info = {}
+        if sampler.kind == "uniform":
+            from .samplers import Sampler
+
+            chosen = Sampler.uniform(robot.dof)
+        else:
+            from ..fire.retrieval import make_sampler
+
+            chosen, _, info = make_sampler(sampler.kind, problem.scene, problem.start, problem.goal, checker,
+                                           sampler.db, sampler.model)
+        retrieval_s = time.perf_counter() - t0
+        config = KernelPlannerConfig(algorithm=KERNEL_PLANNERS[name], range=range_, seed=seed or 0,
+                                     simplify=simplify, dynamic_domain=dynamic_domain, balance=dynamic_domain)
+        result = KernelPlanner(checker, chosen, config).solve(problem.start, problem.goal,
+                                                             time_limit=max(time_limit - retrieval_s, 1e-3),
+                                                             problem=problem.id)
+        result.time_s += retrieval_s
+        result.planner = f"{name}:{sampler.kind}" + (":dd" if dynamic_domain else "")
+        result.stats.update(retrieval_s=retrieval_s, sampler=sampler.kind,
+                            **{k: v for k, v in info.items() if isinstance(v, (int, float, str))})
+        return result
+    if sampler.kind != "uniform":
+        raise ValueError(f"--sampler {sampler.kind} needs a kernel planner (rrtc or biest), not {name}")
+    from .ompl_planners import OMPLPlanner
+
+    kwargs = {} if edge_step is None else {"edge_step": edge_step}
+    planner = OMPLPlanner(robot, checker, name, range=range_, simplify=simplify, seed=seed, **kwargs)
+    try:
+        return planner.solve(problem.start, problem.goal, time_limit=time_limit, problem=problem.id)
+    finally:
+        planner.close()

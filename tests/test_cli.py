@@ -1,0 +1,174 @@
+"""`firewarp plan` / `firewarp validate` through click's CliRunner.
+
+The problems are MBM-format files written in code (a plate in front of the robot), so the tests
+run without the shared reference data; one test also plans shared MBM problems when present.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from firewarp.cli import main, read_results
+from firewarp.datasets.mbm import write_problem
+from firewarp.robot import FETCH_TUCK, RobotModel
+from firewarp.scene import Primitive, Scene
+
+GOALS = {  # under the plate (RRTConnect: ~0.1 s each)
+    1: [0.252, -0.372, 1.259, 1.842, 0.409, 0.999, 0.919, 1.011],
+    2: [0.055, 0.202, 1.043, -1.322, 0.249, 2.195, -1.326, 0.09],
+}
+
+
+def plate_scene(blocker: bool = False) -> Scene:
+    prims = [Primitive("plate", "box", (0.5, 0.8, 0.04), np.array([0.8, 0.0, 0.6])),
+             Primitive("leg", "box", (0.04, 0.04, 0.6), np.array([1.03, 0.35, 0.3]))]
+    if blocker:  # at the tuck pose's gripper: the start state collides
+        prims.append(Primitive("blocker", "sphere", (0.04,), np.array([0.05, -0.13, 0.84])))
+    return Scene(prims, name="plate")
+
+
+@pytest.fixture(scope="module")
+def problems(tmp_path_factory) -> Path:
+    """Problems 1, 2 (solvable) and 3 (start in collision) in MBM format."""
+    robot = RobotModel.fetch()
+    d = tmp_path_factory.mktemp("problems")
+    start = dict(FETCH_TUCK)
+    for pid, goal in GOALS.items():
+        write_problem(d, pid, plate_scene(), start, dict(zip(robot.joint_names, goal)))
+    write_problem(d, 3, plate_scene(blocker=True), start, dict(zip(robot.joint_names, GOALS[1])))
+    return d
+
+
+def invoke(*args: str):
+    return CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
+
+
+def lines(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+def plan(problems: Path, out: Path, *extra: str):
+    return invoke("plan", "--problems", problems, "--out", out, "--time-limit", 5, "--seed", 5,
+                  "--device", "cpu", *extra)
+
+
+def test_plan_validate_and_resume(problems, tmp_path):
+    out = tmp_path / "results.jsonl"
+    r = plan(problems, out, "--ids", "1-2")
+    assert r.exit_code == 0, r.output
+    recs = lines(out)
+    assert [rec["problem"] for rec in recs] == [1, 2]
+    for rec in recs:
+        assert rec["status"] == "exact_solution", rec["reason"]
+        assert rec["planner"] == "ompl:RRTConnect" and rec["seed"] == 5
+        assert len(rec["joint_names"]) == 8 and rec["joint_names"][0] == "torso_lift_joint"
+        path = np.array(rec["path"])
+        assert path.shape[1] == 8 and len(path) >= 2 and rec["time_s"] > 0
+        assert np.allclose(path[-1], GOALS[rec["problem"]])
+    assert "solved 2/2" in r.output and "median" in r.output
+
+    # resume: 1 and 2 are skipped, 3 (invalid start) is added; an unfinished last line is dropped
+    with open(out, "a") as fh:
+        fh.write('{"problem": 9, "status": "exa')
+    r = plan(problems, out, "--ids", "1,2,3")
+    assert r.exit_code == 0, r.output
+    assert "1 problem(s)" in r.output and "2 already" in r.output and "unfinished" in r.output
+    recs = lines(out)
+    assert [rec["problem"] for rec in recs] == [1, 2, 3]
+    assert recs[2]["status"] == "invalid_start"
+    assert any("blocker" in why for why in recs[2]["reason"]), recs[2]["reason"]
+    assert "invalid_start: 3" in r.output
+
+    r = invoke("validate", "--problems", problems, "--results", out, "--device", "cpu")
+    assert r.exit_code == 0, r.output
+    assert "2 valid, 0 invalid, 1 unsolved" in r.output
+
+    # a path through the plate is caught: exit code 1, the failing segment and obstacle named
+    recs[0]["path"] = [recs[0]["path"][0], recs[0]["path"][-1]]
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("".join(json.dumps(rec) + "\n" for rec in recs))
+    r = invoke("validate", "--problems", problems, "--results", bad, "--device", "cpu")
+    assert r.exit_code == 1
+    assert "1 valid, 1 invalid, 1 unsolved" in r.output
+    assert "problem 1: INVALID segment 0 at t=" in r.output
+
+
+def test_read_results_tolerates_garbage(tmp_path):
+    f = tmp_path / "r.jsonl"
+    f.write_text('{"problem": 1, "status": "timeout"}\nnot json\n{"problem": 2, "stat')
+    records, good, notes = read_results(f)
+    assert [r["problem"] for r in records] == [1]
+    assert good == len('{"problem": 1, "status": "timeout"}\nnot json\n') and len(notes) == 2
+
+
+@pytest.mark.parametrize("args,needle", [
+    (("--problems", "/nonexistent/problems"), "does not exist"),
+    (("--ids", "5-1"), "5 > 1"),
+    (("--ids", "abc"), "bad id range"),
+    (("--ids", "7"), "not in"),
+    (("--planner", "ompl:Nope"), "ompl:RRTConnect"),
+    (("--planner", "ompl:Nope"), "unknown planner"),
+])
+def test_bad_input(problems, tmp_path, args, needle):
+    base = {"--problems": str(problems), "--out": str(tmp_path / "o.jsonl")}
+    argv = ["plan"]
+    given = dict(zip(args[::2], args[1::2]))
+    for k, v in {**base, **given}.items():
+        argv += [k, v]
+    r = CliRunner().invoke(main, argv)
+    assert r.exit_code != 0
+    assert needle in r.output, r.output
+    assert "Traceback" not in r.output and not isinstance(r.exception, (TypeError, KeyError, AttributeError))
+    assert not (tmp_path / "o.jsonl").exists() or (tmp_path / "o.jsonl").read_text() == ""
+
+
+def test_malformed_yaml(problems, tmp_path):
+    d = tmp_path / "broken"
+    d.mkdir()
+    for f in problems.glob("*0001.yaml"):
+        (d / f.name).write_text(f.read_text())
+    (d / "request0001.yaml").write_text("start_state: [unclosed\n")
+    r = CliRunner().invoke(main, ["plan", "--problems", str(d), "--out", str(tmp_path / "o.jsonl")])
+    assert r.exit_code != 0 and "malformed problem 1" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(main, ["plan", "--problems", str(tmp_path / "empty_dir_missing"),
+                                  "--out", str(tmp_path / "o.jsonl")])
+    assert r.exit_code != 0
+
+
+def test_validate_bad_input(problems, tmp_path):
+    r = CliRunner().invoke(main, ["validate", "--problems", str(problems), "--results", str(tmp_path / "nope.jsonl")])
+    assert r.exit_code != 0 and "does not exist" in r.output
+    (tmp_path / "empty.jsonl").write_text("")
+    r = CliRunner().invoke(main, ["validate", "--problems", str(problems), "--results", str(tmp_path / "empty.jsonl")])
+    assert r.exit_code != 0 and "no results" in r.output
+
+
+def test_plan_shared_mbm(shared_data, tmp_path):
+    directory = shared_data / "mbm" / "problems" / "bookshelf_small"
+    if not directory.is_dir():
+        pytest.skip(f"{directory} not found")
+    out = tmp_path / "bs.jsonl"
+    r = invoke("plan", "--problems", directory, "--ids", "29,43", "--time-limit", 10, "--out", out,
+               "--device", "cpu")
+    assert r.exit_code == 0, r.output
+    recs = lines(out)
+    assert [rec["problem"] for rec in recs] == [29, 43]
+    assert all(rec["status"] in ("exact_solution", "timeout", "approximate_solution") for rec in recs)
+    assert any(rec["status"] == "exact_solution" for rec in recs), [rec["status"] for rec in recs]
+    r = invoke("validate", "--problems", directory, "--results", out, "--device", "cpu")
+    assert r.exit_code == 0 and " 0 invalid" in r.output, r.output
+
+
+def test_group_lists_commands_and_survives_broken_ones(monkeypatch):
+    r = CliRunner().invoke(main, ["--help"])
+    assert r.exit_code == 0 and "plan" in r.output and "validate" in r.output
+    monkeypatch.setitem(main.lazy_commands, "broken", "firewarp.no_such_module:cmd")
+    r = CliRunner().invoke(main, ["broken", "--x"])
+    assert r.exit_code != 0 and "unavailable" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(main, ["plan", "--help"])
+    assert r.exit_code == 0 and "--time-limit" in r.output
