@@ -205,6 +205,12 @@ def edge_steps(d: float, resolution: float) -> int:
     return wp.max(int(wp.ceil(d / resolution)), 1)
 
 
+@wp.func
+def count_sample(stats: wp.array2d(dtype=wp.int32), b: int, from_mixture: bool):
+    col = wp.where(from_mixture, STAT_MIXTURE, STAT_UNIFORM)
+    stats[b, col] = stats[b, col] + 1
+
+
 @wp.kernel
 def rrt_connect_kernel(
     # Model
@@ -239,10 +245,7 @@ def rrt_connect_kernel(
             ta = wp.where(trees.count[b, 0] > trees.count[b, 1], 1, 0)
         tb = 1 - ta
         # Sample, then grow tree ta one step towards the sample.
-        if sample_state(sampler, robot, e, rng_state, b, trees.work, sample_row):
-            stats[b, STAT_MIXTURE] = stats[b, STAT_MIXTURE] + 1
-        else:
-            stats[b, STAT_UNIFORM] = stats[b, STAT_UNIFORM] + 1
+        count_sample(stats, b, sample_state(sampler, robot, e, rng_state, b, trees.work, sample_row))
         near = nearest_node(params, trees, b, ta, sample_row, dof)
         d = steer(trees, near, sample_row, cand_row, params.range, dof)
         if params.dynamic_domain != 0 and d > trees.node_value[near]:
@@ -374,10 +377,8 @@ def biest_kernel(
                 break
         for j in range(dof):
             trees.work[sample_row, j] = trees.nodes[chosen, j]
-        if sample_near(sampler, robot, e, rng_state, b, trees.work, sample_row, params.range, cand_row):
-            stats[b, STAT_MIXTURE] = stats[b, STAT_MIXTURE] + 1
-        else:
-            stats[b, STAT_UNIFORM] = stats[b, STAT_UNIFORM] + 1
+        count_sample(stats, b, sample_near(sampler, robot, e, rng_state, b, trees.work, sample_row, params.range,
+                                           cand_row))
         d = dist_rows(trees.nodes, chosen, trees.work, cand_row, dof)
         if not segment_free(robot, env, e, trees.nodes, chosen, trees.work, cand_row, edge_steps(d, params.resolution),
                             False, trees.work, edge_row, trees.link_pose, trees.sphere_world, b, checks, b):
