@@ -106,6 +106,17 @@ def robot_spheres(
 
 
 @wp.func
+def link_spheres(robot: RobotArrays, link_pose: wp.array2d(dtype=wp.transform), slot: int, l: int,
+                 sphere_out: wp.array2d(dtype=wp.vec3)):
+    """World centres of link l's spheres (after `fk_links`)."""
+    pose = link_pose[slot, l]
+    rot = wp.quat_to_matrix(wp.transform_get_rotation(pose))
+    pos = wp.transform_get_translation(pose)
+    for s in range(robot.link_sphere_start[l], robot.link_sphere_start[l + 1]):
+        sphere_out[slot, s] = rot * robot.sphere_center[s] + pos
+
+
+@wp.func
 def config_valid(
     # Model
     robot: RobotArrays,
@@ -122,8 +133,17 @@ def config_valid(
     for j in range(robot.dof):
         if q_in[row, j] < robot.lower[j] or q_in[row, j] > robot.upper[j]:
             return False
-    robot_spheres(robot, q_in, row, slot, link_pose, sphere_world)
+    # FK and link bounding spheres first; a link's spheres are placed only once a test needs them
+    # (bit l of `placed`), which skips most of them for configurations away from obstacles.
+    fk_links(robot, q_in, row, slot, link_pose)
     num_spheres = robot.sphere_radius.shape[0]
+    for l in range(robot.num_links):
+        if robot.link_sphere_start[l + 1] > robot.link_sphere_start[l]:
+            sphere_world[slot, num_spheres + l] = wp.transform_point(link_pose[slot, l], robot.link_bound_center[l])
+    eager = robot.num_links > 31
+    placed = int(0)
+    if eager:
+        robot_spheres(robot, q_in, row, slot, link_pose, sphere_world)
     k0 = env.prim_start[e]
     k1 = env.prim_start[e + 1]
     voxels = env.backend == BACKEND_VOXELS
@@ -137,6 +157,9 @@ def config_valid(
         if voxels:
             if field_distance(env.field, e, env.field_origin, env.field_inv_voxel, c) - env.field_margin > bound:
                 continue
+            if not eager and ((placed >> l) & 1) == 0:
+                link_spheres(robot, link_pose, slot, l, sphere_world)
+                placed = placed | (1 << l)
             for s in range(start, end):
                 d = field_distance(env.field, e, env.field_origin, env.field_inv_voxel, sphere_world[slot, s])
                 if d - env.field_margin <= robot.sphere_radius[s]:
@@ -152,6 +175,9 @@ def config_valid(
                 size = env.prim_size[k]
                 if primitive_distance(kind, xf, size, c) > bound:
                     continue
+                if not eager and ((placed >> l) & 1) == 0:
+                    link_spheres(robot, link_pose, slot, l, sphere_world)
+                    placed = placed | (1 << l)
                 for s in range(start, end):
                     if primitive_distance(kind, xf, size, sphere_world[slot, s]) <= robot.sphere_radius[s]:
                         return False
@@ -162,6 +188,12 @@ def config_valid(
         reach = robot.link_bound_radius[a] + robot.link_bound_radius[b]
         if wp.length_sq(sphere_world[slot, num_spheres + a] - sphere_world[slot, num_spheres + b]) >= reach * reach:
             continue
+        if not eager and ((placed >> a) & 1) == 0:
+            link_spheres(robot, link_pose, slot, a, sphere_world)
+            placed = placed | (1 << a)
+        if not eager and ((placed >> b) & 1) == 0:
+            link_spheres(robot, link_pose, slot, b, sphere_world)
+            placed = placed | (1 << b)
         cb = sphere_world[slot, num_spheres + b]
         rb = robot.link_bound_radius[b]
         for s in range(robot.link_sphere_start[a], robot.link_sphere_start[a + 1]):
