@@ -15,6 +15,7 @@ PRIM_BOX = wp.constant(0)
 PRIM_CYLINDER = wp.constant(1)
 PRIM_SPHERE = wp.constant(2)
 NO_HIT = wp.constant(1.0e30)
+SURFACE_DEPTH = wp.constant(1.0e-4)
 
 
 @wp.func
@@ -196,7 +197,8 @@ def sense_voxels_kernel(
     o = wp.transform_get_translation(cam)
     t = cast_ray(prim_type, prim_world_to_local, prim_size, prim_bound_center, prim_bound_radius, o, d)
     if t >= z_near and t < z_far * 0.999:
-        p = o + t * d
+        # 0.1 mm beyond the surface, so a face lying on a voxel boundary bins into the solid's voxel.
+        p = o + t * d + d * (SURFACE_DEPTH / wp.length(d))
         g = (p - grid_origin) * inv_voxel
         i = int(wp.floor(g[0]))
         j = int(wp.floor(g[1]))

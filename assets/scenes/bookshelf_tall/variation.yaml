@@ -1,0 +1,10 @@
+# firewarp dataset `bookshelf_tall`: scene variation (uniform perturbations; "World" moves every object globally, named objects move in their own frame).
+# Same format and semantics as MotionBenchMaker's configs/scenes/bookshelf/variation_tall.yaml (the reference numbers).
+- names: ["World"]
+  position: [0.1 , 0.1, 0]
+  orientation: [0, 0, 1.57]
+  type: "uniform"
+- names: ["Can1", "Can2", "Can3","Can4","Can5","Can6","Can7","Can8","Can9"]
+  position: [0 , 0.45, 0]
+  orientation: [0 , 0, 0]
+  type: "uniform"

@@ -1,0 +1,89 @@
+"""Click commands `generate` and `solve` (registered into the `firewarp` group by firewarp.cli)."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+import click
+
+
+def _default_workers() -> int:
+    return max(1, min(os.cpu_count() or 1, 2))
+
+
+def _progress(flag):
+    return sys.stderr.isatty() if flag is None else flag
+
+
+@click.command()
+@click.argument("dataset")
+@click.option("--count", type=click.IntRange(min=1), required=True, help="Number of problems.")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Output directory (sceneNNNN.yaml + requestNNNN.yaml, MBM format).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Problem i draws from numpy default_rng([seed, i]).")
+@click.option("--sensed", is_flag=True, help="Also render the dataset's depth cameras into scene_sensedNNNN.npy.")
+@click.option("--first-id", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Id of the first problem.")
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Processes (default: cores, at most 2).")
+@click.option("--check-solvable", type=click.FloatRange(min=0), default=30.0, show_default=True,
+              help="Time cap (s) of the uniform RRT-Connect run a kept problem must be solved by (MBM "
+                   "keeps only problems its planner solves); 0 turns the check off.")
+@click.option("--check-iterations", type=click.IntRange(min=1), default=2_000_000, show_default=True,
+              help="Iteration budget of that run (keeps the outcome independent of machine speed).")
+@click.option("--ik-restarts", type=click.IntRange(min=1), default=64, show_default=True,
+              help="IK restarts per round (8 rounds at most per query).")
+@click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a terminal).")
+def generate(dataset: str, count: int, out: Path, seed: int, sensed: bool, first_id: int, workers,
+             check_solvable: float, check_iterations: int, ik_restarts: int, progress) -> None:
+    """Generate COUNT MotionBenchMaker-style problems of DATASET (bookshelf_small, bookshelf_tall,
+    bookshelf_thin, table_under_pick, cage, box, table_pick, or a folder with dataset.yaml)."""
+    from .generate import GenerationError, GeneratorOptions, generate_dataset
+    from .spec import DatasetSpec, DatasetSpecError
+
+    try:
+        spec = DatasetSpec.load(dataset)
+    except DatasetSpecError as exc:
+        raise click.ClickException(str(exc)) from None
+    options = GeneratorOptions(seed=seed, sensed=sensed, ik_restarts=ik_restarts, check_solvable=check_solvable,
+                               check_iterations=check_iterations)
+    try:
+        summary = generate_dataset(spec, out, count, options, workers=workers or _default_workers(),
+                                   progress=_progress(progress), first_id=first_id)
+    except GenerationError as exc:
+        raise click.ClickException(str(exc)) from None
+    click.echo(json.dumps(summary, indent=1))
+
+
+@click.command()
+@click.argument("directory", type=click.Path(file_okay=False, exists=True, path_type=Path))
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Results (JSON Lines; default DIRECTORY/paths.jsonl); resumed if present.")
+@click.option("--time-limit", type=click.FloatRange(min=0, min_open=True), default=60.0, show_default=True)
+@click.option("--planner", type=click.Choice(["rrtc", "biest"]), default="rrtc", show_default=True)
+@click.option("--range", "range_", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True)
+@click.option("--sensed", is_flag=True, help="Plan against scene_sensedNNNN.npy (voxel backend).")
+@click.option("--ids", default=None, metavar="SPEC", help="Problem ids, e.g. 1-50 or 1,3,7.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Processes (default: cores, at most 2).")
+@click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a terminal).")
+def solve(directory: Path, out, time_limit: float, planner: str, range_: float, sensed: bool, ids, seed: int,
+          workers, progress) -> None:
+    """Solve every problem of DIRECTORY, shortcut and re-validate the paths, one JSON line each."""
+    from .mbm import parse_ids
+    from .solve import SolveOptions, solve_directory
+
+    try:
+        id_set = parse_ids(ids)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc), param_hint="--ids") from None
+    options = SolveOptions(time_limit=time_limit, planner=planner, range=range_, sensed=sensed, seed=seed)
+    try:
+        summary = solve_directory(directory, out, options, workers=workers or _default_workers(), ids=id_set,
+                                  progress=_progress(progress))
+    except FileNotFoundError as exc:
+        raise click.ClickException(str(exc)) from None
+    click.echo(json.dumps(summary, indent=1))

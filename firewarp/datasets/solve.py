@@ -1,0 +1,185 @@
+"""Solve every problem of a directory into training paths (`firewarp solve`).
+
+Each problem is planned with a Warp kernel planner (RRT-Connect by default, uniform sampling,
+range 1.0, dynamic domain, balanced trees: fast), the path is shortcut (the planner's simplifier)
+and then re-validated densely with `planning.validate.validate_path` (against the planning scene
+and, for a sensed problem, against the exact primitives too). One JSON line per problem is appended
+to the output (a `PlanResult` record plus `id`, `valid`, `validation`, `path_length`, `backend`);
+lines are written whole by the parent process, so an interrupted run leaves at most a partial last
+line, which the next run drops before resuming with the problems not yet recorded. Problems run in
+parallel worker processes (one per core by default).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .mbm import ProblemFiles, list_problems, load_problem
+
+PLANNERS = ("rrtc", "biest")
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    time_limit: float = 60.0
+    planner: str = "rrtc"
+    range: float = 1.0
+    dynamic_domain: bool = True
+    balance: bool = True
+    sensed: bool = False  # plan against scene_sensedNNNN.npy (voxel backend)
+    seed: int = 0
+    device: str = "cpu"
+
+
+def read_records(path: Path) -> list[dict]:
+    """Complete records of a results file; a trailing partial line is cut off the file."""
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    end = data.rfind(b"\n") + 1
+    if end < len(data):
+        with open(path, "r+b") as f:
+            f.truncate(end)
+    records = []
+    for raw in data[:end].split(b"\n"):
+        if raw.strip():
+            try:
+                rec = json.loads(raw)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(rec, dict) and "id" in rec:
+                records.append(rec)
+    return records
+
+
+_ROBOT = None
+
+
+def _robot():
+    global _ROBOT
+    if _ROBOT is None:
+        from ..robot import RobotModel
+
+        _ROBOT = RobotModel.fetch()
+    return _ROBOT
+
+
+def solve_problem(files: ProblemFiles, options: SolveOptions) -> dict:
+    """Plan, shortcut and re-validate one problem; returns its JSON record."""
+    from ..collision import Checker
+    from ..planning.kernel_planner import Algorithm, KernelPlanner, KernelPlannerConfig
+    from ..planning.samplers import Sampler
+    from ..planning.status import PlanResult, PlanStatus
+    from ..planning.validate import validate_path
+    from ..scene import Scene
+    from .generate import load_sensed_cloud
+
+    robot = _robot()
+    t0 = time.perf_counter()
+    record = {"id": files.id, "scene": str(files.scene), "request": str(files.request)}
+    try:
+        problem = load_problem(files, robot)
+    except Exception as exc:  # a malformed problem must not stop the run
+        return {**record, "problem": files.id, "status": PlanStatus.ABORT.value, "time_s": 0.0, "path": [],
+                "reason": [f"{type(exc).__name__}: {exc}"], "valid": False, "planner": options.planner}
+    exact = Checker(robot, problem.scene, device=options.device)
+    checker, backend = exact, "primitives"
+    if options.sensed:
+        cloud = load_sensed_cloud(files)
+        if cloud is None:
+            return {**record, "problem": files.id, "status": PlanStatus.ABORT.value, "time_s": 0.0, "path": [],
+                    "reason": ["no sensed cloud (generate with --sensed)"], "valid": False, "planner": options.planner}
+        checker, backend = Checker(robot, Scene.from_points(cloud), backend="voxels", device=options.device), "voxels"
+    seed = zlib.crc32(f"{options.seed}:{files.id}".encode()) & 0x7FFFFFFF
+    config = KernelPlannerConfig(algorithm=Algorithm(options.planner), range=options.range,
+                                 dynamic_domain=options.dynamic_domain, balance=options.balance, seed=seed)
+    planner = KernelPlanner(checker, Sampler.uniform(robot.dof), config)
+    result: PlanResult = planner.solve(problem.start, problem.goal, options.time_limit, problem=files.id)
+    record.update(result.to_json_dict())
+    record["backend"] = backend
+    record["path_length"] = result.path_length
+    record["valid"] = False
+    if result.solved:
+        check = validate_path(result.path, problem.start, problem.goal, checker, robot)
+        record["valid"] = bool(check.valid)
+        record["validation"] = check.describe()
+        if options.sensed:
+            exact_check = validate_path(result.path, problem.start, problem.goal, exact, robot)
+            record["valid_exact"] = bool(exact_check.valid)
+    record["wall_s"] = time.perf_counter() - t0
+    return record
+
+
+def _work(args):
+    files, options = args
+    return solve_problem(files, options)
+
+
+def solve_directory(directory: str | Path, out: str | Path | None = None, options: SolveOptions = SolveOptions(),
+                    workers: int | None = None, ids: set[int] | None = None, progress: bool = True,
+                    limit: int | None = None) -> dict:
+    """Solve the problems of `directory` not yet in `out` (default DIR/paths.jsonl)."""
+    from tqdm import tqdm
+
+    if options.planner not in PLANNERS:
+        raise ValueError(f"unknown planner {options.planner!r}; choose from {', '.join(PLANNERS)}")
+    directory = Path(directory)
+    out = Path(out) if out else directory / "paths.jsonl"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    files = [f for f in list_problems(directory) if ids is None or f.id in ids]
+    if limit is not None:
+        files = files[:limit]
+    done = {int(r["id"]) for r in read_records(out)}
+    todo = [f for f in files if f.id not in done]
+    workers = workers or min(os.cpu_count() or 1, 2)
+    fd = os.open(out, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    bar = tqdm(total=len(files), initial=len(files) - len(todo), desc=f"solve {directory.name}",
+               disable=not progress, unit="problem")
+    try:
+        def record(rec):
+            os.write(fd, (json.dumps(rec) + "\n").encode())
+            os.fsync(fd)
+            bar.update(1)
+
+        if workers <= 1 or len(todo) <= 1:
+            for f in todo:
+                record(solve_problem(f, options))
+        else:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+                for rec in pool.map(_work, [(f, options) for f in todo], chunksize=1):
+                    record(rec)
+    finally:
+        bar.close()
+        os.close(fd)
+    wanted = {f.id for f in files}
+    return summarize([r for r in read_records(out) if int(r["id"]) in wanted], total=len(files))
+
+
+def summarize(records: list[dict], total: int | None = None, time_limit: float | None = None) -> dict:
+    latest = {int(r["id"]): r for r in records}
+    recs = list(latest.values())
+    n = total if total is not None else len(recs)
+    solved = [r for r in recs if r.get("status") == "exact_solution"]
+    valid = [r for r in solved if r.get("valid")]
+    times = [float(r.get("time_s", 0.0)) for r in solved]
+    statuses: dict[str, int] = {}
+    for r in recs:
+        statuses[r.get("status", "?")] = statuses.get(r.get("status", "?"), 0) + 1
+    out = {"problems": n, "recorded": len(recs), "solved": len(solved), "valid": len(valid),
+           "success_rate": len(valid) / n if n else 0.0,
+           "median_time_s": float(np.median(times)) if times else None,
+           "mean_time_s": float(np.mean(times)) if times else None, "statuses": statuses}
+    if time_limit is not None and recs:
+        censored = [float(r.get("time_s", 0.0)) if r.get("valid") else time_limit for r in recs]
+        out["median_time_all_s"] = float(np.median(censored))
+    return out

@@ -1,0 +1,50 @@
+"""The FLAME and STATIC baselines over a FIRE database (seed paper Sec. V).
+
+FLAME (Chamzas et al. 2021): primitives are the local grids lw alone; two are similar iff they have
+the same position and the same 64-bit occupancy code, so retrieval is a hash lookup of every
+non-empty grid of the new workspace. Nothing retrieved: uniform sampling.
+STATIC (Iversen 2016, Lehner 2017 as emulated in the paper): every stored critical sample, whatever
+the problem.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .database import FireDatabase
+from .primitives import decompose
+
+
+class FlameRetriever:
+    def __init__(self, db: FireDatabase, config):
+        self.db, self.config = db, config
+        table: dict[tuple, list[int]] = {}
+        for e, (k, c) in enumerate(zip(db.entry_key.tolist(), db.entry_code.tolist())):
+            table.setdefault((k[0], k[1], k[2], c), []).append(int(db.entry_sample[e]))
+        self.table = {key: np.unique(rows) for key, rows in table.items()}
+
+    def retrieve(self, checker, start, goal) -> tuple[np.ndarray, dict]:
+        t0 = time.perf_counter()
+        grids = decompose(checker.occupancy)
+        t1 = time.perf_counter()
+        found = [self.table.get((k[0], k[1], k[2], c)) for k, c in zip(grids.keys.tolist(), grids.codes.tolist())]
+        found = [f for f in found if f is not None]
+        rows = np.concatenate(found) if found else np.zeros(0, np.int64)
+        retrieved = len(rows)
+        if self.config.unique:
+            rows = np.unique(rows)
+        info = {"query_primitives": len(grids), "matched_primitives": len(found), "retrieved_entries": retrieved,
+                "gmm_components": int(len(rows)), "primitives_s": t1 - t0, "query_s": time.perf_counter() - t1}
+        return self.db.samples[rows], info
+
+
+class StaticRetriever:
+    def __init__(self, db: FireDatabase, config):
+        self.db, self.config = db, config
+        rows = db.entry_sample.astype(np.int64)
+        self.rows = np.unique(rows) if config.unique else rows
+
+    def retrieve(self, checker, start, goal) -> tuple[np.ndarray, dict]:
+        return self.db.samples[self.rows], {"gmm_components": int(len(self.rows))}

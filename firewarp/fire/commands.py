@@ -1,0 +1,229 @@
+"""Click commands of FIRE: `mine`, `train` and the `db` group (`db info`).
+
+Plain click objects; the `firewarp` group registers them (``main.add_command(mine)`` etc.).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import click
+
+
+def _fail(message: str) -> click.ClickException:
+    return click.ClickException(message)
+
+
+def _progress_enabled(flag) -> bool:
+    return sys.stderr.isatty() if flag is None else bool(flag)
+
+
+@click.command("mine")
+@click.argument("directory", type=click.Path(path_type=Path, file_okay=False))
+@click.option("--paths", "paths_file", type=click.Path(path_type=Path, dir_okay=False), default=None,
+              help="Solved paths (JSON Lines from 'firewarp solve'). Default: DIRECTORY/paths.jsonl.")
+@click.option("--out", required=True, type=click.Path(path_type=Path, dir_okay=False),
+              help="Database file to write.")
+@click.option("--append", is_flag=True,
+              help="Add these problems' experiences to an existing --out (no pair mining, no retraining).")
+@click.option("--overwrite", is_flag=True, help="Replace an existing --out.")
+@click.option("--pair-problems", type=click.IntRange(min=0), default=None,
+              help="Mine similar/dissimilar pairs among the first N problems (lowest ids). Default: all; "
+                   "0: none.")
+@click.option("--near-draws", type=click.IntRange(min=1), default=None,
+              help="Alg. 2's N: draws x_near ~ N(x_j, sigma^2) per candidate pair (default 100).")
+@click.option("--target-samples", type=click.IntRange(min=1), default=None,
+              help="TARGET's samples near each of x_g and x_s (default 100).")
+@click.option("--sigma2", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="sigma^2 of the Gaussian draws (default 0.2).")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--backend", type=click.Choice(("primitives", "voxels")), default="primitives", show_default=True,
+              help="Collision backend for shortcutting, TARGET and VALID.")
+@click.option("--device", default=None, help="Warp device (cpu, cuda, cuda:N); default: CUDA if present.")
+@click.option("--progress/--no-progress", default=None, help="Progress bars (default: on a terminal).")
+def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, pair_problems, near_draws,
+         target_samples, sigma2, seed: int, backend: str, device, progress) -> None:
+    """Build FIRE's experience database (Alg. 1) and mine training pairs (Alg. 2)."""
+    from dataclasses import replace
+
+    from tqdm import tqdm
+
+    from ..datasets.mbm import ProblemFormatError, list_problems, load_problem
+    from ..robot import RobotModel
+    from .database import DatabaseFormatError, FireDatabase
+    from .mining import MiningConfig, add_experiences, config_dict, mine_pairs, read_paths, record_path
+
+    paths_file = paths_file or directory / "paths.jsonl"
+    if not paths_file.is_file():
+        raise _fail(f"paths file {paths_file} does not exist (solve the problems first: firewarp solve)")
+    if out.exists() and out.is_dir():
+        raise _fail(f"--out {out} is a directory")
+    if out.exists() and not (append or overwrite):
+        raise _fail(f"{out} exists; pass --append to add experiences or --overwrite to replace it")
+    if append and overwrite:
+        raise _fail("--append and --overwrite exclude each other")
+    try:
+        files = {f.id: f for f in list_problems(directory)}
+        records = read_paths(paths_file)
+    except (FileNotFoundError, ValueError) as exc:
+        raise _fail(str(exc)) from None
+    missing = sorted({int(r["problem"]) for r in records} - set(files))
+    if missing:
+        raise _fail(f"{paths_file} has paths of problem(s) {missing[:10]}{' ...' if len(missing) > 10 else ''} "
+                    f"that {directory} does not hold")
+    if not records:
+        raise _fail(f"{paths_file} holds no solved paths (status exact_solution)")
+    records.sort(key=lambda r: int(r["problem"]))
+    robot = RobotModel.fetch()
+
+    cfg = MiningConfig(seed=seed, pair_problems=pair_problems)
+    if near_draws is not None:
+        cfg = replace(cfg, near_draws=near_draws)
+    if target_samples is not None:
+        cfg = replace(cfg, target_samples=target_samples)
+    if sigma2 is not None:
+        cfg = replace(cfg, sigma2=sigma2)
+    if append and out.exists():
+        try:
+            db = FireDatabase.load(out)
+        except (DatabaseFormatError, FileNotFoundError) as exc:
+            raise _fail(str(exc)) from None
+        old = db.meta.get("mining")
+        if old:  # keep the database's Alg. 1 settings
+            cfg = replace(MiningConfig.from_dict(old), seed=seed)
+    else:
+        db = FireDatabase(dof=robot.dof, num_projections=len(robot.projection_links),
+                          side=cfg.side_voxels * 0.02)
+    t0 = time.perf_counter()
+    problems, paths = [], []
+    for rec in records:
+        try:
+            problems.append(load_problem(files[int(rec["problem"])], robot))
+            paths.append(record_path(rec, robot))
+        except (ProblemFormatError, ValueError) as exc:
+            raise _fail(f"problem {rec['problem']}: {exc}") from None
+    bar = tqdm(total=len(problems), desc="experiences", unit="problem", disable=not _progress_enabled(progress),
+               file=sys.stderr)
+    counts = {"entries": 0, "skipped": 0}
+
+    def tick(event):
+        if "skipped" in event:
+            counts["skipped"] += 1
+        else:
+            counts["entries"] += event["entries"]
+        bar.set_postfix(entries=counts["entries"], refresh=False)
+        bar.update(1)
+
+    before = db.num_problems
+    try:
+        scenes = add_experiences(db, problems, paths, robot, cfg, backend=backend, device=device, progress=tick)
+    finally:
+        bar.close()
+    t_db = time.perf_counter() - t0
+    click.echo(f"Alg. 1: {db.num_problems - before} problem(s) added ({counts['skipped']} already in the database), "
+               f"{counts['entries']} entries, {t_db:.1f} s", err=True)
+    db.meta["mining"] = config_dict(cfg)
+    db.meta.setdefault("sources", [])
+    if str(directory.resolve()) not in db.meta["sources"]:
+        db.meta["sources"].append(str(directory.resolve()))
+
+    if not append and (pair_problems is None or pair_problems > 0):
+        n_pair = db.num_problems if pair_problems is None else min(pair_problems, db.num_problems)
+        pbar = tqdm(total=cfg.near_draws, desc=f"pairs ({n_pair} problems)", unit="draw",
+                    disable=not _progress_enabled(progress), file=sys.stderr)
+
+        def draw(stage, k, similar):
+            pbar.set_postfix(similar=similar, refresh=False)
+            pbar.update(k - pbar.n)
+
+        missing_scenes = [r for r in range(n_pair) if r not in scenes]
+        if missing_scenes:
+            raise _fail("internal error: pair mining needs the workspaces of all pair problems")
+        try:
+            stats = mine_pairs(db, scenes, robot, cfg, backend=backend, device=device, progress=draw)
+        finally:
+            pbar.close()
+        click.echo(f"Alg. 2 on {stats['device']}: {stats['lattice_candidates']} lattice candidates -> "
+                   f"{stats['candidates']} within 10 sigma^2 -> {stats['similar']} similar "
+                   f"({stats.get('candidates_per_s', 0)} candidates/s, {stats.get('edge_checks_per_s', 0)} VALID "
+                   f"edge checks/s); {stats['dissimilar']} dissimilar", err=True)
+    elif append:
+        click.echo("pairs kept as they were (an appended database needs no retraining)", err=True)
+    db.save(out)
+    click.echo("\n".join(db.info_lines()))
+
+
+@click.command("train")
+@click.argument("db_path", metavar="DB", type=click.Path(path_type=Path, dir_okay=False))
+@click.option("--out", required=True, type=click.Path(path_type=Path, dir_okay=False),
+              help="Model file (checkpointed every epoch; an unfinished one is resumed).")
+@click.option("--epochs", type=click.IntRange(min=1), default=200, show_default=True)
+@click.option("--batch-size", type=click.IntRange(min=1), default=256, show_default=True)
+@click.option("--lr", type=click.FloatRange(min=0, min_open=True), default=1e-3, show_default=True)
+@click.option("--val-fraction", type=click.FloatRange(0, 1, max_open=True), default=0.1, show_default=True)
+@click.option("--max-pairs", type=click.IntRange(min=1), default=None,
+              help="Use at most this many similar (and as many dissimilar) pairs.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True,
+              help="torch CPU threads (one is fastest for this small network).")
+@click.option("--overwrite", is_flag=True, help="Start afresh instead of resuming --out.")
+@click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a terminal).")
+def train(db_path: Path, out: Path, epochs: int, batch_size: int, lr: float, val_fraction: float, max_pairs,
+          seed: int, threads, overwrite: bool, progress) -> None:
+    """Train FIRE's Siamese encoder on the database's pairs (contrastive loss, d_m = 0.5)."""
+    from .database import DatabaseFormatError, FireDatabase
+    from .train import TrainConfig, TrainingError
+    from .train import train as run_training
+
+    try:
+        db = FireDatabase.load(db_path)
+    except (DatabaseFormatError, FileNotFoundError) as exc:
+        raise _fail(str(exc)) from None
+    if out.exists() and out.is_dir():
+        raise _fail(f"--out {out} is a directory")
+    if overwrite and out.exists():
+        out.unlink()
+    cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, val_fraction=val_fraction, max_pairs=max_pairs,
+                      seed=seed)
+    t0 = time.perf_counter()
+    try:
+        metrics = run_training(db, out, cfg, progress=_progress_enabled(progress),
+                               log=lambda m: click.echo(m, err=True), threads=threads)
+    except TrainingError as exc:
+        raise _fail(str(exc)) from None
+    click.echo(f"trained {metrics.get('epoch', 0)} epochs in {time.perf_counter() - t0:.1f} s -> {out}")
+    click.echo(f"final train loss {metrics['train_loss']:.4f}, validation loss {metrics['val_loss']:.4f}")
+    click.echo(f"held-out similar pairs within R ({cfg.radius:g}): {metrics['val_similar_within_R']:.3f}; "
+               f"dissimilar beyond R: {metrics['val_dissimilar_beyond_R']:.3f}")
+
+
+@click.group("db")
+def db() -> None:
+    """Inspect FIRE experience databases."""
+
+
+@db.command("info")
+@click.argument("db_path", metavar="DB", type=click.Path(path_type=Path, dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Counts as one JSON object.")
+def info(db_path: Path, as_json: bool) -> None:
+    """Print a database's counts (problems, samples, entries, pairs) and settings."""
+    from .database import DatabaseFormatError, FireDatabase
+
+    try:
+        database = FireDatabase.load(db_path)
+    except (DatabaseFormatError, FileNotFoundError) as exc:
+        raise _fail(str(exc)) from None
+    if as_json:
+        click.echo(json.dumps({"problems": database.num_problems, "samples": int(len(database.samples)),
+                               "entries": database.num_entries, "similar": int(len(database.similar)),
+                               "dissimilar": int(len(database.dissimilar)),
+                               "pair_problems": int(len(database.pair_problems)),
+                               "version": database.meta.get("version")}))
+    else:
+        click.echo("\n".join(database.info_lines()))
+
+
+COMMANDS = (mine, train, db)

@@ -1,0 +1,210 @@
+"""FIRE's experience database: local primitives -> critical samples, plus the mined training pairs.
+
+One `.npz` file (format `firewarp-fire-db`, versioned, written atomically) holding
+
+- problems: id, scene file, x_target (TARGET's choice), whether x_target is the goal;
+- samples: the critical samples (waypoints of the shortcut training paths), their problem and index;
+- entries: <l : x_prev, x, x_next> (Alg. 1): problem, local-grid lattice key and 64-bit occupancy code,
+  projection index, x_proj, and the sample rows of x_prev, x, x_next;
+- pairs: similar (Alg. 2) and dissimilar entry-index pairs, and the problems they were mined from.
+
+Entries are appended, never reordered, so pairs stay valid when experiences are added (`mine
+--append`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "firewarp-fire-db"
+VERSION = 1
+
+
+class DatabaseFormatError(ValueError):
+    """A file that is not a (supported) FIRE database."""
+
+
+_ARRAYS = {
+    # name: (dtype, trailing shape key)
+    "problem_ids": np.int64, "problem_target": np.float64, "problem_target_is_goal": np.bool_,
+    "samples": np.float64, "sample_problem": np.int32, "sample_waypoint": np.int32,
+    "entry_problem": np.int32, "entry_key": np.int32, "entry_code": np.uint64, "entry_proj": np.int16,
+    "entry_x_proj": np.float32, "entry_sample": np.int32, "entry_prev": np.int32, "entry_next": np.int32,
+    "similar": np.int32, "dissimilar": np.int32, "pair_problems": np.int32,
+}
+
+
+@dataclass
+class FireDatabase:
+    dof: int
+    num_projections: int
+    side: float  # local grid side (m)
+    problem_ids: np.ndarray = None
+    problem_sources: list = field(default_factory=list)  # scene file of each problem
+    problem_target: np.ndarray = None  # (Np, D)
+    problem_target_is_goal: np.ndarray = None  # (Np,)
+    samples: np.ndarray = None  # (S, D)
+    sample_problem: np.ndarray = None
+    sample_waypoint: np.ndarray = None
+    entry_problem: np.ndarray = None  # (E,)
+    entry_key: np.ndarray = None  # (E, 3) lattice key of the local grid
+    entry_code: np.ndarray = None  # (E,) uint64 occupancy bits
+    entry_proj: np.ndarray = None  # (E,) projection index p
+    entry_x_proj: np.ndarray = None  # (E, P)
+    entry_sample: np.ndarray = None  # (E,) sample row of x
+    entry_prev: np.ndarray = None  # (E,) sample row of PREV(x)
+    entry_next: np.ndarray = None  # (E,) sample row of NEXT(x)
+    similar: np.ndarray = None  # (Ns, 2) entry pairs
+    dissimilar: np.ndarray = None  # (Nd, 2)
+    pair_problems: np.ndarray = None  # problem rows whose entries the pairs were mined from
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        d, p = self.dof, self.num_projections
+        empty = {"problem_target": (0, d), "samples": (0, d), "entry_key": (0, 3), "entry_x_proj": (0, p),
+                 "similar": (0, 2), "dissimilar": (0, 2)}
+        for name, dtype in _ARRAYS.items():
+            value = getattr(self, name)
+            if value is None:
+                value = np.zeros(empty.get(name, (0,)), dtype)
+            setattr(self, name, np.asarray(value, dtype))
+        self.problem_sources = [str(s) for s in self.problem_sources]
+
+    # ------------------------------------------------------------------ views
+    @property
+    def num_problems(self) -> int:
+        return len(self.problem_ids)
+
+    @property
+    def num_entries(self) -> int:
+        return len(self.entry_problem)
+
+    @property
+    def entry_center(self) -> np.ndarray:
+        """(E, 3) local grid centres v."""
+        return (self.entry_key.astype(np.float64) + 0.5) * self.side
+
+    @property
+    def entry_target(self) -> np.ndarray:
+        return self.problem_target[self.entry_problem]
+
+    def entry_features(self, rows=None) -> np.ndarray:
+        from .primitives import primitive_features
+
+        rows = slice(None) if rows is None else rows
+        return primitive_features(self.entry_code[rows], self.entry_center[rows], self.entry_target[rows],
+                                  self.entry_x_proj[rows])
+
+    def problem_row(self, source: str, problem_id: int) -> int | None:
+        for row, (s, i) in enumerate(zip(self.problem_sources, self.problem_ids)):
+            if s == str(source) and int(i) == int(problem_id):
+                return row
+        return None
+
+    # ------------------------------------------------------------------ building
+    def add_problem(self, problem_id: int, source: str, target: np.ndarray, target_is_goal: bool,
+                    samples: np.ndarray, entries: dict) -> int:
+        """Append one problem's samples and entries; entry sample rows are local to `samples`."""
+        row = self.num_problems
+        base = len(self.samples)
+        self.problem_ids = np.r_[self.problem_ids, np.int64(problem_id)]
+        self.problem_sources.append(str(source))
+        self.problem_target = np.concatenate([self.problem_target, np.asarray(target, np.float64)[None]])
+        self.problem_target_is_goal = np.r_[self.problem_target_is_goal, bool(target_is_goal)]
+        samples = np.asarray(samples, np.float64).reshape(-1, self.dof)
+        self.samples = np.concatenate([self.samples, samples])
+        self.sample_problem = np.r_[self.sample_problem, np.full(len(samples), row, np.int32)]
+        self.sample_waypoint = np.r_[self.sample_waypoint, np.arange(len(samples), dtype=np.int32)]
+        n = len(entries["proj"])
+        self.entry_problem = np.r_[self.entry_problem, np.full(n, row, np.int32)]
+        self.entry_key = np.concatenate([self.entry_key, np.asarray(entries["key"], np.int32).reshape(n, 3)])
+        self.entry_code = np.r_[self.entry_code, np.asarray(entries["code"], np.uint64)]
+        self.entry_proj = np.r_[self.entry_proj, np.asarray(entries["proj"], np.int16)]
+        self.entry_x_proj = np.concatenate([self.entry_x_proj,
+                                            np.asarray(entries["x_proj"], np.float32).reshape(n, -1)])
+        for name in ("sample", "prev", "next"):
+            column = f"entry_{name}"
+            setattr(self, column, np.r_[getattr(self, column), np.asarray(entries[name], np.int32) + base])
+        return row
+
+    # ------------------------------------------------------------------ files
+    def save(self, path: str | Path) -> None:
+        """Write atomically: a temporary file in the same folder, fsync, rename."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        meta = dict(self.meta)
+        meta.update(format=FORMAT, version=VERSION, dof=self.dof, num_projections=self.num_projections,
+                    side=self.side, problem_sources=self.problem_sources, saved=time.strftime("%Y-%m-%dT%H:%M:%S"))
+        arrays = {name: np.asarray(getattr(self, name), dtype) for name, dtype in _ARRAYS.items()}
+        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    @classmethod
+    def load(cls, path: str | Path) -> "FireDatabase":
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"FIRE database {path} does not exist")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"]))
+                arrays = {name: data[name] for name in _ARRAYS if name in data.files}
+        except (OSError, ValueError, KeyError) as exc:
+            raise DatabaseFormatError(f"{path}: not a FIRE database ({exc})") from None
+        if meta.get("format") != FORMAT:
+            raise DatabaseFormatError(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
+        if int(meta.get("version", -1)) > VERSION:
+            raise DatabaseFormatError(f"{path}: format version {meta.get('version')} is newer than this "
+                                      f"firewarp reads ({VERSION})")
+        sources = meta.pop("problem_sources", [])
+        db = cls(dof=int(meta["dof"]), num_projections=int(meta["num_projections"]), side=float(meta["side"]),
+                 problem_sources=sources, meta=meta, **arrays)
+        return db
+
+    def digest(self) -> str:
+        """A short content hash (entries, samples, pairs): ties a trained model to its database."""
+        import hashlib
+
+        h = hashlib.sha1()
+        for name in ("entry_code", "entry_key", "entry_proj", "samples", "similar", "dissimilar"):
+            h.update(np.ascontiguousarray(getattr(self, name), dtype=_ARRAYS[name]).tobytes())
+        return h.hexdigest()[:16]
+
+    def info_lines(self) -> list[str]:
+        unique_grids = len({(tuple(k), int(c)) for k, c in zip(self.entry_key[:100000].tolist(),
+                                                                self.entry_code[:100000].tolist())}) \
+            if self.num_entries else 0
+        per_proj = np.bincount(self.entry_proj.astype(np.int64), minlength=self.num_projections) \
+            if self.num_entries else np.zeros(self.num_projections, int)
+        goal = int(self.problem_target_is_goal.sum())
+        lines = [
+            f"format           {FORMAT} v{self.meta.get('version', VERSION)}",
+            f"problems         {self.num_problems} (x_target = goal for {goal}, start for {self.num_problems - goal})",
+            f"critical samples {len(self.samples)}",
+            f"entries          {self.num_entries} (distinct local grids: {unique_grids})",
+            f"entries/proj     {' '.join(str(int(n)) for n in per_proj)}",
+            f"pair problems    {len(self.pair_problems)}",
+            f"similar pairs    {len(self.similar)}",
+            f"dissimilar pairs {len(self.dissimilar)}",
+            f"local grid side  {self.side:.3f} m",
+        ]
+        if self.meta.get("mining"):
+            lines.append(f"mining config    {json.dumps(self.meta['mining'], sort_keys=True)}")
+        if self.meta.get("pair_stats"):
+            lines.append(f"pair mining      {json.dumps(self.meta['pair_stats'], sort_keys=True)}")
+        return lines

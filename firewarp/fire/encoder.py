@@ -1,0 +1,191 @@
+"""FIRE's Siamese encoder (seed paper Sec. IV-D, Fig. "Siamese network"): l -> z in R^8.
+
+Conv3D over the 4x4x4 occupancy bits, ReLU, MaxPool; the pooled features are concatenated with
+[v, x_target, x_proj] and passed through fully connected layers with ReLU to z (the last layer is
+linear unless `output_relu`). About 3,600 parameters with the defaults (the paper: ~3,500).
+The non-binary inputs are standardised with the training database's statistics, stored in the
+model. Trained with the contrastive loss of Hadsell et al. in the paper's form:
+    similar:    ||z_i - z_j||^2
+    dissimilar: max(0, d_m - ||z_i - z_j||^2),   d_m = 0.5.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+from .primitives import LW_SIDE_VOXELS, NUM_BITS
+
+MARGIN = 0.5  # d_m
+RETRIEVAL_FRACTION = 0.2  # R = 0.2 d_m, on squared latent distance
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    dof: int = 8
+    num_projections: int = 10
+    conv_channels: int = 8
+    conv_kernel: int = 3
+    hidden: tuple = (32, 16)
+    latent: int = 8
+    output_relu: bool = False
+
+    @property
+    def aux_inputs(self) -> int:
+        return 3 + self.dof + self.num_projections  # v, x_target, x_proj
+
+    @property
+    def num_inputs(self) -> int:
+        return NUM_BITS + self.aux_inputs
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["hidden"] = list(self.hidden)
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "EncoderConfig":
+        data = {k: v for k, v in data.items() if k in cls.__dataclass_fields__}
+        if "hidden" in data:
+            data["hidden"] = tuple(data["hidden"])
+        return cls(**data)
+
+
+class FireEncoder(nn.Module):
+    def __init__(self, config: EncoderConfig = EncoderConfig()):
+        super().__init__()
+        self.config = c = config
+        s = LW_SIDE_VOXELS
+        self.conv = nn.Conv3d(1, c.conv_channels, c.conv_kernel, padding=c.conv_kernel // 2)
+        self.pool = nn.MaxPool3d(2)
+        conv_out = c.conv_channels * (s // 2) ** 3
+        layers, width = [], conv_out + c.aux_inputs
+        for h in c.hidden:
+            layers += [nn.Linear(width, h), nn.ReLU()]
+            width = h
+        layers.append(nn.Linear(width, c.latent))
+        if c.output_relu:
+            layers.append(nn.ReLU())
+        self.head = nn.Sequential(*layers)
+        # Standardisation of [v, x_target, x_proj] (set from the training database).
+        self.register_buffer("aux_mean", torch.zeros(c.aux_inputs))
+        self.register_buffer("aux_std", torch.ones(c.aux_inputs))
+
+    def set_normalization(self, features: np.ndarray) -> None:
+        aux = np.asarray(features, np.float64)[:, NUM_BITS:]
+        self.aux_mean.copy_(torch.as_tensor(aux.mean(0), dtype=torch.float32))
+        self.aux_std.copy_(torch.as_tensor(np.maximum(aux.std(0), 1e-3), dtype=torch.float32))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        s = LW_SIDE_VOXELS
+        aux = (x[:, NUM_BITS:] - self.aux_mean) / self.aux_std
+        h = self.pool(torch.relu(self.conv(x[:, :NUM_BITS].reshape(-1, 1, s, s, s)))).flatten(1)
+        return self.head(torch.cat([h, aux], dim=1))
+
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+    @torch.no_grad()
+    def embed(self, features: np.ndarray, batch: int = 65536) -> np.ndarray:
+        """(N, F) features -> (N, latent) float32 embeddings (eval mode, no gradients)."""
+        self.eval()
+        out = [self(torch.as_tensor(np.asarray(features[s:s + batch], np.float32))).numpy()
+               for s in range(0, len(features), batch)]
+        return np.concatenate(out) if out else np.zeros((0, self.config.latent), np.float32)
+
+
+class _single_thread:
+    """Run tiny inference on one torch thread (thread hand-offs cost more than the work)."""
+
+    def __enter__(self):
+        self.threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+
+    def __exit__(self, *exc):
+        torch.set_num_threads(self.threads)
+
+
+class InferenceEncoder:
+    """Inference copy of a trained `FireEncoder` for retrieval (same outputs, a few times faster).
+
+    The 3x3x3 convolution over a 4x4x4 grid is a fixed linear map, stored densely as (64, C * 64)
+    with columns ordered (voxel within the 2x2x2 pooling window, channel, pooled cell) so that
+    MaxPool is an elementwise max of 8 column blocks; the occupancy part is computed once per
+    distinct code (every grid appears once per x_target); one torch thread.
+    """
+
+    def __init__(self, model: FireEncoder):
+        c = model.config
+        s = LW_SIDE_VOXELS
+        with torch.no_grad():
+            basis = torch.eye(NUM_BITS).reshape(NUM_BITS, 1, s, s, s)
+            dense = torch.nn.functional.conv3d(basis, model.conv.weight, None, padding=c.conv_kernel // 2)
+            dense = dense.reshape(NUM_BITS, c.conv_channels, 2, 2, 2, 2, 2, 2).permute(0, 3, 5, 7, 1, 2, 4, 6)
+            self.conv_w = dense.reshape(NUM_BITS, -1).contiguous()
+            self.conv_b = model.conv.bias.detach().repeat_interleave(8).repeat(8)
+            self.layers = [(m.weight.detach().t().contiguous(), m.bias.detach().clone())
+                           for m in model.head if isinstance(m, nn.Linear)]
+            self.aux_mean, self.aux_std = model.aux_mean.clone(), model.aux_std.clone()
+        self.output_relu, self.latent = c.output_relu, c.latent
+
+    def conv_features(self, bits: torch.Tensor) -> torch.Tensor:
+        h = torch.relu(bits @ self.conv_w + self.conv_b)
+        return h.reshape(len(h), 8, -1).amax(dim=1)
+
+    def embed(self, features: np.ndarray) -> np.ndarray:
+        features = np.asarray(features, np.float32)
+        if len(features) == 0:
+            return np.zeros((0, self.latent), np.float32)
+        packed = np.packbits(features[:, :NUM_BITS] > 0.5, axis=1).view(np.uint64).ravel()
+        _, first, inverse = np.unique(packed, return_index=True, return_inverse=True)
+        with _single_thread(), torch.inference_mode():
+            x = torch.from_numpy(features)
+            conv = self.conv_features(x[torch.from_numpy(first), :NUM_BITS])[torch.from_numpy(inverse.ravel())]
+            h = torch.cat([conv, (x[:, NUM_BITS:] - self.aux_mean) / self.aux_std], dim=1)
+            for k, (w, b) in enumerate(self.layers):
+                h = h @ w + b
+                if k < len(self.layers) - 1 or self.output_relu:
+                    h = torch.relu(h)
+            return h.numpy()
+
+
+def contrastive_loss(z_i: torch.Tensor, z_j: torch.Tensor, similar: torch.Tensor,
+                     margin: float = MARGIN) -> torch.Tensor:
+    """Mean of ||z_i - z_j||^2 (similar) and max(0, d_m - ||z_i - z_j||^2) (dissimilar)."""
+    d2 = (z_i - z_j).pow(2).sum(1)
+    return torch.where(similar, d2, torch.clamp(margin - d2, min=0.0)).mean()
+
+
+def save_model(path, model: FireEncoder, extra: dict | None = None) -> None:
+    import os
+    import tempfile
+    from pathlib import Path
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    payload = {"format": "firewarp-fire-model", "version": 1, "config": model.config.to_dict(),
+               "state_dict": model.state_dict(), **(extra or {})}
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        torch.save(payload, tmp)
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def load_model(path) -> tuple[FireEncoder, dict]:
+    payload = torch.load(path, map_location="cpu", weights_only=False)
+    if not isinstance(payload, dict) or payload.get("format") != "firewarp-fire-model":
+        raise ValueError(f"{path}: not a FIRE model checkpoint")
+    model = FireEncoder(EncoderConfig.from_dict(payload["config"]))
+    model.load_state_dict(payload["state_dict"])
+    model.eval()
+    return model, payload

@@ -1,0 +1,396 @@
+"""FIRE's self-supervised data: the experience database (Alg. 1) and similar pairs (Alg. 2).
+
+Alg. 1, per solved training problem: shortcut the path (keep critical samples), TARGET(x_g, x_s),
+decompose the workspace into local grids, CONTAINS over (grids x waypoints x projections) in one
+Warp launch, and store <l : x_prev, x, x_next> with the projection index.
+
+Alg. 2, mass-batched: candidate pairs come from sorting entries by (projection, lattice cell) and
+looking up each entry's own cell and its 6 face neighbours (on the 8 cm lattice, ||v_i - v_j||_1 <=
+lw_side holds exactly for those), then ||x_i - x_j|| < 10 sigma^2 is applied vectorised. The up to N
+draws x_near ~ N(x_j, sigma^2) run as N rounds; each round checks every still-unresolved candidate
+in one batch of Warp edge launches over all training workspaces at once (`EnvArrays` with one
+environment per problem). Draws are a counter-based hash of (seed, i, j, k), so the result does not
+depend on batching, ordering or the device.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+from typing import Callable
+
+import numpy as np
+
+from .database import FireDatabase
+from .primitives import LW_SIDE_VOXELS, Projector, contains, decompose, x_proj
+
+# Lattice offsets with ||d||_1 <= 1 cell: the cell itself and its 6 face neighbours.
+NEIGHBOUR_OFFSETS = np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
+                             np.int64)
+
+
+@dataclass(frozen=True)
+class MiningConfig:
+    sigma2: float = 0.2  # sigma^2 of TARGET's and Alg. 2's Gaussian draws (the paper's sigma^2)
+    target_samples: int = 100  # TARGET: samples drawn near each of x_g and x_s
+    near_draws: int = 100  # Alg. 2: up to N draws x_near ~ N(x_j, sigma^2) per candidate pair (paper: N unstated)
+    distance_factor: float = 10.0  # Alg. 2: ||x_i - x_j|| < distance_factor * sigma^2
+    shortcut_rounds: int = 0  # random partial shortcuts after greedy vertex shortcutting (Alg. 1 l. 1)
+    side_voxels: int = LW_SIDE_VOXELS
+    pair_problems: int | None = None  # mine pairs among the first K problems (None: all)
+    dissimilar_ratio: float = 1.0  # dissimilar pairs per similar pair ("equal in number")
+    resolution: float = 1.0 / 32.0  # VALID's edge resolution (joint-space distance between checks)
+    batch: int = 1 << 16  # candidates per VALID launch
+    seed: int = 0
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "MiningConfig":
+        return cls(**{k: v for k, v in data.items() if k in cls.__dataclass_fields__})
+
+
+# ---------------------------------------------------------------------------------- Alg. 1
+def choose_target(checker, start, goal, cfg: MiningConfig, rng: np.random.Generator) -> tuple[np.ndarray, bool]:
+    """TARGET(x_g, x_s): the endpoint whose Gaussian neighbourhood has more samples in collision with
+    the workspace (self-collision and limits aside; samples are clamped to the limits). Ties: x_g."""
+    robot = checker.robot
+    sigma = math.sqrt(cfg.sigma2)
+    ends = np.stack([goal, start])
+    draws = ends[:, None, :] + sigma * rng.standard_normal((2, cfg.target_samples, robot.dof))
+    draws = np.clip(draws, robot.lower, robot.upper).reshape(-1, robot.dof)
+    hits = (checker.clearance(draws) <= 0).reshape(2, cfg.target_samples).sum(1)
+    is_goal = bool(hits[0] >= hits[1])
+    return (np.asarray(goal, np.float64) if is_goal else np.asarray(start, np.float64)), is_goal
+
+
+def process_experience(checker, start, goal, path, cfg: MiningConfig, rng: np.random.Generator,
+                       projector: Projector | None = None) -> dict:
+    """Alg. 1 for one problem: returns target, target_is_goal, samples (W, D), entries (columns)."""
+    from ..planning.kernel_planner import shortcut
+
+    path = np.asarray(path, np.float64)
+    if path.ndim != 2 or path.shape[1] != checker.robot.dof or len(path) < 2:
+        raise ValueError(f"a training path must be (N >= 2, {checker.robot.dof}), got {path.shape}")
+    samples = shortcut(checker, path, cfg.shortcut_rounds, rng)
+    target, is_goal = choose_target(checker, np.asarray(start, np.float64), np.asarray(goal, np.float64), cfg, rng)
+    grids = decompose(checker.occupancy, cfg.side_voxels)
+    projector = projector or Projector(checker)
+    points = projector(samples)  # (W, P, 3)
+    inside = contains(grids.centers, points, grids.side, device=checker.device)  # (G, W, P)
+    g, w, p = np.nonzero(inside)
+    target_points = projector(target[None])
+    xp = x_proj(grids.centers[g], target_points, device=checker.device)
+    last = len(samples) - 1
+    entries = {"key": grids.keys[g], "code": grids.codes[g], "proj": p, "x_proj": xp, "sample": w,
+               "prev": np.maximum(w - 1, 0), "next": np.minimum(w + 1, last)}
+    return {"target": target, "target_is_goal": is_goal, "samples": samples, "entries": entries,
+            "num_grids": len(grids)}
+
+
+# ---------------------------------------------------------------------------------- Alg. 2
+def _splitmix64(x: np.ndarray) -> np.ndarray:
+    with np.errstate(over="ignore"):
+        z = x + np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        return z ^ (z >> np.uint64(31))
+
+
+def gaussian_draws(seed: int, i, j, k: int, dof: int) -> np.ndarray:
+    """Standard normal (n, dof) for candidate pairs (i, j), draw k: a pure function of (seed, i, j, k)."""
+    i = np.asarray(i, np.uint64)
+    j = np.asarray(j, np.uint64)
+    with np.errstate(over="ignore"):
+        h = _splitmix64(_splitmix64(_splitmix64(np.uint64(seed) + i) + j) + np.uint64(k))
+        counters = h[:, None] + np.arange(2 * dof, dtype=np.uint64)[None, :] * np.uint64(0xD1B54A32D192ED03)
+        u = (_splitmix64(counters) >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
+    u1, u2 = 1.0 - u[:, :dof], u[:, dof:]  # u1 in (0, 1]
+    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+
+
+def near_draws(db: FireDatabase, robot, i, j, k: int, cfg: MiningConfig) -> np.ndarray:
+    """x_near ~ N(x_j, sigma^2 I) for candidates (i, j), draw k, clamped to the joint limits."""
+    xj = db.samples[db.entry_sample[j]]
+    near = xj + math.sqrt(cfg.sigma2) * gaussian_draws(cfg.seed, i, j, k, robot.dof)
+    return np.clip(near, robot.lower, robot.upper)
+
+
+def _edge_steps(a32: np.ndarray, b32: np.ndarray, resolution: float) -> np.ndarray:
+    """As `Checker.edge_steps` on float32 endpoints."""
+    d = np.linalg.norm(b32.astype(np.float64) - a32.astype(np.float64), axis=-1)
+    return np.maximum(1, np.ceil(d / resolution)).astype(np.int32)
+
+
+def candidate_pairs(db: FireDatabase, rows: np.ndarray, cfg: MiningConfig, chunk: int = 1 << 20,
+                    stats: dict | None = None) -> np.ndarray:
+    """(C, 2) entry pairs (i, j), i != j, among `rows` with SAME_PROJ, ||v_i - v_j||_1 <= lw_side and
+    ||x_i - x_j|| < distance_factor * sigma^2; sorted by (i, j)."""
+    rows = np.asarray(rows, np.int64)
+    stats = stats if stats is not None else {}
+    if len(rows) < 2:
+        stats.update(lattice_candidates=0, candidates=0)
+        return np.zeros((0, 2), np.int64)
+    keys = db.entry_key[rows].astype(np.int64)
+    lo = keys.min(0) - 1
+    span = keys.max(0) - lo + 2
+    proj = db.entry_proj[rows].astype(np.int64)
+
+    def cell_id(k, p):
+        k = k - lo
+        return ((p * span[0] + k[..., 0]) * span[1] + k[..., 1]) * span[2] + k[..., 2]
+
+    own = cell_id(keys, proj)
+    order = np.argsort(own, kind="stable")
+    sorted_ids = own[order]
+    x = db.samples[db.entry_sample[rows]]
+    limit = cfg.distance_factor * cfg.sigma2
+    found, lattice = [], 0
+    for offset in NEIGHBOUR_OFFSETS:
+        query = cell_id(keys + offset, proj)
+        first = np.searchsorted(sorted_ids, query, side="left")
+        count = np.searchsorted(sorted_ids, query, side="right") - first
+        # Emit in chunks of about `chunk` candidates to bound memory.
+        cum = np.cumsum(count)
+        start_a = 0
+        while start_a < len(rows):
+            base = cum[start_a - 1] if start_a else 0
+            stop_a = max(start_a + 1, int(np.searchsorted(cum, base + chunk, side="right")))
+            a = np.arange(start_a, stop_a)
+            start_a = stop_a
+            c = count[a]
+            if c.sum() == 0:
+                continue
+            ia = np.repeat(a, c)
+            within = np.arange(len(ia)) - np.repeat(np.cumsum(c) - c, c)
+            jb = order[np.repeat(first[a], c) + within]
+            lattice += len(ia)
+            keep = ia != jb
+            ia, jb = ia[keep], jb[keep]
+            d = np.linalg.norm(x[ia] - x[jb], axis=1)
+            keep = d < limit
+            found.append(np.stack([rows[ia[keep]], rows[jb[keep]]], 1))
+    pairs = np.concatenate(found) if found else np.zeros((0, 2), np.int64)
+    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    stats.update(lattice_candidates=int(lattice), candidates=int(len(pairs)))
+    return pairs
+
+
+class ValidChecker:
+    """VALID(x_prev_i, x_near, x_next_i) for many candidates over many workspaces (Warp)."""
+
+    def __init__(self, robot, scenes, backend: str = "primitives", device: str | None = None,
+                 resolution: float = 1.0 / 32.0, batch: int = 1 << 16):
+        from ..collision import Checker, upload_environments
+        from ..kernels import collide, mining
+
+        if not scenes:
+            raise ValueError("VALID needs at least one workspace")
+        self.robot, self.resolution, self.batch = robot, resolution, batch
+        base = Checker(robot, scenes[0], backend=backend, device=device)
+        self.wp, self.device = base.wp, base.device
+        self._mining = mining
+        self._robot_arrays = base.robot_arrays
+        fields = [None] * len(scenes)
+        if backend == "voxels":
+            from ..scene import OccupancyGrid
+
+            fields = [OccupancyGrid.from_scene(s, base.grid).distance_field() for s in scenes]
+        self._env = upload_environments(self.wp, collide, scenes, fields, base.grid, backend,
+                                        base.config.voxel_margin, self.device)
+        self._static = base.static_collisions
+        self.wp.load_module(mining, device=self.device)
+
+    def __call__(self, env, samples, prev_rows, next_rows, near) -> tuple[np.ndarray, np.ndarray]:
+        """-> (valid bool (C,), configurations checked (C,)); `samples` is the waypoint table."""
+        wp, dof = self.wp, self.robot.dof
+        n = len(near)
+        valid = np.zeros(n, bool)
+        checks = np.zeros(n, np.int64)
+        if n == 0:
+            return valid, checks
+        samples32 = np.asarray(samples, np.float32)
+        table = wp.array(samples32, dtype=float, device=self.device)
+        near32 = np.asarray(near, np.float32)
+        steps_prev = _edge_steps(samples32[prev_rows], near32, self.resolution)
+        steps_next = _edge_steps(near32, samples32[next_rows], self.resolution)
+        cuda = self.device.startswith("cuda")
+        for s in range(0, n, self.batch):
+            e = min(n, s + self.batch)
+            m = e - s
+            rows = m if cuda else 1
+            arr = lambda a, dt=wp.int32: wp.array(np.ascontiguousarray(a[s:e]), dtype=dt, device=self.device)
+            out = wp.empty(m, dtype=wp.int32, device=self.device)
+            count = wp.empty(m, dtype=wp.int32, device=self.device)
+            wp.launch(self._mining.valid_draws_kernel, dim=m,
+                      inputs=[self._robot_arrays, self._env, arr(np.asarray(env, np.int32)), table,
+                              arr(np.asarray(prev_rows, np.int32)), arr(np.asarray(next_rows, np.int32)),
+                              wp.array(near32[s:e], dtype=float, device=self.device),
+                              arr(steps_prev), arr(steps_next),
+                              wp.empty((rows, dof), dtype=float, device=self.device),
+                              wp.empty((rows, len(self.robot.link_names)), dtype=wp.transform, device=self.device),
+                              wp.empty((rows, self.robot.num_spheres + len(self.robot.link_names)),
+                                       dtype=wp.vec3, device=self.device)],
+                      outputs=[count, out], device=self.device)
+            valid[s:e] = out.numpy().astype(bool)
+            checks[s:e] = count.numpy()
+        if self._static:
+            valid[:] = False
+        return valid, checks
+
+
+def mine_similar(db: FireDatabase, rows: np.ndarray, valid: ValidChecker, env_of_problem: np.ndarray,
+                 cfg: MiningConfig, stats: dict | None = None,
+                 progress: Callable[[int, int], None] | None = None) -> np.ndarray:
+    """Alg. 2: (Ns, 2) similar entry pairs (i, j) among `rows`, sorted.
+
+    `env_of_problem[r]` is the environment index (in `valid`'s uploaded workspaces) of problem row r.
+    """
+    stats = stats if stats is not None else {}
+    t0 = time.perf_counter()
+    cand = candidate_pairs(db, rows, cfg, stats=stats)
+    stats["candidate_s"] = time.perf_counter() - t0
+    i, j = cand[:, 0], cand[:, 1]
+    similar = np.zeros(len(cand), bool)
+    active = np.arange(len(cand))
+    t1 = time.perf_counter()
+    checks = edges = 0
+    for k in range(cfg.near_draws):
+        if len(active) == 0:
+            break
+        ia, ja = i[active], j[active]
+        near = near_draws(db, valid.robot, ia, ja, k, cfg)
+        env = env_of_problem[db.entry_problem[ia]]
+        ok, n_checks = valid(env, db.samples, db.entry_prev[ia], db.entry_next[ia], near)
+        checks += int(n_checks.sum())
+        edges += len(ia)  # edge 1 of every candidate ...
+        # ... and edge 2 of those whose edge 1 was free: either ok, or it failed past edge 1's checks.
+        first_steps = _edge_steps(db.samples[db.entry_prev[ia]].astype(np.float32), near.astype(np.float32),
+                                  cfg.resolution) + 1
+        edges += int(np.sum(ok | (n_checks > first_steps)))
+        similar[active[ok]] = True
+        active = active[~ok]
+        if progress:
+            progress(k + 1, int(similar.sum()))
+    stats.update(valid_s=time.perf_counter() - t1, valid_config_checks=checks, valid_edge_checks=edges,
+                 similar=int(similar.sum()))
+    return cand[similar]
+
+
+def sample_dissimilar(rows: np.ndarray, count: int, exclude: np.ndarray, seed: int,
+                      num_entries: int) -> np.ndarray:
+    """`count` random distinct pairs (i, j), i != j, of `rows`, none of them in `exclude`."""
+    rows = np.asarray(rows, np.int64)
+    if count <= 0 or len(rows) < 2:
+        return np.zeros((0, 2), np.int64)
+    rng = np.random.default_rng([seed, 0xD15])
+    banned = np.asarray(exclude, np.int64).reshape(-1, 2)
+    banned = banned[:, 0] * num_entries + banned[:, 1]
+    chosen = np.zeros(0, np.int64)
+    possible = len(rows) * (len(rows) - 1) - len(banned)
+    count = min(count, max(possible, 0))
+    for _ in range(100):
+        need = count - len(chosen)
+        if need <= 0:
+            break
+        draw = rows[rng.integers(0, len(rows), size=(2 * need + 16, 2))]
+        draw = draw[draw[:, 0] != draw[:, 1]]
+        key = draw[:, 0] * num_entries + draw[:, 1]
+        key = key[~np.isin(key, banned) & ~np.isin(key, chosen)]
+        _, first = np.unique(key, return_index=True)
+        chosen = np.r_[chosen, key[np.sort(first)][:need]]
+    return np.stack([chosen // num_entries, chosen % num_entries], 1)
+
+
+def mine_pairs(db: FireDatabase, scenes: dict, robot, cfg: MiningConfig, backend: str = "primitives",
+               device: str | None = None, progress: Callable[[str, int, int], None] | None = None) -> dict:
+    """Mine similar (Alg. 2) and dissimilar pairs into `db` among the first `cfg.pair_problems`
+    problems. `scenes[row]` is the Scene of problem row `row`. Returns statistics."""
+    n = db.num_problems if cfg.pair_problems is None else min(cfg.pair_problems, db.num_problems)
+    pair_rows = np.arange(n)
+    rows = np.flatnonzero(np.isin(db.entry_problem, pair_rows))
+    stats = {"pair_problems": int(n), "entries": int(len(rows))}
+    env_of_problem = np.full(db.num_problems, -1, np.int32)
+    env_of_problem[pair_rows] = np.arange(n, dtype=np.int32)
+    t0 = time.perf_counter()
+    valid = ValidChecker(robot, [scenes[r] for r in pair_rows], backend=backend, device=device,
+                         resolution=cfg.resolution, batch=cfg.batch)
+    stats["upload_s"] = time.perf_counter() - t0
+    stats["device"] = valid.device
+    similar = mine_similar(db, rows, valid, env_of_problem, cfg, stats,
+                           progress=(lambda k, s: progress("draws", k, s)) if progress else None)
+    dissimilar = sample_dissimilar(rows, int(round(cfg.dissimilar_ratio * len(similar))), similar, cfg.seed,
+                                   db.num_entries)
+    db.similar, db.dissimilar = similar.astype(np.int32), dissimilar.astype(np.int32)
+    db.pair_problems = pair_rows.astype(np.int32)
+    stats["dissimilar"] = int(len(dissimilar))
+    for key in ("candidate_s", "valid_s", "upload_s"):
+        stats[key] = round(stats[key], 4)
+    if stats["candidate_s"] > 0:
+        stats["candidates_per_s"] = round(stats["lattice_candidates"] / stats["candidate_s"])
+    if stats["valid_s"] > 0:
+        stats["edge_checks_per_s"] = round(stats["valid_edge_checks"] / stats["valid_s"])
+        stats["config_checks_per_s"] = round(stats["valid_config_checks"] / stats["valid_s"])
+    db.meta["pair_stats"] = stats
+    return stats
+
+
+def config_dict(cfg: MiningConfig) -> dict:
+    return asdict(cfg)
+
+
+# ---------------------------------------------------------------------------------- whole runs
+def read_paths(path) -> list[dict]:
+    """Solved records of a paths.jsonl file (`problem`, `status` == exact_solution, `path`)."""
+    import json
+    from pathlib import Path
+
+    records = []
+    for lineno, line in enumerate(Path(path).read_text().splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except ValueError as exc:
+            raise ValueError(f"{path}:{lineno}: not JSON ({exc})") from None
+        if not isinstance(rec, dict) or "problem" not in rec or "status" not in rec:
+            raise ValueError(f"{path}:{lineno}: a record needs 'problem' and 'status'")
+        records.append(rec)
+    latest = {}
+    for rec in records:  # the last record of a problem wins (resumed runs)
+        latest[rec["problem"]] = rec
+    return [r for r in latest.values() if r["status"] == "exact_solution" and r.get("path")]
+
+
+def record_path(rec: dict, robot) -> np.ndarray:
+    path = np.asarray(rec["path"], np.float64)
+    names = tuple(rec.get("joint_names") or robot.joint_names)
+    if names != tuple(robot.joint_names):
+        if sorted(names) != sorted(robot.joint_names):
+            raise ValueError(f"problem {rec['problem']}: joint_names {list(names)} do not match the robot")
+        path = path[:, [names.index(j) for j in robot.joint_names]]
+    return path
+
+
+def add_experiences(db: FireDatabase, problems, paths, robot, cfg: MiningConfig, backend: str = "primitives",
+                    device: str | None = None, progress: Callable[[dict], None] | None = None) -> dict:
+    """Alg. 1 for each (problem, path): append its entries to `db`. Returns {row: Scene} of the added
+    problems (for pair mining) and skips problems already in the database."""
+    from ..collision import Checker
+
+    scenes = {}
+    for problem, path in zip(problems, paths):
+        source = str(problem.files.scene.resolve()) if problem.files else f"problem-{problem.id}"
+        if db.problem_row(source, problem.id) is not None:
+            if progress:
+                progress({"skipped": problem.id})
+            continue
+        checker = Checker(robot, problem.scene, backend=backend, device=device)
+        rng = np.random.default_rng([cfg.seed, int(problem.id)])
+        out = process_experience(checker, problem.start, problem.goal, path, cfg, rng)
+        row = db.add_problem(problem.id, source, out["target"], out["target_is_goal"], out["samples"],
+                             out["entries"])
+        scenes[row] = problem.scene
+        if progress:
+            progress({"problem": problem.id, "entries": len(out["entries"]["proj"]), "grids": out["num_grids"],
+                      "samples": len(out["samples"])})
+    return scenes

@@ -1,0 +1,177 @@
+"""FIRE's local primitives l = [lw, x_target, x_proj] (seed paper Sec. IV-A).
+
+- Projections Pi(x): world origins of the robot's `projection_links` (Fetch: the 10 arm and gripper
+  link frames), from the FK kernel.
+- Local workspace decomposition: the 2 cm occupancy grid cut into 4x4x4-voxel local grids (8 cm; an
+  octomap's depth-14 nodes of 16, as FLAME), aligned to the world lattice (multiples of 8 cm, like
+  octomap keys), non-empty ones only. lw = (b in {0,1}^64, v in R^3): b is stored as a 64-bit code
+  with bit i*16 + j*4 + k for local voxel (i, j, k); v is the grid's centre.
+- x_proj_p = || v - pi_p(x_target) ||, p = 1..P.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..device import init_warp, resolve_device
+from ..scene import OccupancyGrid
+
+LW_SIDE_VOXELS = 4  # octomap depth 14 of a depth-16 tree: 2^(16-14) voxels per side
+NUM_BITS = LW_SIDE_VOXELS ** 3
+_BIT_VALUES = np.left_shift(np.uint64(1), np.arange(NUM_BITS, dtype=np.uint64))
+
+
+@dataclass(frozen=True)
+class LocalGrids:
+    """The non-empty local occupancy grids of one workspace."""
+
+    keys: np.ndarray  # (G, 3) int64 lattice indices: grid g spans keys[g] * side + [0, side)^3
+    codes: np.ndarray  # (G,) uint64 occupancy bits
+    side: float  # side length (m)
+
+    def __len__(self) -> int:
+        return len(self.codes)
+
+    @property
+    def centers(self) -> np.ndarray:
+        """(G, 3) float64 grid centres v."""
+        return (self.keys + 0.5) * self.side
+
+    @property
+    def bits(self) -> np.ndarray:
+        return code_bits(self.codes)
+
+
+def code_bits(codes: np.ndarray) -> np.ndarray:
+    """(N,) uint64 codes -> (N, 64) uint8 occupancy bits (bit i*16 + j*4 + k = voxel (i, j, k))."""
+    codes = np.asarray(codes, np.uint64)
+    return ((codes[:, None] & _BIT_VALUES[None, :]) != 0).astype(np.uint8)
+
+
+def bits_code(bits: np.ndarray) -> np.ndarray:
+    """Inverse of `code_bits`."""
+    bits = np.asarray(bits).reshape(-1, NUM_BITS).astype(bool)
+    return np.bitwise_or.reduce(np.where(bits, _BIT_VALUES[None, :], np.uint64(0)), axis=1)
+
+
+def decompose(occupancy: OccupancyGrid, side_voxels: int = LW_SIDE_VOXELS) -> LocalGrids:
+    """Cut an occupancy grid into the non-empty side_voxels^3 local grids of the world lattice.
+
+    The occupied bounding box is copied into a lattice-aligned buffer, viewed as blocks and each
+    block's 64 bits packed into a little-endian uint64 (bit i*16 + j*4 + k = voxel (i, j, k)).
+    """
+    if side_voxels ** 3 != NUM_BITS:
+        raise ValueError(f"local grids are {LW_SIDE_VOXELS}^3 voxels (a 64-bit code), not {side_voxels}^3")
+    grid = occupancy.grid
+    s = side_voxels
+    side = s * grid.size
+    occ = occupancy.occupied
+    flat = np.flatnonzero(occ)
+    if len(flat) == 0:
+        return LocalGrids(np.zeros((0, 3), np.int64), np.zeros(0, np.uint64), side)
+    idx = np.unravel_index(flat, occ.shape)
+    lo = np.array([i.min() for i in idx], np.int64)
+    hi = np.array([i.max() + 1 for i in idx], np.int64)
+    g0 = np.round(np.asarray(grid.origin) / grid.size).astype(np.int64)  # world index of voxel 0
+    glo = np.floor_divide(g0 + lo, s) * s  # aligned block range, world voxel indices
+    ghi = -np.floor_divide(-(g0 + hi), s) * s
+    buf = np.zeros(tuple(ghi - glo), bool)
+    o = g0 + lo - glo
+    n = hi - lo
+    buf[o[0]:o[0] + n[0], o[1]:o[1] + n[1], o[2]:o[2] + n[2]] = occ[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
+    nb = (ghi - glo) // s
+    blocks = buf.reshape(nb[0], s, nb[1], s, nb[2], s).transpose(0, 2, 4, 1, 3, 5).reshape(-1, s ** 3)
+    codes = np.packbits(blocks, axis=1, bitorder="little").view("<u8").ravel()
+    nz = np.flatnonzero(codes)
+    keys = np.stack(np.unravel_index(nz, tuple(nb)), axis=1).astype(np.int64) + glo // s
+    return LocalGrids(keys=keys, codes=codes[nz].astype(np.uint64), side=side)
+
+
+class Projector:
+    """Batched FIRE projections Pi(q) -> (B, P, 3) with the FK kernel of a checker's robot."""
+
+    def __init__(self, checker):
+        self.wp = wp = init_warp()
+        from ..kernels import primitives as kp
+
+        self._kp = kp
+        self.device = checker.device
+        robot = checker.robot
+        if not robot.projection_links:
+            raise ValueError(f"robot {robot.name!r} defines no projection links")
+        self.links = tuple(robot.projection_links)
+        index = np.array([robot.link_names.index(n) for n in self.links], np.int32)
+        self._robot_arrays = checker.robot_arrays
+        self._links = wp.array(index, dtype=wp.int32, device=self.device)
+        self._num_links = len(robot.link_names)
+        self.dof = robot.dof
+
+    @property
+    def num_projections(self) -> int:
+        return len(self.links)
+
+    def __call__(self, q) -> np.ndarray:
+        wp = self.wp
+        q = np.asarray(q, np.float32).reshape(-1, self.dof)
+        if len(q) == 0:
+            return np.zeros((0, self.num_projections, 3))
+        rows = len(q) if self.device.startswith("cuda") else 1
+        pose = wp.empty((rows, self._num_links), dtype=wp.transform, device=self.device)
+        out = wp.empty((len(q), self.num_projections), dtype=wp.vec3, device=self.device)
+        wp.launch(self._kp.projection_points_kernel, dim=len(q),
+                  inputs=[self._robot_arrays, self._links, wp.array(q, dtype=float, device=self.device), pose],
+                  outputs=[out], device=self.device)
+        return out.numpy().astype(np.float64)
+
+
+def contains(centers, points, side: float, device: str | None = None) -> np.ndarray:
+    """CONTAINS over (grids x waypoints x projections): (G, W, P) bool.
+
+    Grid g holds point (w, p) when centers[g] - side/2 <= points[w, p] < centers[g] + side/2.
+    """
+    wp = init_warp()
+    from ..kernels import primitives as kp
+
+    device = resolve_device(device)
+    centers = np.asarray(centers, np.float32).reshape(-1, 3)
+    points = np.asarray(points, np.float32)
+    shape = (len(centers), points.shape[0], points.shape[1])
+    if min(shape) == 0:
+        return np.zeros(shape, bool)
+    out = wp.empty(shape, dtype=wp.int8, device=device)
+    wp.launch(kp.contains_kernel, dim=shape,
+              inputs=[wp.array(centers, dtype=wp.vec3, device=device), float(side / 2),
+                      wp.array(points, dtype=wp.vec3, device=device)],
+              outputs=[out], device=device)
+    return out.numpy().astype(bool)
+
+
+def x_proj(centers, target_points, target_index=None, device: str | None = None) -> np.ndarray:
+    """(N, P): || centers[i] - target_points[target_index[i], p] || (one target when index is None)."""
+    wp = init_warp()
+    from ..kernels import primitives as kp
+
+    device = resolve_device(device)
+    centers = np.asarray(centers, np.float32).reshape(-1, 3)
+    target_points = np.asarray(target_points, np.float32).reshape(-1, np.shape(target_points)[-2], 3)
+    if target_index is None:
+        target_index = np.zeros(len(centers), np.int32)
+    target_index = np.asarray(target_index, np.int32)
+    n, p = len(centers), target_points.shape[1]
+    if n == 0:
+        return np.zeros((0, p))
+    out = wp.empty((n, p), dtype=float, device=device)
+    wp.launch(kp.x_proj_kernel, dim=(n, p),
+              inputs=[wp.array(centers, dtype=wp.vec3, device=device),
+                      wp.array(target_points, dtype=wp.vec3, device=device),
+                      wp.array(target_index, dtype=wp.int32, device=device)],
+              outputs=[out], device=device)
+    return out.numpy().astype(np.float64)
+
+
+def primitive_features(codes, centers, x_target, x_proj_values) -> np.ndarray:
+    """Encoder input rows [b (64), v (3), x_target (D), x_proj (P)] as float32."""
+    return np.concatenate([code_bits(codes).astype(np.float32), np.asarray(centers, np.float32),
+                           np.asarray(x_target, np.float32), np.asarray(x_proj_values, np.float32)], axis=1)

@@ -1,0 +1,180 @@
+"""Retrieving relevant experiences (seed paper Sec. IV-E) and the planners' sampler factory.
+
+FIRE: every database primitive is embedded once and put in a K-D tree (scipy cKDTree) in Z. For a
+new problem the non-empty local grids of its workspace each give two primitives (x_target = x_s and
+x_target = x_g); their neighbours with ||z_i - z_j||^2 < R (R = 0.2 d_m) are retrieved and the
+critical samples of the retrieved entries become a GMM (sigma^2 = 0.2) that the planner samples with
+probability lambda = 0.5 (uniform otherwise). Nothing retrieved: uniform sampling.
+
+`make_sampler(kind, scene, start, goal, checker, db_path, model_path)` serves `firewarp plan
+--sampler fire|flame|static|uniform`; the returned retrieval time (decomposition, projections,
+embedding, query, GMM) is to be added to the planning time. Loading the database and model, embedding
+the database and building the tree happen once per process (cached) and are reported as `setup_s`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..planning.samplers import Sampler
+from .database import FireDatabase
+from .primitives import Projector, decompose, primitive_features, x_proj
+
+SAMPLER_KINDS = ("fire", "flame", "static", "uniform")
+
+
+@dataclass(frozen=True)
+class RetrievalConfig:
+    sigma2: float = 0.2  # GMM sigma^2 (FLAME's, as the paper)
+    mix: float = 0.5  # lambda: probability of sampling the GMM
+    radius: float | None = None  # R on squared latent distance; None: the model's (0.2 d_m)
+    unique: bool = True  # one mixture component per distinct critical sample (as pyre)
+
+
+class FireRetriever:
+    """A database embedded by a trained encoder, with its K-D tree."""
+
+    def __init__(self, db: FireDatabase, model, radius: float, config: RetrievalConfig = RetrievalConfig()):
+        from scipy.spatial import cKDTree
+
+        from .encoder import InferenceEncoder
+
+        self.db, self.model, self.config = db, model, config
+        self.radius = float(radius)
+        self.encoder = InferenceEncoder(model)
+        self.z = self.encoder.embed(db.entry_features())
+        self.tree = cKDTree(self.z)
+        self.entry_sample = db.entry_sample.astype(np.int64)
+
+    @classmethod
+    def from_files(cls, db_path, model_path, config: RetrievalConfig = RetrievalConfig()) -> "FireRetriever":
+        from .encoder import load_model
+
+        db = FireDatabase.load(db_path)
+        model, payload = load_model(model_path)
+        radius = config.radius if config.radius is not None else float(payload.get("radius", 0.1))
+        if model.config.dof != db.dof or model.config.num_projections != db.num_projections:
+            raise ValueError(f"model {model_path} expects {model.config.dof} joints and "
+                             f"{model.config.num_projections} projections; database {db_path} has "
+                             f"{db.dof} and {db.num_projections}")
+        return cls(db, model, radius, config)
+
+    def query_features(self, checker, start, goal, projector: Projector | None = None) -> np.ndarray:
+        """The new problem's local primitives: every non-empty grid with x_target = x_s and x_g."""
+        grids = decompose(checker.occupancy)
+        g = len(grids)
+        targets = np.stack([np.asarray(start, np.float64), np.asarray(goal, np.float64)])
+        points = (projector or Projector(checker))(targets)  # (2, P, 3)
+        centers = np.tile(grids.centers, (2, 1))
+        index = np.repeat(np.arange(2, dtype=np.int32), g)
+        xp = x_proj(centers, points, index, device=checker.device)
+        return primitive_features(np.tile(grids.codes, 2), centers, targets[index], xp)
+
+    def radius_union(self, zq: np.ndarray, r: float, strategy: str = "auto") -> np.ndarray:
+        """Sorted database rows within Euclidean distance r of any query embedding.
+
+        "db_tree": one radius query per query primitive on the database's K-D tree (lists every
+        match); "query_tree": a K-D tree over the (few) query primitives, queried once per database
+        entry for its nearest query (no match lists). "auto" takes the second while the database is
+        small next to the query set.
+        """
+        from scipy.spatial import cKDTree
+
+        if len(zq) == 0 or len(self.z) == 0:
+            return np.zeros(0, np.int64)
+        if strategy == "auto":
+            strategy = "query_tree" if len(self.z) <= 8 * len(zq) else "db_tree"
+        if strategy == "query_tree":
+            d, _ = cKDTree(zq).query(self.z, k=1, distance_upper_bound=r)
+            return np.flatnonzero(d < r)
+        hits = self.tree.query_ball_point(zq, r, return_sorted=False)
+        found = np.fromiter((e for h in hits for e in h), np.int64)
+        return np.unique(found)
+
+    def retrieve(self, checker, start, goal) -> tuple[np.ndarray, dict]:
+        """-> (critical samples (K, D), info)."""
+        t0 = time.perf_counter()
+        features = self.query_features(checker, start, goal)
+        t1 = time.perf_counter()
+        zq = self.encoder.embed(features)
+        t2 = time.perf_counter()
+        r = math.sqrt(self.radius)  # ||z_i - z_j||^2 < R
+        entries = self.radius_union(zq, r)
+        rows = self.entry_sample[entries]
+        if self.config.unique:
+            rows = np.unique(rows)
+        t3 = time.perf_counter()
+        info = {"query_primitives": int(len(features)), "retrieved_entries": int(len(entries)),
+                "gmm_components": int(len(rows)),
+                "primitives_s": t1 - t0, "embed_s": t2 - t1, "query_s": t3 - t2}
+        return self.db.samples[rows], info
+
+
+_CACHE: dict = {}
+
+
+def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
+    """One retriever per (kind, files, modification times, config) and process."""
+    from .baselines import FlameRetriever, StaticRetriever
+
+    paths = [Path(p).resolve() for p in (db_path, model_path) if p is not None]
+    key = (kind, tuple((str(p), p.stat().st_mtime_ns) for p in paths), config)
+    hit = _CACHE.get(key)
+    if hit is not None:
+        return hit, 0.0
+    t0 = time.perf_counter()
+    if kind == "fire":
+        if model_path is None:
+            raise ValueError("--sampler fire needs --model (a model trained by 'firewarp train')")
+        retriever = FireRetriever.from_files(db_path, model_path, config)
+    elif kind == "flame":
+        retriever = FlameRetriever(FireDatabase.load(db_path), config)
+    else:
+        retriever = StaticRetriever(FireDatabase.load(db_path), config)
+    _CACHE.clear()  # keep one: databases can be large
+    _CACHE[key] = retriever
+    return retriever, time.perf_counter() - t0
+
+
+def make_sampler(kind: str, problem_scene, start, goal, checker, db_path=None, model_path=None,
+                 config: RetrievalConfig = RetrievalConfig()) -> tuple[Sampler, float, dict]:
+    """The planner's sampler for one problem: (Sampler, retrieval_time_s, info).
+
+    kind: "fire" (needs db_path and model_path), "flame" and "static" (db_path), "uniform".
+    `checker` is the problem's `Checker` (its occupancy grid and FK kernels are used); pass None to
+    have one built from `problem_scene`. `retrieval_time_s` covers the retrieval proper: workspace
+    decomposition, projections, embedding, K-D tree queries and the GMM. The occupancy grid is the
+    problem's sensed workspace (the paper's octomap, an input); building it from primitives when the
+    checker has not yet done so is reported apart as `info["occupancy_s"]`. `info["setup_s"]` is the
+    one-off load/embed/tree time of the first call in a process.
+    """
+    if kind not in SAMPLER_KINDS:
+        raise ValueError(f"unknown sampler {kind!r}; choose from {', '.join(SAMPLER_KINDS)}")
+    if checker is None:
+        from ..collision import Checker
+        from ..robot import RobotModel
+
+        checker = Checker(RobotModel.fetch(), problem_scene)
+    dof = checker.robot.dof
+    if kind == "uniform":
+        return Sampler.uniform(dof), 0.0, {"sampler": "uniform", "gmm_components": 0}
+    if db_path is None:
+        raise ValueError(f"--sampler {kind} needs --db (a database written by 'firewarp mine')")
+    retriever, setup_s = _cached(kind, db_path, model_path, config)
+    t_occ = time.perf_counter()
+    checker.occupancy  # the sensed workspace W (an input, as the paper's octomap); built if needed
+    t_occ = time.perf_counter() - t_occ
+    t0 = time.perf_counter()
+    centers, info = retriever.retrieve(checker, start, goal)
+    if len(centers):
+        sampler = Sampler.gmm(centers, sigma2=config.sigma2, mix=config.mix, name=kind)
+    else:
+        sampler = Sampler.uniform(dof)  # nothing retrieved: uniform (as FLAME)
+    elapsed = time.perf_counter() - t0
+    info.update(sampler=sampler.name, setup_s=setup_s, occupancy_s=t_occ, retrieval_s=elapsed)
+    return sampler, elapsed, info

@@ -1,0 +1,72 @@
+"""FIRE's Siamese encoder and its training: size, loss, determinism, resuming."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from firewarp.fire.database import FireDatabase
+from firewarp.fire.encoder import EncoderConfig, FireEncoder, contrastive_loss, load_model
+from firewarp.fire.train import TrainConfig, TrainingError, train
+
+
+def test_parameter_count_is_about_3500():
+    model = FireEncoder()
+    n = model.num_parameters()
+    print(f"FIRE encoder parameters: {n}")
+    assert 3000 <= n <= 4500
+    z = model(torch.rand(7, EncoderConfig().num_inputs))
+    assert z.shape == (7, 8)
+
+
+def test_contrastive_loss_matches_its_definition():
+    zi, zj = torch.tensor([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]), torch.tensor([[0.3, 0.4], [0.3, 0.4], [1.0, 0.0]])
+    similar = torch.tensor([True, False, False])
+    # d^2 = 0.25, 0.25, 1.0 -> 0.25, max(0, 0.5 - 0.25), max(0, 0.5 - 1)
+    assert float(contrastive_loss(zi, zj, similar, 0.5)) == pytest.approx((0.25 + 0.25 + 0.0) / 3)
+
+
+def toy_db(n=300, seed=0) -> FireDatabase:
+    """Entries in twins (near-identical primitives = similar); dissimilar pairs are random."""
+    rng = np.random.default_rng(seed)
+    db = FireDatabase(dof=8, num_projections=10, side=0.08)
+    base = {"key": rng.integers(-5, 5, (n, 3)), "code": rng.integers(1, 2**63, n).astype(np.uint64),
+            "proj": rng.integers(0, 10, n), "x_proj": rng.uniform(0, 1.5, (n, 10))}
+    twin = {k: v.copy() for k, v in base.items()}
+    twin["x_proj"] = twin["x_proj"] + rng.normal(0, 0.01, (n, 10))
+    entries = {k: np.concatenate([base[k], twin[k]]) for k in base}
+    entries.update(sample=np.zeros(2 * n, int), prev=np.zeros(2 * n, int), next=np.zeros(2 * n, int))
+    db.add_problem(1, "toy", rng.uniform(-1, 1, 8), True, np.zeros((1, 8)), entries)
+    db.similar = np.stack([np.arange(n), np.arange(n) + n], 1)
+    d = rng.integers(0, 2 * n, (n, 2))
+    db.dissimilar = d[d[:, 0] % n != d[:, 1] % n]
+    db.pair_problems = np.array([0])
+    return db
+
+
+def test_loss_decreases_on_a_toy_set(tmp_path):
+    db = toy_db(120)
+    cfg = TrainConfig(epochs=30, batch_size=32, seed=0)
+    metrics = train(db, tmp_path / "m.pt", cfg, progress=False, log=lambda m: None)
+    _, payload = load_model(tmp_path / "m.pt")
+    history = payload["history"]
+    assert len(history) == 30
+    assert history[-1]["train_loss"] < 0.5 * history[0]["train_loss"]
+    assert metrics["val_similar_within_R"] > 0.8
+    assert metrics["val_dissimilar_beyond_R"] > 0.8
+
+
+def test_training_is_deterministic_and_resumable(tmp_path):
+    db = toy_db(40, seed=1)
+    cfg = TrainConfig(epochs=4, batch_size=32, seed=3)
+    train(db, tmp_path / "a.pt", cfg, progress=False, log=lambda m: None)
+    train(db, tmp_path / "b.pt", TrainConfig(epochs=2, batch_size=32, seed=3), progress=False, log=lambda m: None)
+    train(db, tmp_path / "b.pt", cfg, progress=False, log=lambda m: None)  # resumes at epoch 2
+    a, pa = load_model(tmp_path / "a.pt")
+    b, pb = load_model(tmp_path / "b.pt")
+    assert pa["epoch"] == pb["epoch"] == 4
+    for (name, x), (_, y) in zip(a.state_dict().items(), b.state_dict().items()):
+        assert torch.equal(x, y), name
+    with pytest.raises(TrainingError):  # other settings: refuses to resume
+        train(db, tmp_path / "b.pt", TrainConfig(epochs=6, batch_size=16, seed=3), progress=False, log=lambda m: None)

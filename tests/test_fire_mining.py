@@ -1,0 +1,172 @@
+"""FIRE pair mining (Alg. 2) against a brute-force O(n^2) reference; database files."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from firewarp.collision import Checker
+from firewarp.datasets.mbm import list_problems, load_problem
+from firewarp.fire.database import DatabaseFormatError, FireDatabase
+from firewarp.fire.mining import (MiningConfig, ValidChecker, candidate_pairs, gaussian_draws, mine_pairs,
+                                  near_draws, sample_dissimilar)
+from firewarp.robot import RobotModel
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel.fetch()
+
+
+@pytest.fixture(scope="module")
+def problems(robot, shared_data):
+    files = list_problems(shared_data / "mbm" / "problems" / "bookshelf_small")
+    return [load_problem(f, robot) for f in files[:2]]
+
+
+def synthetic_db(robot, problems, n_entries=140, seed=0) -> FireDatabase:
+    """Entries crowded onto a 3x3x3 patch of the lattice with 2 projections, samples along start -> goal."""
+    rng = np.random.default_rng(seed)
+    db = FireDatabase(dof=robot.dof, num_projections=10, side=0.08)
+    per = n_entries // len(problems)
+    for p in problems:
+        t = np.linspace(0, 1, 12)[:, None]
+        samples = np.clip(p.start + t * (p.goal - p.start) + rng.normal(0, 0.08, (12, robot.dof)),
+                          robot.lower, robot.upper)
+        w = rng.integers(0, len(samples), per)
+        entries = {"key": rng.integers(0, 3, (per, 3)), "code": rng.integers(1, 2**63, per).astype(np.uint64),
+                   "proj": rng.integers(0, 2, per), "x_proj": rng.uniform(0, 1, (per, 10)), "sample": w,
+                   "prev": np.maximum(w - 1, 0), "next": np.minimum(w + 1, len(samples) - 1)}
+        db.add_problem(p.id, f"synthetic-{p.id}", p.goal, True, samples, entries)
+    return db
+
+
+def brute_force_similar(db: FireDatabase, robot, scenes, cfg: MiningConfig) -> set[tuple[int, int]]:
+    """Alg. 2 as written: every ordered pair, then up to N draws checked with `Checker.valid_edges`."""
+    v = db.entry_center
+    x = db.samples[db.entry_sample]
+    candidates = []
+    for i in range(db.num_entries):
+        for j in range(db.num_entries):
+            if i == j or db.entry_proj[i] != db.entry_proj[j]:
+                continue
+            if np.abs(v[i] - v[j]).sum() > db.side * (1 + 1e-9):
+                continue
+            if np.linalg.norm(x[i] - x[j]) >= cfg.distance_factor * cfg.sigma2:
+                continue
+            candidates.append((i, j))
+    checkers = [Checker(robot, s, device="cpu") for s in scenes]
+    similar, active = set(), list(candidates)
+    for k in range(cfg.near_draws):
+        i = np.array([c[0] for c in active], np.int64)
+        j = np.array([c[1] for c in active], np.int64)
+        if len(i) == 0:
+            break
+        near = np.clip(db.samples[db.entry_sample[j]] + math.sqrt(cfg.sigma2) * gaussian_draws(cfg.seed, i, j, k, 8),
+                       robot.lower, robot.upper)
+        ok = np.zeros(len(i), bool)
+        for r, checker in enumerate(checkers):
+            m = db.entry_problem[i] == r
+            if m.any():
+                prev, nxt = db.samples[db.entry_prev[i[m]]], db.samples[db.entry_next[i[m]]]
+                ok[m] = checker.valid_edges(prev, near[m]) & checker.valid_edges(near[m], nxt)
+        similar |= {c for c, good in zip(active, ok) if good}
+        active = [c for c, good in zip(active, ok) if not good]
+    return similar, candidates
+
+
+def test_pair_miner_matches_brute_force(robot, problems):
+    db = synthetic_db(robot, problems)
+    cfg = MiningConfig(near_draws=4, seed=7)
+    scenes = {r: p.scene for r, p in enumerate(problems)}
+    stats = mine_pairs(db, scenes, robot, cfg, device="cpu")
+    expected, candidates = brute_force_similar(db, robot, [p.scene for p in problems], cfg)
+    assert stats["candidates"] == len(candidates) > 100
+    got = {tuple(map(int, p)) for p in db.similar}
+    assert len(got) == len(db.similar)  # no duplicates
+    assert got == expected
+    assert 0 < len(got) < len(candidates)  # a mix of valid and invalid substitutes
+    assert len(db.dissimilar) == len(db.similar)
+    dis = {tuple(map(int, p)) for p in db.dissimilar}
+    assert not (dis & got) and all(a != b for a, b in dis)
+    assert stats["valid_edge_checks"] >= stats["candidates"]
+
+
+def test_candidates_do_not_depend_on_chunking(robot, problems):
+    db = synthetic_db(robot, problems, seed=1)
+    cfg = MiningConfig()
+    rows = np.arange(db.num_entries)
+    a = candidate_pairs(db, rows, cfg)
+    b = candidate_pairs(db, rows, cfg, chunk=7)
+    np.testing.assert_array_equal(a, b)
+    # Restricting to a subset keeps exactly the pairs inside it.
+    sub = rows[rows % 2 == 0]
+    c = candidate_pairs(db, sub, cfg)
+    inside = np.isin(a[:, 0], sub) & np.isin(a[:, 1], sub)
+    np.testing.assert_array_equal(c, a[inside])
+
+
+def test_draws_are_a_function_of_the_pair():
+    i, j = np.array([3, 5, 9]), np.array([4, 4, 1])
+    a = gaussian_draws(11, i, j, 2, 8)
+    b = gaussian_draws(11, i[::-1], j[::-1], 2, 8)[::-1]
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, gaussian_draws(11, i, j, 3, 8))
+    big = gaussian_draws(0, np.arange(20000), np.zeros(20000, np.int64), 0, 8)
+    assert abs(big.mean()) < 0.02 and abs(big.std() - 1) < 0.02
+
+
+def test_valid_checker_agrees_with_valid_edges(robot, problems):
+    db = synthetic_db(robot, problems, seed=2)
+    valid = ValidChecker(robot, [p.scene for p in problems], device="cpu", batch=17)
+    rng = np.random.default_rng(3)
+    n = 60
+    i = rng.integers(0, db.num_entries, n)
+    near = near_draws(db, robot, i, rng.integers(0, db.num_entries, n), 0, MiningConfig())
+    env = db.entry_problem[i]
+    ok, checks = valid(env, db.samples, db.entry_prev[i], db.entry_next[i], near)
+    for r, p in enumerate(problems):
+        c = Checker(robot, p.scene, device="cpu")
+        m = env == r
+        ref = c.valid_edges(db.samples[db.entry_prev[i[m]]], near[m]) & c.valid_edges(near[m], db.samples[db.entry_next[i[m]]])
+        np.testing.assert_array_equal(ok[m], ref)
+    assert np.all(checks >= 1)
+
+
+def test_dissimilar_sampling():
+    similar = np.array([[0, 1], [2, 3]])
+    d = sample_dissimilar(np.arange(10), 30, similar, seed=0, num_entries=10)
+    assert len(d) == 30
+    keys = {tuple(p) for p in d.tolist()}
+    assert len(keys) == 30 and not keys & {(0, 1), (2, 3)} and all(a != b for a, b in keys)
+    np.testing.assert_array_equal(d, sample_dissimilar(np.arange(10), 30, similar, seed=0, num_entries=10))
+
+
+def test_database_round_trip_and_append(robot, problems, tmp_path):
+    db = synthetic_db(robot, problems[:1], n_entries=20)
+    db.similar = np.array([[0, 1]])
+    db.dissimilar = np.array([[1, 2]])
+    db.pair_problems = np.array([0])
+    path = tmp_path / "db.npz"
+    db.save(path)
+    back = FireDatabase.load(path)
+    for name in ("entry_key", "entry_code", "entry_proj", "entry_x_proj", "samples", "similar", "dissimilar"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(db, name))
+    assert back.problem_sources == db.problem_sources
+    assert back.digest() == db.digest()
+    assert any("entries" in line for line in back.info_lines())
+    # Appending keeps earlier rows and pairs.
+    other = synthetic_db(robot, problems[1:], n_entries=10, seed=5)
+    e = {k: getattr(other, f"entry_{k}") for k in ("key", "code", "proj", "x_proj", "sample", "prev", "next")}
+    back.add_problem(99, "synthetic-99", other.problem_target[0], False, other.samples, e)
+    assert back.num_entries == db.num_entries + other.num_entries
+    np.testing.assert_array_equal(back.entry_sample[db.num_entries:], other.entry_sample + len(db.samples))
+    np.testing.assert_array_equal(back.similar, db.similar)
+    # Not a database.
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, x=np.zeros(3))
+    with pytest.raises(DatabaseFormatError):
+        FireDatabase.load(bad)
+    assert not list(tmp_path.glob("*.tmp"))

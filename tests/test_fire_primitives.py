@@ -1,0 +1,118 @@
+"""FIRE local primitives: projections, decomposition, CONTAINS and x_proj against numpy references."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from firewarp.collision import Checker
+from firewarp.datasets.mbm import list_problems, load_problem
+from firewarp.fire.mining import MiningConfig, process_experience
+from firewarp.fire.primitives import (LW_SIDE_VOXELS, Projector, bits_code, code_bits, contains, decompose,
+                                      primitive_features, x_proj)
+from firewarp.robot import RobotModel
+from firewarp.scene import OccupancyGrid, VoxelGrid
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel.fetch()
+
+
+@pytest.fixture(scope="module")
+def shelf(robot, shared_data):
+    files = list_problems(shared_data / "mbm" / "problems" / "bookshelf_small")
+    problem = load_problem(files[0], robot)
+    return problem, Checker(robot, problem.scene, device="cpu")
+
+
+def test_projections_are_the_link_origins(robot, shelf):
+    _, checker = shelf
+    assert len(robot.projection_links) == 10
+    q = robot.sample_uniform(16, np.random.default_rng(0))
+    got = Projector(checker)(q)
+    index = [robot.link_names.index(n) for n in robot.projection_links]
+    expected = np.stack([robot._link_frames_at(x)[index, :3, 3] for x in q])
+    np.testing.assert_allclose(got, expected, atol=2e-5)
+
+
+def test_x_proj_matches_numpy():
+    rng = np.random.default_rng(1)
+    centers = rng.uniform(-1, 1, (200, 3))
+    targets = rng.uniform(-1, 1, (2, 10, 3))
+    index = rng.integers(0, 2, 200)
+    got = x_proj(centers, targets, index, device="cpu")
+    expected = np.linalg.norm(centers[:, None, :] - targets[index], axis=2)
+    np.testing.assert_allclose(got, expected, atol=1e-5)
+    np.testing.assert_allclose(x_proj(centers, targets[:1], device="cpu"),
+                               np.linalg.norm(centers[:, None] - targets[0][None], axis=2), atol=1e-5)
+
+
+def test_contains_matches_numpy_including_faces():
+    rng = np.random.default_rng(2)
+    side = 0.08
+    keys = np.unique(rng.integers(-2, 2, (60, 3)), axis=0)
+    centers = (keys + 0.5) * side
+    # Points anywhere, on lattice faces and corners (the half-open rule puts each in one grid).
+    points = np.concatenate([rng.uniform(-0.2, 0.2, (120, 3)),
+                             rng.integers(-2, 3, (80, 3)) * side]).reshape(40, 5, 3)
+    got = contains(centers, points, side, device="cpu")
+    c32, p32, h = centers.astype(np.float32), points.astype(np.float32), np.float32(side / 2)
+    d = p32[None] - c32[:, None, None]
+    expected = np.all((d >= -h) & (d < h), axis=-1)
+    assert got.shape == (len(keys), 40, 5)
+    np.testing.assert_array_equal(got, expected)
+    assert got.sum() > 50
+    # A lattice of distinct grids never holds a point twice.
+    full = (np.stack(np.meshgrid(*[np.arange(-3, 3)] * 3, indexing="ij"), -1).reshape(-1, 3) + 0.5) * side
+    assert contains(full, points, side, device="cpu").sum(0).max() <= 1
+
+
+def test_code_bits_round_trip():
+    rng = np.random.default_rng(3)
+    bits = rng.integers(0, 2, (50, 64)).astype(np.uint8)
+    np.testing.assert_array_equal(code_bits(bits_code(bits)), bits)
+
+
+def test_decompose_matches_a_voxel_loop():
+    rng = np.random.default_rng(4)
+    grid = VoxelGrid(origin=np.array([-0.46, -0.30, 0.14]), shape=(23, 17, 30))  # origin off the 8 cm lattice
+    occupied = rng.random(grid.shape) < 0.02
+    grids = decompose(OccupancyGrid(grid, occupied))
+    expected: dict[tuple, int] = {}
+    g0 = np.round(grid.origin / grid.size).astype(int)
+    for i, j, k in zip(*np.nonzero(occupied)):
+        g = g0 + (i, j, k)
+        key = tuple(int(v) for v in np.floor_divide(g, LW_SIDE_VOXELS))
+        local = g - np.array(key) * LW_SIDE_VOXELS
+        expected[key] = expected.get(key, 0) | (1 << int(local[0] * 16 + local[1] * 4 + local[2]))
+    got = {tuple(k): int(c) for k, c in zip(grids.keys.tolist(), grids.codes.tolist())}
+    assert got == expected
+    assert grids.side == pytest.approx(0.08)
+    # Every occupied voxel centre lies in its grid's box.
+    centers = grid.centers(np.argwhere(occupied))
+    inside = contains(grids.centers, centers[:, None, :], grids.side, device="cpu")
+    assert np.all(inside.sum(0) == 1)
+
+
+def test_alg1_entries_on_a_shelf(robot, shelf):
+    problem, checker = shelf
+    # A hand-made path: start, the goal's neighbourhood, goal (Alg. 1 only needs waypoints).
+    path = np.stack([problem.start, 0.5 * (problem.start + problem.goal), problem.goal])
+    rng = np.random.default_rng(5)
+    cfg = MiningConfig(target_samples=20)
+    out = process_experience(checker, problem.start, problem.goal, path, cfg, rng)
+    e = out["entries"]
+    assert len(e["proj"]) > 0
+    samples = out["samples"]
+    points = Projector(checker)(samples)
+    centers = (e["key"] + 0.5) * 0.08
+    d = points[e["sample"], e["proj"]] - centers
+    assert np.all(np.abs(d) <= 0.04 + 1e-6)
+    target_points = Projector(checker)(out["target"][None])[0]
+    np.testing.assert_allclose(e["x_proj"], np.linalg.norm(centers[:, None] - target_points[None], axis=2),
+                               atol=1e-5)
+    assert np.all(e["prev"] == np.maximum(e["sample"] - 1, 0))
+    assert np.all(e["next"] == np.minimum(e["sample"] + 1, len(samples) - 1))
+    features = primitive_features(e["code"], centers, np.tile(out["target"], (len(centers), 1)), e["x_proj"])
+    assert features.shape == (len(centers), 64 + 3 + 8 + 10)

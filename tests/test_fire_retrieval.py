@@ -1,0 +1,113 @@
+"""FIRE retrieval and the FLAME / STATIC / uniform samplers (make_sampler)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from firewarp.collision import Checker
+from firewarp.datasets.mbm import list_problems, load_problem
+from firewarp.fire.database import FireDatabase
+from firewarp.fire.encoder import FireEncoder, save_model
+from firewarp.fire.mining import MiningConfig, process_experience
+from firewarp.fire.primitives import code_bits, decompose
+from firewarp.fire.retrieval import make_sampler
+from firewarp.robot import RobotModel
+from firewarp.scene import Scene
+
+
+@pytest.fixture(scope="module")
+def setup(shared_data, tmp_path_factory):
+    robot = RobotModel.fetch()
+    files = list_problems(shared_data / "mbm" / "problems" / "bookshelf_small")[:3]
+    problems = [load_problem(f, robot) for f in files]
+    db = FireDatabase(dof=8, num_projections=10, side=0.08)
+    cfg = MiningConfig(target_samples=20)
+    for p in problems:
+        checker = Checker(robot, p.scene, device="cpu")
+        path = np.stack([p.start, 0.3 * p.start + 0.7 * p.goal, p.goal])
+        out = process_experience(checker, p.start, p.goal, path, cfg, np.random.default_rng(p.id))
+        db.add_problem(p.id, str(p.files.scene), out["target"], out["target_is_goal"], out["samples"], out["entries"])
+    d = tmp_path_factory.mktemp("fire")
+    db.save(d / "db.npz")
+    torch.manual_seed(0)
+    model = FireEncoder()
+    model.set_normalization(db.entry_features())
+    save_model(d / "model.pt", model, {"radius": 0.1})
+    return robot, problems, db, d / "db.npz", d / "model.pt", model
+
+
+def test_uniform_and_static(setup):
+    robot, problems, db, db_path, _, _ = setup
+    p = problems[0]
+    checker = Checker(robot, p.scene, device="cpu")
+    sampler, t, _ = make_sampler("uniform", p.scene, p.start, p.goal, checker, None, None)
+    assert sampler.is_uniform and t == 0.0
+    sampler, t, info = make_sampler("static", p.scene, p.start, p.goal, checker, db_path, None)
+    expected = db.samples[np.unique(db.entry_sample)]
+    np.testing.assert_array_equal(sampler.centers, expected)
+    assert sampler.sigma2 == 0.2 and sampler.mix == 0.5 and t >= 0
+    with pytest.raises(ValueError):
+        make_sampler("nope", p.scene, p.start, p.goal, checker, db_path, None)
+
+
+def test_flame_is_an_exact_grid_lookup(setup):
+    robot, problems, db, db_path, _, _ = setup
+    p = problems[1]
+    checker = Checker(robot, p.scene, device="cpu")
+    sampler, _, info = make_sampler("flame", p.scene, p.start, p.goal, checker, db_path, None)
+    grids = decompose(checker.occupancy)
+    present = {(tuple(k), int(c)) for k, c in zip(grids.keys.tolist(), grids.codes.tolist())}
+    hit = [e for e in range(db.num_entries) if (tuple(db.entry_key[e].tolist()), int(db.entry_code[e])) in present]
+    expected = db.samples[np.unique(db.entry_sample[hit])]
+    assert len(expected) > 0  # the problem's own experiences are in the database
+    np.testing.assert_array_equal(sampler.centers, expected)
+    # An empty workspace has no local grids: nothing retrieved, uniform sampling.
+    empty = Scene(primitives=[])
+    sampler, _, info = make_sampler("flame", empty, p.start, p.goal, Checker(robot, empty, device="cpu"), db_path, None)
+    assert sampler.is_uniform and info["gmm_components"] == 0
+
+
+def test_fire_retrieves_the_latent_radius_neighbours(setup):
+    robot, problems, db, db_path, model_path, model = setup
+    p = problems[2]
+    checker = Checker(robot, p.scene, device="cpu")
+    sampler, t, info = make_sampler("fire", p.scene, p.start, p.goal, checker, db_path, model_path)
+    assert 0 < t < 1.0
+    # Reference: the new problem's primitives in numpy, squared latent distance < R.
+    grids = decompose(checker.occupancy)
+    index = [robot.link_names.index(n) for n in robot.projection_links]
+    rows = []
+    for target in (p.start, p.goal):
+        pts = robot._link_frames_at(target)[index, :3, 3]
+        xp = np.linalg.norm(grids.centers[:, None] - pts[None], axis=2)
+        rows.append(np.concatenate([code_bits(grids.codes), grids.centers, np.tile(target, (len(grids), 1)), xp], 1))
+    zq = model.embed(np.concatenate(rows).astype(np.float32))
+    zdb = model.embed(db.entry_features())
+    d2 = ((zq[:, None, :] - zdb[None, :, :]) ** 2).sum(-1)
+    hit = np.unique(db.entry_sample[np.nonzero(d2 < 0.1)[1]])
+    assert info["query_primitives"] == 2 * len(grids)
+    if len(hit):
+        np.testing.assert_array_equal(sampler.centers, db.samples[hit])
+        assert sampler.name == "fire"
+    else:
+        assert sampler.is_uniform
+    # The problem's own primitives are in the database: FIRE must retrieve at least those.
+    own = make_sampler("fire", problems[0].scene, problems[0].start, problems[0].goal,
+                       Checker(robot, problems[0].scene, device="cpu"), db_path, model_path)[0]
+    assert not own.is_uniform
+
+
+def test_radius_union_strategies_agree(setup):
+    from firewarp.fire.retrieval import FireRetriever
+
+    _, _, db, db_path, model_path, _ = setup
+    retriever = FireRetriever.from_files(db_path, model_path)
+    rng = np.random.default_rng(0)
+    zq = retriever.z[rng.integers(0, len(retriever.z), 5)] + rng.normal(0, 0.2, (5, retriever.z.shape[1]))
+    zq = zq.astype(np.float32)
+    d2 = ((zq[:, None, :] - retriever.z[None]) ** 2).sum(-1)
+    expected = np.flatnonzero((d2 < 0.1).any(0))
+    for strategy in ("db_tree", "query_tree", "auto"):
+        np.testing.assert_array_equal(retriever.radius_union(zq, np.sqrt(0.1), strategy), expected)
