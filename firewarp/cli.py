@@ -209,6 +209,7 @@ LAZY_COMMANDS = {
     "mine": "firewarp.fire.commands:mine",
     "train": "firewarp.fire.commands:train",
     "db": "firewarp.fire.commands:db",
+    "bench": "firewarp.bench.commands:bench",
 }
 
 

@@ -1,0 +1,65 @@
+"""The `firewarp bench` command (registered in firewarp.cli's LAZY_COMMANDS as
+``"bench": "firewarp.bench.commands:bench"``)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+
+@click.command("bench")
+@click.argument("experiment_file", metavar="EXPERIMENT.yaml", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Output directory (logs, runs.csv, benchmark.db, plots, summary.md); resumed if present.")
+@click.option("--quick", is_flag=True,
+              help="The experiment's quick variant: a few problems, short limits; a tiny DB/model is built "
+                   "when the experiment's experience files are missing.")
+@click.option("--device", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True,
+              help="Warp device of the collision checker and kernel planners.")
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Problems benchmarked in parallel processes (timings then share the machine).")
+@click.option("--overwrite", is_flag=True, help="Start OUT afresh instead of resuming.")
+@click.option("--report-only", is_flag=True, help="Rebuild the database, plots and summary of OUT; run nothing.")
+@click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a terminal).")
+def bench(experiment_file: Path, out: Path, quick: bool, device: str, workers: int, overwrite: bool,
+          report_only: bool, progress) -> None:
+    """Run a benchmark experiment (samplers x planners x sets x seeds) through ompl.tools.Benchmark.
+
+    Writes OMPL benchmark logs, a Planner Arena database (benchmark.db), a tidy CSV (runs.csv),
+    box plots per set (plots/*.png) and a markdown summary (summary.md). Finished runs are skipped.
+    """
+    from .experiment import Experiment, ExperimentError
+    from .report import write_report
+    from .runner import BenchError, experiment_from_manifest, run_experiment
+
+    def log(message: str) -> None:
+        click.echo(message, err=True)
+
+    try:
+        if report_only:
+            manifest = experiment_from_manifest(out)
+        else:
+            exp = Experiment.load(experiment_file, quick=quick)
+            if device == "cuda":
+                from ..device import resolve_device
+
+                try:
+                    device = resolve_device("cuda")
+                except RuntimeError as exc:
+                    raise click.ClickException(str(exc)) from None
+            result = run_experiment(exp, out, device=device, workers=workers, overwrite=overwrite, log=log,
+                                    progress=sys.stderr.isatty() if progress is None else progress)
+            manifest = experiment_from_manifest(out)
+            if result["errors"]:
+                log(f"{len(result['errors'])} problem(s) failed; they are retried on the next run")
+        report = write_report(out, manifest)
+    except (ExperimentError, BenchError) as exc:
+        raise click.ClickException(str(exc)) from None
+    if not report["rows"]:
+        click.echo(f"no runs in {out}")
+        return
+    click.echo(f"{report['rows']} runs -> {out / 'runs.csv'}, {report['db']}, {out / 'summary.md'}, "
+               f"{len(report['plots'])} plot(s) in {out / 'plots'}")
+    click.echo(Path(report["summary"]).read_text())

@@ -1,0 +1,386 @@
+"""Benchmark experiments as YAML files (`scripts/experiments/*.yaml`), read into dataclasses.
+
+An experiment is planners x samplers x test sets x seeds, each run with one time limit::
+
+    name: small
+    time_limit: 20.0          # seconds per run, retrieval included
+    memory_limit: 8192        # MB per run (OMPL's Benchmark)
+    seeds: 1                  # runs per (problem, planner, sampler): Benchmark's runCount
+    seed: 1                   # base of the per-run kernel seeds
+    backend: primitives       # collision backend: primitives | voxels
+    planners:                 # planner: rrtc | biest | ompl:<Planner>; range: null (OMPL's rule) | tuned | number;
+                              # optional: dynamic_domain, simplify, max_nodes (per tree, default 2^19)
+      - {name: rrtc-tuned, planner: rrtc, range: tuned}
+    samplers:                 # kind: uniform | fire | flame | static; db / model: files
+      - {name: fire, kind: fire, db: data/small_db.npz, model: data/small_model.pt}
+    sets:                     # directories of MBM sceneNNNN/requestNNNN pairs
+      - {name: small-mbm, path: ${SHARED}/mbm/problems/bookshelf_small, ids: "1-50", count: null}
+    baseline: uniform         # the sampler the summary's ratios divide by
+    plot: {x: planner}        # box plot groups: planner | group (the samplers' `group` field); xlabel
+    quick: {...}              # overrides for --quick (see QuickSpec)
+
+Relative paths are relative to the repository root (the folder holding pyproject.toml above the
+YAML file; else the current directory). `${SHARED}` is `$FIREWARP_SHARED` if set, else
+`<repo>/../shared/data`; `${REPO}` is the repository root.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+KERNEL_PLANNERS = ("rrtc", "biest")
+SAMPLER_KINDS = ("uniform", "fire", "flame", "static")
+PLOT_X = ("planner", "group")
+DEFAULT_MAX_NODES = 1 << 19
+
+
+class ExperimentError(ValueError):
+    """An experiment file that cannot be used (the message says what and where)."""
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    name: str  # label in logs, CSV and plots (e.g. rrtc-tuned)
+    planner: str  # rrtc | biest | ompl:<Planner>
+    range: Any = None  # None (OMPL's default rule), "tuned" or a number
+    dynamic_domain: bool = False  # rrtc only (off in the paper's settings)
+    simplify: bool = True  # kernel planners: shortcut + dense re-validation
+    # Kernel planners: nodes per tree. A full tree ends the search (reported as a timeout), so it
+    # must not fill before the time limit: 2^19 holds ~20 s of RRT-Connect here (~40 us/iteration).
+    max_nodes: int = DEFAULT_MAX_NODES
+
+    @property
+    def is_kernel(self) -> bool:
+        return self.planner in KERNEL_PLANNERS
+
+
+@dataclass(frozen=True)
+class SamplerSpec:
+    name: str  # label (unique), e.g. fire or fire-500/1500
+    kind: str = "uniform"  # uniform | fire | flame | static
+    db: str | None = None  # experience database ('firewarp mine')
+    model: str | None = None  # encoder checkpoint ('firewarp train'), fire only
+    method: str | None = None  # legend label in plots (default: kind)
+    group: str | None = None  # x-axis group in plots with plot.x = group (e.g. the DB mix)
+
+    @property
+    def label(self) -> str:
+        return self.method or self.kind
+
+    def files(self) -> list[tuple[str, str]]:
+        """[(what, path)] of the files this sampler needs."""
+        out = []
+        if self.kind != "uniform":
+            out.append(("db", self.db))
+        if self.kind == "fire":
+            out.append(("model", self.model))
+        return out
+
+
+@dataclass(frozen=True)
+class ProblemSet:
+    name: str
+    path: str
+    ids: str | None = None  # '1-50', '1,3,7' (None: all)
+    count: int | None = None  # at most this many problems with a valid start and goal (in id order)
+
+
+@dataclass(frozen=True)
+class ExperienceSpec:
+    """--quick: the tiny database + model built when the experiment's files are missing."""
+
+    path: str  # problems to solve and mine
+    ids: str = "1-6"
+    epochs: int = 3
+    solve_time_limit: float = 5.0
+
+
+@dataclass(frozen=True)
+class QuickSpec:
+    """What --quick changes: a few problems, short limits (the test suite runs it)."""
+
+    time_limit: float = 1.0
+    seeds: int = 1
+    planners: tuple[str, ...] | None = None  # names kept (None: all)
+    samplers: tuple[str, ...] | None = None
+    sets: tuple[ProblemSet, ...] | None = None  # replaces the sets (None: the experiment's, with count)
+    count: int | None = 2  # per set
+    experience: ExperienceSpec | None = None
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    planners: tuple[PlannerSpec, ...]
+    samplers: tuple[SamplerSpec, ...]
+    sets: tuple[ProblemSet, ...]
+    description: str = ""
+    time_limit: float = 20.0
+    memory_limit: float = 8192.0
+    seeds: int = 1
+    seed: int = 1
+    backend: str = "primitives"
+    baseline: str = "uniform"
+    plot_x: str = "planner"
+    plot_xlabel: str = ""
+    paper_time_limit: float | None = None  # the paper's limit, for the record
+    quick: QuickSpec | None = None
+    source: str | None = None  # the YAML file
+    root: str = "."  # repository root (relative paths resolve against it)
+    is_quick: bool = False
+
+    # ------------------------------------------------------------------ derived
+    def planner(self, name: str) -> PlannerSpec:
+        return {p.name: p for p in self.planners}[name]
+
+    def sampler(self, name: str) -> SamplerSpec:
+        return {s.name: s for s in self.samplers}[name]
+
+    def combos(self) -> list[tuple[PlannerSpec, SamplerSpec]]:
+        """(planner, sampler) pairs that run: sampler-major (so retrievers switch least);
+        OMPL's own planners only with the uniform sampler."""
+        return [(p, s) for s in self.samplers for p in self.planners if p.is_kernel or s.kind == "uniform"]
+
+    def resolve(self, path: str | None) -> Path | None:
+        return None if path is None else resolve_path(path, Path(self.root))
+
+    def missing_files(self) -> list[tuple[str, str, Path]]:
+        """[(sampler, what, path)] of experience files that do not exist."""
+        out = []
+        for s in self.samplers:
+            for what, p in s.files():
+                path = self.resolve(p)
+                if path is None or not path.is_file():
+                    out.append((s.name, what, path))
+        return out
+
+    def to_dict(self) -> dict:
+        from dataclasses import asdict
+
+        return asdict(self)
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def load(cls, path: str | Path, quick: bool = False) -> "Experiment":
+        path = Path(path)
+        try:
+            data = yaml.safe_load(path.read_text())
+        except OSError as exc:
+            raise ExperimentError(f"cannot read experiment {path}: {exc}") from None
+        except yaml.YAMLError as exc:
+            raise ExperimentError(f"{path}: not YAML: {exc}") from None
+        exp = cls.from_dict(data, source=str(path), root=str(find_root(path)))
+        return exp.quick_variant() if quick else exp
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str | None = None, root: str = ".") -> "Experiment":
+        where = source or "experiment"
+        if not isinstance(data, dict):
+            raise ExperimentError(f"{where}: expected a mapping at the top level")
+        known = {f.name for f in fields(cls)} | {"plot"}
+        unknown = sorted(set(data) - known - {"source", "root", "is_quick"})
+        if unknown:
+            raise ExperimentError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        for key in ("name", "planners", "samplers", "sets"):
+            if not data.get(key):
+                raise ExperimentError(f"{where}: '{key}' is required")
+        planners = tuple(_planner(p, where) for p in _list(data["planners"], "planners", where))
+        samplers = tuple(_sampler(s, where) for s in _list(data["samplers"], "samplers", where))
+        sets = tuple(_set(s, where) for s in _list(data["sets"], "sets", where))
+        plot = data.get("plot") or {}
+        exp = cls(name=str(data["name"]), planners=planners, samplers=samplers, sets=sets,
+                  description=str(data.get("description", "")).strip(),
+                  time_limit=_positive(data.get("time_limit", 20.0), "time_limit", where),
+                  memory_limit=_positive(data.get("memory_limit", 8192.0), "memory_limit", where),
+                  seeds=int(_positive(data.get("seeds", 1), "seeds", where)),
+                  seed=int(data.get("seed", 1)), backend=str(data.get("backend", "primitives")),
+                  baseline=str(data.get("baseline", "uniform")), plot_x=str(plot.get("x", "planner")),
+                  plot_xlabel=str(plot.get("xlabel", "")),
+                  paper_time_limit=data.get("paper_time_limit"),
+                  quick=_quick(data.get("quick"), where), source=source, root=root)
+        exp.check(where)
+        return exp
+
+    def check(self, where: str = "experiment") -> None:
+        for what, items in (("planner", self.planners), ("sampler", self.samplers), ("set", self.sets)):
+            names = [i.name for i in items]
+            dupes = sorted({n for n in names if names.count(n) > 1})
+            if dupes:
+                raise ExperimentError(f"{where}: duplicate {what} name(s) {', '.join(dupes)}")
+        if self.backend not in ("primitives", "voxels"):
+            raise ExperimentError(f"{where}: backend must be primitives or voxels, got {self.backend!r}")
+        if self.baseline not in {s.name for s in self.samplers}:
+            raise ExperimentError(f"{where}: baseline {self.baseline!r} is not one of the samplers")
+        if self.plot_x not in PLOT_X:
+            raise ExperimentError(f"{where}: plot.x must be one of {', '.join(PLOT_X)}")
+        if not self.combos():
+            raise ExperimentError(f"{where}: no (planner, sampler) pair runs (OMPL planners take only uniform)")
+
+    def quick_variant(self) -> "Experiment":
+        q = self.quick or QuickSpec()
+        where = self.source or "experiment"
+
+        def keep(items, names, what):
+            if names is None:
+                return items
+            known = {i.name for i in items}
+            bad = [n for n in names if n not in known]
+            if bad:
+                raise ExperimentError(f"{where}: quick.{what} names unknown {what}: {', '.join(bad)}")
+            return tuple(i for i in items if i.name in names)
+
+        planners = keep(self.planners, q.planners, "planners")
+        samplers = keep(self.samplers, q.samplers, "samplers")
+        sets = q.sets if q.sets is not None else self.sets
+        if q.count is not None:
+            sets = tuple(replace(s, count=q.count if s.count is None else min(s.count, q.count)) for s in sets)
+        exp = replace(self, name=f"{self.name}-quick", planners=planners, samplers=samplers, sets=sets,
+                      time_limit=q.time_limit, seeds=q.seeds, is_quick=True)
+        exp.check(f"{where} (quick)")
+        return exp
+
+
+# ---------------------------------------------------------------------------------- paths
+def find_root(path: Path) -> Path:
+    """The repository root: the nearest folder above `path` holding pyproject.toml (else cwd)."""
+    for parent in Path(path).resolve().parents:
+        if (parent / "pyproject.toml").is_file():
+            return parent
+    return Path.cwd()
+
+
+def shared_dir(root: Path) -> Path:
+    env = os.environ.get("FIREWARP_SHARED")
+    return Path(env).expanduser() if env else Path(root) / ".." / "shared" / "data"
+
+
+def resolve_path(text: str, root: Path) -> Path:
+    def sub(m):
+        key = m.group(1)
+        if key == "SHARED":
+            return str(shared_dir(root))
+        if key == "REPO":
+            return str(root)
+        value = os.environ.get(key)
+        if value is None:
+            raise ExperimentError(f"path {text!r}: ${{{key}}} is not set")
+        return value
+
+    expanded = Path(re.sub(r"\$\{(\w+)\}", sub, str(text))).expanduser()
+    return expanded if expanded.is_absolute() else (Path(root) / expanded)
+
+
+# ---------------------------------------------------------------------------------- parsing
+def _list(value, key, where):
+    if not isinstance(value, (list, tuple)):
+        raise ExperimentError(f"{where}: '{key}' must be a list")
+    return value
+
+
+def _positive(value, key, where) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ExperimentError(f"{where}: {key} must be a number, got {value!r}") from None
+    if not number > 0:
+        raise ExperimentError(f"{where}: {key} must be positive, got {number}")
+    return number
+
+
+def _mapping(item, what, where, allowed) -> dict:
+    if isinstance(item, str):
+        item = {"name": item}
+    if not isinstance(item, dict):
+        raise ExperimentError(f"{where}: each {what} must be a mapping, got {item!r}")
+    unknown = sorted(set(item) - set(allowed))
+    if unknown:
+        raise ExperimentError(f"{where}: {what} {item.get('name', '?')!r}: unknown key(s) {', '.join(unknown)}; "
+                              f"known: {', '.join(allowed)}")
+    if not item.get("name"):
+        raise ExperimentError(f"{where}: a {what} needs a name: {item!r}")
+    return item
+
+
+def _planner(item, where) -> PlannerSpec:
+    item = _mapping(item, "planner", where, [f.name for f in fields(PlannerSpec)])
+    planner = str(item.get("planner", item["name"]))
+    if planner not in KERNEL_PLANNERS and not planner.startswith("ompl:"):
+        raise ExperimentError(f"{where}: planner {item['name']!r}: planner must be rrtc, biest or ompl:<Planner>, "
+                              f"got {planner!r}")
+    if planner.startswith("ompl:"):
+        from ..planning.ompl_planners import UnknownPlannerError, canonical_name
+
+        try:
+            planner = canonical_name(planner)
+        except UnknownPlannerError as exc:
+            raise ExperimentError(f"{where}: planner {item['name']!r}: {exc}") from None
+    rng = item.get("range")
+    if rng is not None and str(rng).lower() != "tuned":
+        rng = _positive(rng, f"planner {item['name']!r} range", where)
+    if item.get("dynamic_domain") and planner != "rrtc":
+        raise ExperimentError(f"{where}: planner {item['name']!r}: dynamic_domain is for rrtc only")
+    return PlannerSpec(name=str(item["name"]), planner=planner, range=rng,
+                       dynamic_domain=bool(item.get("dynamic_domain", False)),
+                       simplify=bool(item.get("simplify", True)),
+                       max_nodes=int(_positive(item.get("max_nodes", DEFAULT_MAX_NODES), "max_nodes", where)))
+
+
+def _sampler(item, where) -> SamplerSpec:
+    item = _mapping(item, "sampler", where, [f.name for f in fields(SamplerSpec)])
+    kind = str(item.get("kind", item["name"]))
+    if kind not in SAMPLER_KINDS:
+        raise ExperimentError(f"{where}: sampler {item['name']!r}: kind must be one of {', '.join(SAMPLER_KINDS)}")
+    spec = SamplerSpec(name=str(item["name"]), kind=kind, db=item.get("db"), model=item.get("model"),
+                       method=item.get("method"), group=None if item.get("group") is None else str(item["group"]))
+    for what, p in spec.files():
+        if not p:
+            raise ExperimentError(f"{where}: sampler {spec.name!r} ({kind}) needs '{what}'")
+    return spec
+
+
+def _set(item, where) -> ProblemSet:
+    item = _mapping(item, "set", where, [f.name for f in fields(ProblemSet)])
+    if not item.get("path"):
+        raise ExperimentError(f"{where}: set {item['name']!r} needs a path")
+    ids = item.get("ids")
+    if ids is not None:
+        from ..datasets.mbm import parse_ids
+
+        try:
+            parse_ids(str(ids))
+        except ValueError as exc:
+            raise ExperimentError(f"{where}: set {item['name']!r}: {exc}") from None
+    count = item.get("count")
+    return ProblemSet(name=str(item["name"]), path=str(item["path"]), ids=None if ids is None else str(ids),
+                   count=None if count is None else int(_positive(count, "count", where)))
+
+
+def _quick(item, where) -> QuickSpec | None:
+    if item is None:
+        return None
+    if not isinstance(item, dict):
+        raise ExperimentError(f"{where}: 'quick' must be a mapping")
+    allowed = {f.name for f in fields(QuickSpec)}
+    unknown = sorted(set(item) - allowed)
+    if unknown:
+        raise ExperimentError(f"{where}: quick: unknown key(s) {', '.join(unknown)}")
+    names = lambda key: None if item.get(key) is None else tuple(str(n) for n in item[key])  # noqa: E731
+    sets = None if item.get("sets") is None else tuple(_set(s, where) for s in _list(item["sets"], "quick.sets", where))
+    experience = item.get("experience")
+    if experience is not None:
+        if not isinstance(experience, dict) or not experience.get("path"):
+            raise ExperimentError(f"{where}: quick.experience needs a path (problems to build a tiny DB from)")
+        experience = ExperienceSpec(path=str(experience["path"]), ids=str(experience.get("ids", "1-6")),
+                                    epochs=int(experience.get("epochs", 3)),
+                                    solve_time_limit=float(experience.get("solve_time_limit", 5.0)))
+    return QuickSpec(time_limit=_positive(item.get("time_limit", 1.0), "quick.time_limit", where),
+                     seeds=int(_positive(item.get("seeds", 1), "quick.seeds", where)),
+                     planners=names("planners"), samplers=names("samplers"), sets=sets,
+                     count=None if item.get("count") is None else int(_positive(item["count"], "quick.count", where)),
+                     experience=experience)

@@ -1,0 +1,192 @@
+"""`firewarp bench`: experiment files, OMPL log augmentation, and the quick Small-Shelf experiment
+end to end (OMPL log, Planner Arena database, CSV, box plot, markdown, resume)."""
+
+from __future__ import annotations
+
+import csv
+import sqlite3
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from firewarp.bench.experiment import Experiment, ExperimentError
+from firewarp.bench.runner import ROW_FIELDS, augment_log
+
+REPO = Path(__file__).resolve().parents[1]
+EXPERIMENTS = REPO / "scripts" / "experiments"
+PLANNER_ARENA_TABLES = {"experiments", "plannerConfigs", "runs", "progress", "enums"}
+
+
+def invoke(*args):
+    """`firewarp bench ...` through the CLI group when it registers bench, else the command itself."""
+    from firewarp import cli
+    from firewarp.bench.commands import bench
+
+    if "bench" in cli.LAZY_COMMANDS:
+        return CliRunner().invoke(cli.main, ["bench", *map(str, args)], catch_exceptions=False)
+    return CliRunner().invoke(bench, list(map(str, args)), catch_exceptions=False)
+
+
+# ---------------------------------------------------------------------------------- experiments
+@pytest.mark.parametrize("name", ["small", "transfer", "cage"])
+def test_experiment_files_load(name):
+    exp = Experiment.load(EXPERIMENTS / f"{name}.yaml")
+    quick = Experiment.load(EXPERIMENTS / f"{name}.yaml", quick=True)
+    assert exp.paper_time_limit in (180, 60) and exp.time_limit < exp.paper_time_limit
+    assert quick.is_quick and quick.time_limit <= 2 and quick.seeds == 1
+    assert {p.name for p in quick.planners} <= {p.name for p in exp.planners}
+    assert all(s.count is not None or s.ids for s in quick.sets)
+    assert exp.baseline == "uniform" and exp.combos()
+    if name != "cage":
+        assert [p.name for p in exp.planners] == ["rrtc-default", "rrtc-tuned", "biest-default", "biest-tuned"]
+        assert {s.kind for s in exp.samplers} == {"uniform", "flame", "static", "fire"}
+    else:
+        assert [p.name for p in exp.planners] == ["rrtc-tuned"]
+        assert {s.group for s in exp.samplers if s.kind != "uniform"} == {"500/0", "500/500", "500/1500", "500/4500"}
+
+
+def test_experiment_errors(tmp_path):
+    base = {"name": "x", "planners": [{"name": "r", "planner": "rrtc"}], "samplers": ["uniform"],
+            "sets": [{"name": "s", "path": "somewhere"}]}
+    assert Experiment.from_dict(base).combos()[0][0].name == "r"
+    bad = [({**base, "time_limit": -1}, "time_limit"), ({**base, "colour": 1}, "unknown key"),
+           ({**base, "planners": [{"name": "r", "planner": "prm"}]}, "rrtc, biest or ompl"),
+           ({**base, "samplers": [{"name": "f", "kind": "fire", "db": "a.npz"}]}, "needs 'model'"),
+           ({**base, "baseline": "fire"}, "baseline"),
+           ({**base, "sets": [{"name": "s", "path": "p"}, {"name": "s", "path": "q"}]}, "duplicate set")]
+    for data, message in bad:
+        with pytest.raises(ExperimentError, match=message):
+            Experiment.from_dict(data)
+    # OMPL's planners run with the uniform sampler only.
+    exp = Experiment.from_dict({**base, "planners": [{"name": "o", "planner": "ompl:rrtconnect"}],
+                                "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d.npz"}]})
+    assert exp.planners[0].planner == "ompl:RRTConnect" and [s.name for _, s in exp.combos()] == ["uniform"]
+
+
+def test_paths_resolve_against_the_repository(monkeypatch, tmp_path):
+    exp = Experiment.load(EXPERIMENTS / "small.yaml")
+    assert Path(exp.root) == REPO
+    assert exp.resolve("data/small_test") == REPO / "data" / "small_test"
+    monkeypatch.setenv("FIREWARP_SHARED", str(tmp_path))
+    assert exp.resolve("${SHARED}/mbm/problems/cage") == tmp_path / "mbm" / "problems" / "cage"
+
+
+LOG = """OMPL version 2.0.1
+Experiment e
+Running on h
+Starting at 2026-01-01 00:00:00
+<<<|
+setup
+|>>>
+<<<|
+cpu
+|>>>
+1 is the random seed
+1 seconds per run
+8192 MB per run
+2 runs per planner
+0.5 seconds spent to collect the data
+1 enum type
+status|Unknown status|Invalid start|Invalid goal|Unrecognized goal type|Timeout|Approximate solution|Exact solution|Crash|Abort|Infeasible
+1 planners
+geometric_rrtc:fire
+2 common properties
+longest_valid_segment_fraction = 0.01
+projection.cellsize.0 = 0.07
+2 properties for each run
+solved BOOLEAN
+time REAL
+2 runs
+1; 0.25; 
+0; 1.02; 
+.
+"""
+
+
+def test_augment_log_round_trips_through_ompl(tmp_path):
+    from ompl.tools import readBenchmarkLog
+
+    extras = {"geometric_rrtc:fire": [{"retrieval_s": 0.012, "iterations": 40, "collision_checks": 900,
+                                       "gmm_components": 7, "seed": 1, "kernel_seed": 11},
+                                      {"retrieval_s": 0.010, "iterations": 400, "collision_checks": 9000,
+                                       "gmm_components": 7, "seed": 2, "kernel_seed": 12}]}
+    text = augment_log(LOG, extras, {"geometric_rrtc:fire": ["firewarp.range = 1"]})
+    assert "projection.cellsize.0" not in text and "firewarp.range = 1" in text
+    log = tmp_path / "a.log"
+    log.write_text(text)
+    db = tmp_path / "a.db"
+    readBenchmarkLog(str(db), [str(log)], False)
+    with sqlite3.connect(db) as c:
+        rows = c.execute("SELECT solved, time, retrieval_time, iterations, collision_checks, seed_index "
+                         "FROM runs ORDER BY id").fetchall()
+        settings = c.execute("SELECT settings FROM plannerConfigs").fetchone()[0]
+    assert rows == [(1, 0.25, 0.012, 40, 900, 1), (0, 1.02, 0.01, 400, 9000, 2)]
+    assert "firewarp.range = 1" in settings
+
+
+# ---------------------------------------------------------------------------------- end to end
+def test_quick_small_experiment(shared_data, tmp_path, monkeypatch):
+    """`firewarp bench scripts/experiments/small.yaml --quick` on the CPU (builds its tiny DB/model)."""
+    monkeypatch.setenv("FIREWARP_SHARED", str(shared_data))
+    out = tmp_path / "bench"
+    result = invoke(EXPERIMENTS / "small.yaml", "--quick", "--device", "cpu", "--out", out, "--no-progress")
+    assert result.exit_code == 0, result.output
+    exp = Experiment.load(EXPERIMENTS / "small.yaml", quick=True)
+    n_pairs = len(exp.combos())
+    problems = [10, 12]
+    n_runs = n_pairs * len(problems) * exp.seeds
+
+    # OMPL benchmark logs, one per problem, with firewarp's run properties.
+    logs = sorted((out / "logs" / "small-mbm").glob("*.log"))
+    assert [p.stem for p in logs] == [f"{i:04d}" for i in problems]
+    text = logs[0].read_text()
+    assert text.startswith("OMPL version") and f"{n_pairs} planners" in text
+    assert "retrieval time REAL" in text and "collision checks INTEGER" in text
+
+    # Planner Arena database.
+    with sqlite3.connect(out / "benchmark.db") as c:
+        tables = {r[0] for r in c.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        assert PLANNER_ARENA_TABLES <= tables
+        assert c.execute("SELECT COUNT(*) FROM experiments").fetchone()[0] == len(problems)
+        assert c.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == n_runs
+        names = {r[0] for r in c.execute("SELECT name FROM plannerConfigs")}
+        assert names == {f"geometric_{p.name}:{s.name}" for p, s in exp.combos()}
+        assert c.execute("SELECT COUNT(*) FROM enums WHERE name='status'").fetchone()[0] == 10
+        for time_s, status, retrieval in c.execute("SELECT time, status, retrieval_time FROM runs"):
+            assert 0 < time_s < exp.time_limit + 0.5 and 0 <= status <= 9 and retrieval >= 0
+
+    # Tidy CSV: one row per run.
+    with open(out / "runs.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == n_runs and tuple(rows[0]) == ROW_FIELDS
+    assert {(r["planner"], r["sampler"]) for r in rows} == {(p.name, s.name) for p, s in exp.combos()}
+    assert {int(r["problem"]) for r in rows} == set(problems)
+    for r in rows:
+        assert r["solved"] in ("0", "1") and float(r["time_s"]) > 0
+        assert int(r["iterations"]) > 0 and int(r["collision_checks"]) > 0
+        if r["solved"] == "1":
+            assert r["status"] == "exact_solution" and float(r["path_length"]) > 0
+        if r["sampler"] != "uniform":
+            assert float(r["retrieval_s"]) >= 0 and float(r["setup_s"]) == 0  # databases loaded before timing
+    assert sum(r["solved"] == "1" for r in rows) >= n_runs // 2  # easy problems, 1 s each
+
+    # Box plot and summary.
+    png = out / "plots" / "small-mbm.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    summary = (out / "summary.md").read_text()
+    assert "## small-mbm (2 problems)" in summary and "median ÷ uniform" in summary
+    for p, s in exp.combos():
+        assert f"| {p.name} | {s.name} |" in summary
+    assert "tiny database" in summary  # --quick says that it did not use the trained files
+
+    # Resume: nothing is run again.
+    again = invoke(EXPERIMENTS / "small.yaml", "--quick", "--device", "cpu", "--out", out, "--no-progress")
+    assert again.exit_code == 0, again.output
+    assert f"{n_runs} already done, 0 to run" in again.output
+    with open(out / "runs.csv") as f:
+        assert len(list(csv.DictReader(f))) == n_runs
+
+    # A full run into the same directory is refused (other time limit).
+    refused = invoke(EXPERIMENTS / "small.yaml", "--device", "cpu", "--out", out)
+    assert refused.exit_code != 0 and ("other settings" in refused.output or "missing" in refused.output)
