@@ -60,6 +60,23 @@ def scene_features(spec, files, robot) -> dict[str, float]:
     return out
 
 
+def goal_query_of(spec, files, robot) -> str:
+    """Which goal query the problem's goal answers (its tip pose lies in that query's region)."""
+    from firewarp.datasets.ik import link_matrices, pose_matrix
+    from firewarp.datasets.mbm import load_problem
+
+    problem = load_problem(files, robot)
+    poses = {p.name: pose_matrix(p.position, p.quaternion) for p in problem.scene.primitives}
+    tip = link_matrices(robot, problem.goal, spec.tip_link)
+    errors = []
+    for q in spec.goal_queries:
+        region = q.region(poses[q.object], spec.ee_offset)
+        if region.contains(tip)[0]:
+            return q.name
+        errors.append(float(np.linalg.norm(region.errors(tip)[0])))
+    return spec.goal_queries[int(np.argmin(errors))].name + "?"  # nearest, outside every region
+
+
 def bounds(spec) -> dict[str, float | None]:
     """Config bound per variation quantity (None: not a variation quantity)."""
     out = {}
@@ -152,6 +169,16 @@ def main(argv=None) -> int:
     print("\n".join(lines))
     print(f"every varied quantity within the config bounds: {'yes' if ok else 'NO'}")
     report.update({"n_generated": n_gen, "n_mbm": n_mbm, "within_bounds": ok, "quantities": rows})
+    if len(spec.goal_queries) > 1:
+        from collections import Counter
+
+        from firewarp.datasets.mbm import list_problems
+
+        counts = {label: Counter(goal_query_of(spec, f, robot) for f in list_problems(d)[:limit])
+                  for label, d, limit in (("generated", gen_dir, args.count), ("mbm", mbm_dir, None))}
+        print("goal queries:", "; ".join(f"{label} " + ", ".join(f"{k} {v}" for k, v in sorted(c.items()))
+                                         for label, c in counts.items()))
+        report["goal_queries"] = {k: dict(v) for k, v in counts.items()}
 
     if args.solve:
         options = SolveOptions(time_limit=args.time_limit)

@@ -286,6 +286,7 @@ def _check_manifest(directory: Path, manifest: dict) -> None:
             raise GenerationError(f"{directory} was generated with different settings "
                                   f"({', '.join(f'{k}: {old.get(k)!r} != {manifest.get(k)!r}' for k in diff)}); "
                                   "use another --out directory")
+        return  # resuming: keep the record of the first run's settings
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(manifest, indent=1))
     os.replace(tmp, path)

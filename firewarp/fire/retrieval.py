@@ -47,7 +47,13 @@ class FireRetriever:
         self.db, self.model, self.config = db, model, config
         self.radius = float(radius)
         self.encoder = InferenceEncoder(model)
-        self.z = self.encoder.embed(db.entry_features())
+        # Entries of one local grid and problem share their primitive (the projection index and the
+        # sample are not part of it): embed and index each distinct primitive once.
+        features = np.ascontiguousarray(db.entry_features())
+        rows = features.view(np.dtype((np.void, features.dtype.itemsize * features.shape[1]))).ravel()
+        _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
+        self.primitive_of_entry = inverse.ravel()
+        self.z = self.encoder.embed(features[first])
         self.tree = cKDTree(self.z)
         self.entry_sample = db.entry_sample.astype(np.int64)
 
@@ -76,7 +82,7 @@ class FireRetriever:
         return primitive_features(np.tile(grids.codes, 2), centers, targets[index], xp)
 
     def radius_union(self, zq: np.ndarray, r: float, strategy: str = "auto") -> np.ndarray:
-        """Sorted database rows within Euclidean distance r of any query embedding.
+        """Sorted rows of `self.z` (distinct database primitives) within distance r of any query.
 
         "db_tree": one radius query per query primitive on the database's K-D tree (lists every
         match); "query_tree": a K-D tree over the (few) query primitives, queried once per database
@@ -104,7 +110,9 @@ class FireRetriever:
         zq = self.encoder.embed(features)
         t2 = time.perf_counter()
         r = math.sqrt(self.radius)  # ||z_i - z_j||^2 < R
-        entries = self.radius_union(zq, r)
+        hit = np.zeros(len(self.z), bool)
+        hit[self.radius_union(zq, r)] = True
+        entries = np.flatnonzero(hit[self.primitive_of_entry])
         rows = self.entry_sample[entries]
         if self.config.unique:
             rows = np.unique(rows)
@@ -162,7 +170,7 @@ def make_sampler(kind: str, problem_scene, start, goal, checker, db_path=None, m
         checker = Checker(RobotModel.fetch(), problem_scene)
     dof = checker.robot.dof
     if kind == "uniform":
-        return Sampler.uniform(dof), 0.0, {"sampler": "uniform", "gmm_components": 0}
+        return Sampler.uniform(dof), 0.0, {"gmm_components": 0}
     if db_path is None:
         raise ValueError(f"--sampler {kind} needs --db (a database written by 'firewarp mine')")
     retriever, setup_s = _cached(kind, db_path, model_path, config)
@@ -176,5 +184,6 @@ def make_sampler(kind: str, problem_scene, start, goal, checker, db_path=None, m
     else:
         sampler = Sampler.uniform(dof)  # nothing retrieved: uniform (as FLAME)
     elapsed = time.perf_counter() - t0
-    info.update(sampler=sampler.name, setup_s=setup_s, occupancy_s=t_occ, retrieval_s=elapsed)
+    # (No "sampler"/"retrieval_s" keys: callers record those themselves from the return values.)
+    info.update(setup_s=setup_s, occupancy_s=t_occ, fallback_uniform=bool(sampler.is_uniform))
     return sampler, elapsed, info
