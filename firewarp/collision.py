@@ -42,6 +42,38 @@ def _moving_links(robot: RobotModel) -> np.ndarray:
     return moving
 
 
+def upload_robot(robot: RobotModel, device: str):
+    """The robot's kernel tables (`kernels.fk.RobotArrays`): kinematics, spheres sorted by link,
+    per-link bounding spheres, self-collision link pairs and the links tested against obstacles."""
+    wp = init_warp()
+    from .kernels import fk
+
+    r, n = robot, len(robot.link_names)
+    moving = _moving_links(r)
+    start = np.searchsorted(r.sphere_link, np.arange(n + 1)).astype(np.int32)
+    bound_c, bound_r = np.zeros((n, 3)), np.zeros(n)
+    for l in range(n):
+        c, rad = r.sphere_center[start[l]:start[l + 1]], r.sphere_radius[start[l]:start[l + 1]]
+        if len(c):
+            bound_c[l] = (c.min(0) + c.max(0)) / 2
+            bound_r[l] = (np.linalg.norm(c - bound_c[l], axis=1) + rad).max()
+    link_pairs = np.unique(r.sphere_link[r.self_pairs], axis=0) if len(r.self_pairs) else np.zeros((0, 2), int)
+    env_links = [l for l in reversed(range(n)) if moving[l] and start[l + 1] > start[l]]
+    arr = lambda values, dtype: wp.array(values, dtype=dtype, device=device)  # noqa: E731
+    a = fk.RobotArrays()
+    a.link_parent, a.link_joint_type = arr(r.link_parent, wp.int32), arr(r.link_joint_type, wp.int32)
+    a.link_origin, a.link_axis = arr(_transforms(r.link_origin), wp.transform), arr(r.link_axis, wp.vec3)
+    a.link_q_index, a.link_sphere_start = arr(r.link_q_index, wp.int32), arr(start, wp.int32)
+    a.link_bound_center, a.link_bound_radius = arr(bound_c, wp.vec3), arr(bound_r, float)
+    a.sphere_center, a.sphere_radius = arr(r.sphere_center, wp.vec3), arr(r.sphere_radius, float)
+    a.self_link_a = arr(link_pairs[:, 0].astype(np.int32), wp.int32)
+    a.self_link_b = arr(link_pairs[:, 1].astype(np.int32), wp.int32)
+    a.env_links = arr(np.asarray(env_links, np.int32), wp.int32)
+    a.lower, a.upper = arr(r.lower, float), arr(r.upper, float)
+    a.num_links, a.dof = n, r.dof
+    return a
+
+
 def _primitive_table(prims) -> tuple[np.ndarray, ...]:
     """Kernel tables of primitives: codes, world->local 4x4, size parameters, bounding spheres."""
     n = len(prims)
@@ -146,41 +178,9 @@ class Checker:
 
     # ------------------------------------------------------------------ set-up
     def _upload_robot(self):
-        wp, r, dev = self.wp, self.robot, self.device
-        n = len(r.link_names)
-        moving = _moving_links(r)
-        start = np.searchsorted(r.sphere_link, np.arange(n + 1)).astype(np.int32)
-        bound_c, bound_r = np.zeros((n, 3)), np.zeros(n)
-        for l in range(n):
-            c, rad = r.sphere_center[start[l]:start[l + 1]], r.sphere_radius[start[l]:start[l + 1]]
-            if len(c):
-                bound_c[l] = (c.min(0) + c.max(0)) / 2
-                bound_r[l] = (np.linalg.norm(c - bound_c[l], axis=1) + rad).max()
-        link_pairs = np.unique(r.sphere_link[r.self_pairs], axis=0) if len(r.self_pairs) else np.zeros((0, 2), int)
-        env_links = [l for l in reversed(range(n)) if moving[l] and start[l + 1] > start[l]]
-        self._link_sphere_start = start
-        self._moving = moving
-
-        a = self._fk.RobotArrays()
-        a.link_parent = wp.array(r.link_parent, dtype=wp.int32, device=dev)
-        a.link_origin = wp.array(_transforms(r.link_origin), dtype=wp.transform, device=dev)
-        a.link_joint_type = wp.array(r.link_joint_type, dtype=wp.int32, device=dev)
-        a.link_axis = wp.array(r.link_axis, dtype=wp.vec3, device=dev)
-        a.link_q_index = wp.array(r.link_q_index, dtype=wp.int32, device=dev)
-        a.link_sphere_start = wp.array(start, dtype=wp.int32, device=dev)
-        a.link_bound_center = wp.array(bound_c, dtype=wp.vec3, device=dev)
-        a.link_bound_radius = wp.array(bound_r, dtype=float, device=dev)
-        a.sphere_center = wp.array(r.sphere_center, dtype=wp.vec3, device=dev)
-        a.sphere_radius = wp.array(r.sphere_radius, dtype=float, device=dev)
-        a.self_link_a = wp.array(link_pairs[:, 0].astype(np.int32), dtype=wp.int32, device=dev)
-        a.self_link_b = wp.array(link_pairs[:, 1].astype(np.int32), dtype=wp.int32, device=dev)
-        a.env_links = wp.array(np.asarray(env_links, np.int32), dtype=wp.int32, device=dev)
-        a.lower = wp.array(r.lower, dtype=float, device=dev)
-        a.upper = wp.array(r.upper, dtype=float, device=dev)
-        a.num_links = n
-        a.dof = r.dof
-        self._sphere_link = wp.array(r.sphere_link, dtype=wp.int32, device=dev)
-        return a
+        self._moving = _moving_links(self.robot)
+        self._sphere_link = self.wp.array(self.robot.sphere_link, dtype=self.wp.int32, device=self.device)
+        return upload_robot(self.robot, self.device)
 
     @property
     def robot_arrays(self):

@@ -144,31 +144,9 @@ class IKSolver:
         wp.load_module(ik, device=self.device)
 
     def _upload_robot(self):
-        # The checker builds the same tables; borrow its uploader without a scene.
-        from ..collision import _transforms
+        from ..collision import upload_robot
 
-        wp, r, dev = self.wp, self.robot, self.device
-        a = self._fk.RobotArrays()
-        n = len(r.link_names)
-        start = np.searchsorted(r.sphere_link, np.arange(n + 1)).astype(np.int32)
-        a.link_parent = wp.array(r.link_parent, dtype=wp.int32, device=dev)
-        a.link_origin = wp.array(_transforms(r.link_origin), dtype=wp.transform, device=dev)
-        a.link_joint_type = wp.array(r.link_joint_type, dtype=wp.int32, device=dev)
-        a.link_axis = wp.array(r.link_axis, dtype=wp.vec3, device=dev)
-        a.link_q_index = wp.array(r.link_q_index, dtype=wp.int32, device=dev)
-        a.link_sphere_start = wp.array(start, dtype=wp.int32, device=dev)
-        a.link_bound_center = wp.zeros(n, dtype=wp.vec3, device=dev)
-        a.link_bound_radius = wp.zeros(n, dtype=float, device=dev)
-        a.sphere_center = wp.array(r.sphere_center, dtype=wp.vec3, device=dev)
-        a.sphere_radius = wp.array(r.sphere_radius, dtype=float, device=dev)
-        a.self_link_a = wp.zeros(1, dtype=wp.int32, device=dev)
-        a.self_link_b = wp.zeros(1, dtype=wp.int32, device=dev)
-        a.env_links = wp.zeros(1, dtype=wp.int32, device=dev)
-        a.lower = wp.array(r.lower, dtype=float, device=dev)
-        a.upper = wp.array(r.upper, dtype=float, device=dev)
-        a.num_links = n
-        a.dof = r.dof
-        return a
+        return upload_robot(self.robot, self.device)
 
     def _buffers(self, n: int):
         if n not in self._scratch:
