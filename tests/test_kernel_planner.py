@@ -195,3 +195,22 @@ def test_batched_planning_solves_every_problem(toy):
     for checker, result, s, g in zip(checkers, results, starts, goals):
         assert result.status is PlanStatus.EXACT_SOLUTION
         assert validate_path(result.path, s, g, checker, toy).valid
+
+
+def test_kernel_planner_runs_as_an_ompl_planner(toy):
+    from ompl import geometric as og
+
+    from firewarp.planning.ompl_kernel import KernelOMPLPlanner, space_information
+
+    checker = Checker(toy, wall_with_gap(0.1))
+    si = space_information(toy, checker)
+    setup = og.SimpleSetup(si)
+    start, goal = si.allocState(), si.allocState()
+    for i, (s, g) in enumerate(zip([-0.8, -0.8], [0.8, -0.8])):
+        start[i], goal[i] = s, g
+    setup.setStartAndGoalStates(start, goal)
+    setup.setPlanner(KernelOMPLPlanner(si, KernelPlanner(checker, config=KernelPlannerConfig(seed=2))))
+    assert setup.solve(5.0).asString() == "Exact solution"
+    path = setup.getSolutionPath()
+    waypoints = np.array([[path.getState(k)[i] for i in range(2)] for k in range(path.getStateCount())])
+    assert validate_path(waypoints, [-0.8, -0.8], [0.8, -0.8], checker, toy).valid

@@ -281,6 +281,11 @@ class OMPLPlanner:
         self._make_planner()  # fail early on bad settings
         return self
 
+    @property
+    def space_information(self):
+        """The OMPL SpaceInformation (after `setup`), for planners built outside this class."""
+        return self.setup()._si
+
     def _make_planner(self):
         planner = self._cls(self._si)
         if self.range is not None:
