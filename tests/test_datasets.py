@@ -200,6 +200,23 @@ def test_depth_image_matches_analytic_ray_box():
     assert depth[240, 320] == pytest.approx(ref[240, 320], abs=1e-5)
 
 
+def test_remove_target_cuts_a_keyhole_only_around_the_gripper():
+    from firewarp.datasets.generate import remove_target
+
+    can = Primitive("Can1", "cylinder", (0.14, 0.03), np.array([1.0, 0.0, 1.0]))
+    wall = Primitive("wall", "box", (0.02, 1.0, 1.0), np.array([1.3, 0.0, 1.0]))
+    ang = np.linspace(0, 2 * np.pi, 60, endpoint=False)
+    ring = np.c_[1.0 + 0.03 * np.cos(ang), 0.03 * np.sin(ang), np.full(60, 1.0)]
+    wall_pts = np.c_[np.full(20, 1.29), np.linspace(-0.4, 0.4, 20), np.full(20, 1.0)]
+    cloud = np.concatenate([ring, wall_pts]).astype(np.float32)
+    scene = Scene([can, wall])
+    assert len(remove_target(cloud, scene, "Can1", 0.02)) == 20  # no robot given: the whole target goes
+    gripper = np.array([[0.93, 0.0, 1.0]])  # a sphere touching the can's -x side
+    kept = remove_target(cloud, scene, "Can1", 0.02, gripper, np.array([0.04]))
+    assert len(kept) > 20 and np.all(kept[:-20, 0] > 0.99)  # the far side of the can stays
+    assert np.allclose(kept[-20:], wall_pts)  # other objects are untouched
+
+
 def test_sensed_cloud_covers_visible_surface_and_plans(tmp_path, robot):
     from firewarp.datasets.generate import GeneratorOptions, generate_dataset, sensed_cloud_path
     from firewarp.datasets.mbm import list_problems, load_problem

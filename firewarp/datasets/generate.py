@@ -11,14 +11,15 @@ One attempt (MBM `generate.cpp` + `ProblemGenerator`):
 4. goal: an IK solution of the goal query within its tolerances, joint limits and collision-free
    (`IKSolver`, batched random restarts); rejected if no restart yields one;
 5. with `sensed`, the scene is also rendered by the dataset's depth cameras (`sensors`); the cloud
-   less the grasp target's own points (`remove_target`) is the sensed scene, against which start
-   and goal must be valid too (voxel backend);
+   less the grasp target's points where the gripper at the goal touches them (`remove_target`, a
+   keyhole) is the sensed scene, against which start and goal must be valid too (voxel backend);
 6. MBM keeps only problems its planner solves (60 s, 2 attempts): a uniform RRT-Connect run
    (seeded by the problem) must connect start and goal within `check_iterations` iterations
    (capped at `check_solvable` seconds; 0 turns the check off).
 A rejected attempt draws a new scene. Output per problem: `sceneNNNN.yaml`, `requestNNNN.yaml`
 (MBM format, base_link frame) and with `sensed` `scene_sensedNNNN.npy` (N x 3 float32 cloud, the
-planning scene) and `scene_sensed_fullNNNN.npy` (grasp target included);
+planning scene, with a keyhole for the gripper cut into the grasp target) and
+`scene_sensed_fullNNNN.npy` (every point the cameras saw);
 `generate.json` records the set-up and `generate_log.jsonl` one line of statistics per problem.
 """
 
@@ -50,7 +51,7 @@ class GenerationError(RuntimeError):
 
 def sensed_cloud_path(directory: str | Path, problem_id: int, full: bool = False) -> Path:
     """Where `firewarp generate --sensed` keeps problem `problem_id`'s point cloud: the sensed
-    planning scene (grasp target segmented out), or with `full` every point the cameras saw."""
+    planning scene (keyhole cut into the grasp target), or with `full` every point the cameras saw."""
     return Path(directory) / f"scene_sensed{'_full' if full else ''}{problem_id:04d}.npy"
 
 
@@ -64,18 +65,37 @@ def pose_params(m: np.ndarray) -> list[float]:
     return [float(v) for v in np.r_[m[:3, 3], Rotation.from_matrix(m[:3, :3]).as_euler("XYZ")]]
 
 
-def remove_target(cloud: np.ndarray, scene: Scene, target: str, resolution: float) -> np.ndarray:
-    """The sensed cloud without the grasp target's points (those within one voxel of its surface).
+KEYHOLE_MARGIN = 0.045  # m: a voxel's reach from its point (2 cm * sqrt(3)) + the voxel backend's margin
 
-    A grasp pose touches its object, and every voxelised obstacle is inflated by up to a voxel, so
-    no grasp would be collision-free against the full cloud; a pick pipeline likewise segments the
-    target out and hands it to the grasp planner. Every other surface stays as sensed.
+
+def remove_target(cloud: np.ndarray, scene: Scene, target: str, resolution: float,
+                  spheres: np.ndarray | None = None, radii: np.ndarray | None = None,
+                  margin: float = KEYHOLE_MARGIN) -> np.ndarray:
+    """The sensed cloud less the grasp target's points where the grasping robot would touch them.
+
+    A grasp touches its object and every voxelised obstacle is inflated by up to a voxel, so no
+    grasp is collision-free against the full cloud (a pick pipeline likewise segments the target
+    out for the grasp planner). Target points (within one voxel of its surface) are dropped where
+    they lie within radius + `margin` of a robot sphere at the goal (`spheres` (S,3), `radii` (S,)),
+    a keyhole for the gripper: the rest of the target stays an obstacle. Without `spheres` every
+    target point is dropped.
     """
+    cloud = np.asarray(cloud)
+    pts = cloud.astype(np.float64)
     prims = [p for p in scene.primitives if p.name == target or p.name.startswith(target + "#")]
-    keep = np.ones(len(cloud), bool)
+    on_target = np.zeros(len(cloud), bool)
     for prim in prims:
-        keep &= prim.signed_distance(np.asarray(cloud, np.float64)) > resolution
-    return cloud[keep]
+        on_target |= prim.signed_distance(pts) <= resolution
+    if spheres is not None and on_target.any():
+        from scipy.spatial import cKDTree
+
+        idx = np.flatnonzero(on_target)
+        tree = cKDTree(pts[idx])
+        near = np.zeros(len(idx), bool)
+        for c, r in zip(np.asarray(spheres, np.float64), np.asarray(radii, np.float64)):
+            near[tree.query_ball_point(c, r + margin)] = True
+        on_target[idx[~near]] = False
+    return cloud[~on_target]
 
 
 @dataclass
@@ -175,24 +195,12 @@ class ProblemGenerator:
                 ts = time.perf_counter()
                 full, cameras = sense_scene(spec.sensors, sampled.scene, poses, device=opt.device)
                 sense_time += time.perf_counter() - ts
-                cloud = remove_target(full, sampled.scene, goal_query.object, spec.sensors.resolution)
-                sensed_checker = self._checker(Scene.from_points(cloud), backend="voxels")
-                if sensed_checker.static_collisions:
-                    rejects["sensed_base_collision"] += 1
+                found = self._sensed_scene(full, sampled.scene, goal_query.object, goal_ik, goal, start,
+                                           start_ik, rng, checker, start_query, poses)
+                if isinstance(found, str):
+                    rejects[found] += 1
                     continue
-                if start_ik is None:
-                    if not sensed_checker.valid_states(start[None])[0]:
-                        rejects["sensed_start_invalid"] += 1
-                        continue
-                else:
-                    start = self._pick_sensed(start_ik, sensed_checker, start_query, poses, rng, checker)
-                    if start is None:
-                        rejects["sensed_start_invalid"] += 1
-                        continue
-                goal = self._pick_sensed(goal_ik, sensed_checker, goal_query, poses, rng, checker)
-                if goal is None:
-                    rejects["sensed_goal_invalid"] += 1
-                    continue
+                cloud, sensed_checker, start, goal = found
             if opt.check_solvable > 0:
                 plan_checker = sensed_checker or checker
                 if not self._solvable(plan_checker, start, goal, index, attempt):
@@ -214,12 +222,33 @@ class ProblemGenerator:
         raise GenerationError(f"{spec.name} problem {index}: no valid problem in {opt.max_attempts} attempts "
                               f"(rejections: {dict(rejects)})")
 
-    def _pick_sensed(self, result: IKResult, sensed_checker, query, poses, rng, checker):
-        ok = result.solutions[sensed_checker.valid_states(result.solutions)] if len(result.solutions) else []
-        if len(ok):
-            return ok[int(rng.integers(len(ok)))].copy()
-        retry = self._ik(query, poses, rng, checker, extra=sensed_checker.valid_states)
-        return retry.q
+    def _sensed_scene(self, full, scene, target, goal_ik, goal, start, start_ik, rng, checker, start_query, poses,
+                      tries: int = 3):
+        """(cloud, checker, start, goal) of the sensed scene, or the reason it has none.
+
+        Up to `tries` goal solutions are tried (the keyhole cut into the target depends on the goal).
+        """
+        res = self.spec.sensors.resolution
+        order = [goal] + [q for q in goal_ik.solutions[rng.permutation(len(goal_ik.solutions))]
+                          if not np.array_equal(q, goal)][: tries - 1]
+        spheres = checker.sphere_centers(np.asarray(order))
+        reason = "sensed_goal_invalid"
+        for q, centers in zip(order, spheres):
+            cloud = remove_target(full, scene, target, res, centers, self.robot.sphere_radius)
+            sensed = self._checker(Scene.from_points(cloud), backend="voxels")
+            if sensed.static_collisions:
+                return "sensed_base_collision"
+            if not sensed.valid_states(q[None])[0]:
+                continue
+            s = start
+            if start_ik is not None:
+                ok = start_ik.solutions[sensed.valid_states(start_ik.solutions)]
+                s = ok[int(rng.integers(len(ok)))].copy() if len(ok) else None
+            if s is None or not sensed.valid_states(s[None])[0]:
+                reason = "sensed_start_invalid"
+                continue
+            return cloud, sensed, s, q.copy()
+        return reason
 
     def _solvable(self, checker, start, goal, index, attempt) -> bool:
         from ..planning.kernel_planner import KernelPlanner, KernelPlannerConfig
