@@ -6,6 +6,7 @@ kernel launch, so callers should batch (a launch costs 10-25 us on the CPU, a st
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,9 @@ class CheckerConfig:
     # Safety margin (m) of the voxel backend: covers the error of trilinearly interpolating a
     # centre-sampled distance field (at most (sqrt(3)-1)/2 voxel near occupied corners).
     voxel_margin: float = 0.008
+    # CPU only: check 8 configurations per SIMD block (kernels/simd_collide.inc) instead of one at a
+    # time in Warp's scalar code; same tests, same results, ~10-20x the throughput.
+    simd: bool = True
 
 
 def _transforms(mats: np.ndarray) -> np.ndarray:
@@ -93,10 +97,13 @@ def _primitive_table(prims) -> tuple[np.ndarray, ...]:
     return codes, mats, size, centers, radii
 
 
-def upload_environments(wp, collide, scenes, fields, grid, backend, voxel_margin, device):
-    """EnvArrays for several scenes at once (environment e = scenes[e])."""
+def upload_environments(wp, collide, scenes, fields, grid, backend, voxel_margin, device, simd: bool = True):
+    """EnvArrays for several scenes at once (environment e = scenes[e]).
+
+    `simd` selects the CPU SIMD checks (ignored on CUDA devices, which always run Warp's code)."""
     e = collide.EnvArrays()
     e.backend = BACKENDS.index(backend)
+    e.native = int(bool(simd) and str(device) == "cpu" and os.environ.get("FIREWARP_SIMD", "1") != "0")
     prims = [p for scene in scenes for p in scene.primitives]
     start = np.cumsum([0] + [len(scene.primitives) for scene in scenes]).astype(np.int32)
     codes, mats, size, centers, radii = _primitive_table(prims)
@@ -123,10 +130,10 @@ def upload_environments(wp, collide, scenes, fields, grid, backend, voxel_margin
 class _RecordedLaunch:
     """A recorded kernel launch and its preallocated input/output arrays (host views on the CPU)."""
 
-    def __init__(self, launch, io: dict, capacity: int, device: str):
+    def __init__(self, launch, io: dict, capacity: int, device: str, dim: int):
         self.launch_cmd, self.io, self.capacity, self.device = launch, io, capacity, device
         self.views = {k: a.numpy() for k, a in io.items()} if device == "cpu" else None
-        self.dim = capacity
+        self.dim = dim
 
     def resize(self, batch: int) -> None:
         if batch != self.dim:
@@ -202,7 +209,7 @@ class Checker:
     def _upload_env(self):
         field = self.occupancy.distance_field() if self.backend == "voxels" else None
         return upload_environments(self.wp, self._collide, [self.scene], [field], self.grid,
-                                   self.backend, self.config.voxel_margin, self.device)
+                                   self.backend, self.config.voxel_margin, self.device, self.config.simd)
 
     def _static_collisions(self) -> list[str]:
         """Spheres of links that never move (base, fixed torso) are tested once, here."""
@@ -256,22 +263,25 @@ class Checker:
         columns = self.robot.num_spheres + len(self.robot.link_names)
         return self._scratch_array("sphere_world", (batch, columns), self.wp.vec3)
 
-    def _recorded(self, name: str, kernel, batch: int, columns: dict[str, tuple], params):
+    def _recorded(self, name: str, kernel, batch: int, columns: dict[str, tuple], params, threads=None):
         """A recorded launch over preallocated arrays (capacity >= batch), re-used across calls.
 
         Packing a launch's struct arguments costs more than checking a few states, so small
         queries (OMPL's one state or one edge at a time) re-launch a recorded command instead.
-        `params(io, capacity)` lists the kernel's arguments. Returns (launch, {column: array}).
+        `params(io, capacity)` lists the kernel's arguments; `threads(batch)` the launch size (default
+        one thread per row). Returns (launch, {column: array}).
         """
+        threads = threads or (lambda n: n)
         cached = self._scratch.get(("launch", name))
         if cached is None or cached.capacity < batch:
             capacity = 1 << max(0, int(batch - 1).bit_length())
             io = {key: self.wp.zeros((capacity,) + shape, dtype=dtype, device=self.device)
                   for key, (shape, dtype) in columns.items()}
-            launch = self.wp.launch(kernel, dim=capacity, inputs=params(io, capacity), device=self.device,
+            launch = self.wp.launch(kernel, dim=threads(capacity), inputs=params(io, capacity), device=self.device,
                                     record_cmd=True)
-            cached = self._scratch[("launch", name)] = _RecordedLaunch(launch, io, capacity, self.device)
-        cached.resize(batch)
+            cached = self._scratch[("launch", name)] = _RecordedLaunch(launch, io, capacity, self.device,
+                                                                       threads(capacity))
+        cached.resize(threads(batch))
         return cached
 
     def valid_states(self, q) -> np.ndarray:
@@ -279,14 +289,27 @@ class Checker:
         q = self._batch(q)
         if self.static_collisions or len(q) == 0:
             return np.zeros(len(q), bool)
-        run = self._recorded(
-            "states", self._collide.valid_states_kernel, len(q),
-            {"q": ((self.robot.dof,), float), "out": ((), self.wp.int32)},
-            lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], self._link_pose_scratch(n),
-                           self._sphere_scratch(n), io["out"]])
+        columns = {"q": ((self.robot.dof,), float), "out": ((), self.wp.int32)}
+        if self.simd:
+            # One thread per block of 8 rows; rows past len(q) in the last block are never read.
+            run = self._recorded("states-simd", self._collide.valid_states_simd_kernel, len(q), columns,
+                                 lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], io["out"]],
+                                 threads=lambda n: (n + 7) // 8)
+        else:
+            run = self._recorded(
+                "states", self._collide.valid_states_kernel, len(q), columns,
+                lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], self._link_pose_scratch(n),
+                               self._sphere_scratch(n), io["out"]])
         run.put("q", q)
         run.launch()
         return run.get("out", len(q)).astype(bool)
+
+    @property
+    def simd(self) -> bool:
+        """Whether checks run in the CPU SIMD path (see `CheckerConfig.simd`)."""
+        c = self._collide
+        return (bool(self._env_arrays.native) and self.robot.num_spheres <= c.SIMD_MAX_SPHERES
+                and len(self.robot.link_names) <= c.SIMD_MAX_LINKS and self.robot.dof <= c.SIMD_MAX_DOF)
 
     def edge_steps(self, a: np.ndarray, b: np.ndarray, resolution: float | None = None) -> np.ndarray:
         resolution = resolution or self.config.edge_resolution

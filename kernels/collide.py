@@ -5,6 +5,8 @@ pair overlap, and every sphere keeps positive clearance from the environment. Pe
 spheres are tested first, gripper first (links are visited from the tip, where most contacts are).
 """
 
+from pathlib import Path
+
 import warp as wp
 
 from .fk import RobotArrays, fk_links, interpolate_rows
@@ -17,6 +19,10 @@ PRIM_SPHERE = wp.constant(2)
 BACKEND_PRIMITIVES = wp.constant(0)
 BACKEND_VOXELS = wp.constant(1)
 FAR = wp.constant(1.0e6)
+# Limits of the CPU SIMD path (the local tables in simd_collide.inc); larger robots use the Warp path.
+SIMD_MAX_LINKS = wp.constant(64)
+SIMD_MAX_SPHERES = wp.constant(256)
+SIMD_MAX_DOF = wp.constant(16)
 
 
 @wp.struct
@@ -40,6 +46,7 @@ class EnvArrays:
     field_origin: wp.vec3  # centre of voxel (0, 0, 0)
     field_inv_voxel: float
     field_margin: float  # subtracted from interpolated distances (covers interpolation error)
+    native: int  # 1: check on the CPU with the SIMD snippets below (never set on CUDA devices)
 
 
 @wp.func
@@ -114,6 +121,80 @@ def link_spheres(robot: RobotArrays, link_pose: wp.array2d(dtype=wp.transform), 
     pos = wp.transform_get_translation(pose)
     for s in range(robot.link_sphere_start[l], robot.link_sphere_start[l + 1]):
         sphere_out[slot, s] = rot * robot.sphere_center[s] + pos
+
+
+# --------------------------------------------------------------------------- CPU SIMD path
+_SIMD_CORE = (Path(__file__).with_name("simd_collide.inc")).read_text()
+# CUDA modules compile these functions too, but never call them (EnvArrays.native is 0 there).
+_CUDA_GUARD = "#if defined(__CUDA_ARCH__)\n{cuda}\n#else\n{cpu}\n#endif\n"
+
+
+@wp.func_native(_CUDA_GUARD.format(cuda="return false;", cpu=_SIMD_CORE + r"""
+float qa[SIMD_MAX_DOF], dq[SIMD_MAX_DOF];
+for (int j = 0; j < robot.dof; ++j) {
+    qa[j] = wp::index(a_in, a_row, j);
+    dq[j] = wp::index(b_in, b_row, j) - qa[j];
+}
+int bits = 0;
+while ((1 << bits) < steps) ++bits;
+int next_end = check_a ? 0 : 1;  // endpoint a (if checked), then b, then the interior bit-reversed
+int next_i = 1;
+int checks = 0;
+bool edge_free = true;
+while (edge_free) {
+    int ks[8];
+    int n = 0;
+    while (n < 8) {
+        if (next_end <= 1) {
+            ks[n++] = next_end == 0 ? 0 : steps;
+            ++next_end;
+            continue;
+        }
+        int k = -1;
+        while (next_i < (1 << bits)) {
+            int i = next_i++, r = 0;
+            for (int bb = 0; bb < bits; ++bb) r = (r << 1) | ((i >> bb) & 1);
+            if (r < steps) { k = r; break; }
+        }
+        if (k < 0) break;
+        ks[n++] = k;
+    }
+    if (n == 0) break;
+    vf t;
+    for (int w = 0; w < 8; ++w) t[w] = (float)ks[w < n ? w : n - 1] / (float)steps;
+    vf q[SIMD_MAX_DOF];
+    for (int j = 0; j < robot.dof; ++j) q[j] = qa[j] + t * dq[j];
+    checks += n;
+    if (collide_block(q, false) != 0) edge_free = false;
+}
+wp::index(checks_out, checks_row) += checks;
+return edge_free;
+"""))
+def simd_segment_free(robot: RobotArrays, env: EnvArrays, e: int, a_in: wp.array2d(dtype=float), a_row: int,
+                      b_in: wp.array2d(dtype=float), b_row: int, steps: int, check_a: bool,
+                      checks_out: wp.array(dtype=wp.int32), checks_row: int) -> bool:
+    """`segment_free` with 8 configurations of the edge per SIMD block (same points, same order)."""
+    ...
+
+
+@wp.func_native(_CUDA_GUARD.format(cuda="", cpu=_SIMD_CORE + r"""
+const int n = q_in.shape[0] - row0 < 8 ? q_in.shape[0] - row0 : 8;
+vf q[SIMD_MAX_DOF];
+for (int j = 0; j < robot.dof; ++j)
+    for (int w = 0; w < 8; ++w) q[j][w] = wp::index(q_in, row0 + (w < n ? w : n - 1), j);
+const int hit = collide_block(q, true);
+for (int w = 0; w < n; ++w) wp::index(valid_out, row0 + w) = (hit >> w) & 1 ? 0 : 1;
+"""))
+def simd_states_valid(robot: RobotArrays, env: EnvArrays, e: int, q_in: wp.array2d(dtype=float), row0: int,
+                      valid_out: wp.array(dtype=wp.int32)):
+    """Validity of rows row0 .. row0 + 7 of q_in (fewer at the end) in one SIMD block."""
+    ...
+
+
+@wp.func
+def simd_fits(robot: RobotArrays, env: EnvArrays) -> bool:
+    return (env.native != 0 and robot.num_links <= SIMD_MAX_LINKS and robot.dof <= SIMD_MAX_DOF
+            and robot.sphere_radius.shape[0] <= SIMD_MAX_SPHERES)
 
 
 @wp.func
@@ -226,6 +307,20 @@ def valid_states_kernel(
     valid_out[tid] = wp.where(config_valid(robot, env, 0, q_in, tid, slot, link_pose, sphere_world), 1, 0)
 
 
+@wp.kernel
+def valid_states_simd_kernel(
+    # Model
+    robot: RobotArrays,
+    env: EnvArrays,
+    # In
+    q_in: wp.array2d(dtype=float),
+    # Out
+    valid_out: wp.array(dtype=wp.int32),
+):
+    """CPU SIMD form of `valid_states_kernel`: thread i checks rows 8 i .. 8 i + 7."""
+    simd_states_valid(robot, env, 0, q_in, 8 * wp.tid(), valid_out)
+
+
 @wp.func
 def bit_reverse(i: int, bits: int) -> int:
     r = int(0)
@@ -264,6 +359,8 @@ def segment_free(
     The endpoints (a only when `check_a`), then the interior points coarse-to-fine in
     bit-reversed order, so a colliding edge usually exits after a few checks.
     """
+    if simd_fits(robot, env):
+        return simd_segment_free(robot, env, e, a_in, a_row, b_in, b_row, steps, check_a, checks_out, checks_row)
     checks = int(0)
     free = bool(True)
     first = int(1)

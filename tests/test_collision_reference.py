@@ -500,3 +500,26 @@ def test_out_of_limits_is_invalid(fw, ref_robot, mbm_scene_file):
     got = np.asarray(checker.valid_states(np.asarray(qs)), dtype=bool)
     assert not got.any(), [ref.ARM_WITH_TORSO[i // 2] for i in np.nonzero(got)[0]]
     assert checker.valid_states(TUCK[None])[0]
+
+
+@pytest.mark.parametrize("backend", ["primitives", "voxels"])
+@pytest.mark.parametrize("set_name", ["box", "cage", "table_under_pick"])
+def test_simd_path_matches_warp_path(fw, fw_case, set_name, backend):
+    """The CPU SIMD checks (8 configurations per block) give the scalar Warp path's answers."""
+    from firewarp.collision import CheckerConfig
+
+    fc = fw_case(set_name, backend)
+    scalar = fw.Checker(fw.robot, fc.scene, backend=backend, config=CheckerConfig(backend=backend, simd=False))
+    assert fc.checker.simd and not scalar.simd
+    q = fc.case.q.astype(np.float32)
+    n_bad = int((scalar.valid_states(q) != fc.valid).sum())
+    rng = np.random.default_rng(SEEDS[set_name] + 5)
+    a = q[:2000]
+    b = np.clip(a + rng.normal(scale=0.3, size=a.shape), fw.robot.lower, fw.robot.upper).astype(np.float32)
+    steps = rng.integers(1, 40, len(a)).astype(np.int32)  # odd block fills and bit-reversal lengths
+    edges_simd = fc.checker.valid_edges(a, b, steps=steps)
+    edges_scalar = scalar.valid_edges(a, b, steps=steps)
+    _note(f"[simd] {set_name:17s} {backend}: states {len(q) - n_bad}/{len(q)} identical, edges "
+          f"{int((edges_simd == edges_scalar).sum())}/{len(a)} (valid {edges_simd.mean():.1%})")
+    assert n_bad == 0
+    assert np.array_equal(edges_simd, edges_scalar)
