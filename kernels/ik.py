@@ -90,6 +90,7 @@ def ik_solve_kernel(
     pos_eps: float,
     rot_eps: float,
     max_step: float,
+    lambda0: float,
     # In
     target_in: wp.array(dtype=wp.transform),
     q_seed_in: wp.array2d(dtype=float),
@@ -114,7 +115,7 @@ def ik_solve_kernel(
     target = target_in[tid]
     t_pos = wp.transform_get_translation(target)
     t_rot = wp.transform_get_rotation(target)
-    lam = float(1.0e-2)
+    lam = lambda0
     best_cost = float(1.0e30)
     status = IK_RUNNING
     pos_err = float(0.0)

@@ -41,11 +41,14 @@ class PlannerParams:
     dd_alpha: float
     dd_min_radius: float
     neighbor_range: float  # BiEST: density neighbourhood and connection radius (OMPL: range / 2)
+    simd_scan: int  # CPU: nearest neighbours by a SIMD scan of `node_columns` instead of the kd-tree
 
 
 @wp.struct
 class TreeArrays:
     nodes: wp.array2d(dtype=float)
+    # The same nodes by column: row (2 b + t) dof + j holds coordinate j of tree t's nodes (for SIMD scans).
+    node_columns: wp.array2d(dtype=float)
     parent: wp.array(dtype=wp.int32)
     node_value: wp.array(dtype=float)  # RRT-Connect: domain radius; BiEST: neighbour count
     count: wp.array2d(dtype=wp.int32)  # (B, 2)
@@ -58,6 +61,7 @@ class TreeArrays:
     kd_dim: wp.array(dtype=wp.int32)
     kd_stack: wp.array2d(dtype=wp.int32)
     kd_bound: wp.array2d(dtype=float)
+    kd_offset: wp.array3d(dtype=float)  # per stack entry: the query's offset from the cell, per dimension
     link_pose: wp.array2d(dtype=wp.transform)
     sphere_world: wp.array2d(dtype=wp.vec3)
 
@@ -85,20 +89,111 @@ def dist2_row_work(trees: TreeArrays, row: int, target_row: int, dof: int) -> fl
     return d
 
 
+# CUDA modules compile this too but never call it (PlannerParams.simd_scan is 0 there).
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+return -1;
+#else
+typedef float vf __attribute__((ext_vector_type(8)));
+typedef int vi __attribute__((ext_vector_type(8)));
+const int stride = (int)(columns.strides[0] / sizeof(float));
+const float* col0 = &wp::index(columns, column_row, 0);
+float q[16];
+for (int j = 0; j < dof; ++j) q[j] = wp::index(work, target_row, j);
+const vi lane = {0, 1, 2, 3, 4, 5, 6, 7};
+vf best = 1.0e30f;
+vi best_i = -1;
+for (int i = 0; i < n; i += 8) {
+    vf d = 0.0f;
+    for (int j = 0; j < dof; ++j) {
+        vf x;
+        __builtin_memcpy(&x, col0 + j * stride + i, sizeof(vf));
+        vf diff = x - q[j];
+        d += diff * diff;
+    }
+    vi idx = lane + i;
+    vi better = (d > exclude_d2) & (d < best) & (idx < n);
+    best = better ? d : best;
+    best_i = better ? idx : best_i;
+}
+int out = -1;
+float out_d = 1.0e30f;
+for (int w = 0; w < 8; ++w)
+    if (best_i[w] >= 0 && (best[w] < out_d || (best[w] == out_d && best_i[w] < out))) { out = best_i[w]; out_d = best[w]; }
+return out;
+#endif
+""")
+def simd_nearest_column(columns: wp.array2d(dtype=float), column_row: int, n: int, work: wp.array2d(dtype=float),
+                        target_row: int, exclude_d2: float, dof: int) -> int:
+    """Index (< n) of the node nearest to work[target_row] with squared distance > exclude_d2, -1 if none:
+    8 nodes per step over the column layout (the first of equally near nodes, as a linear scan)."""
+    ...
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+return 0.0f;
+#else
+typedef float vf __attribute__((ext_vector_type(8)));
+typedef int vi __attribute__((ext_vector_type(8)));
+const int stride = (int)(columns.strides[0] / sizeof(float));
+const float* col0 = &wp::index(columns, column_row, 0);
+float q[16];
+for (int j = 0; j < dof; ++j) q[j] = wp::index(work, target_row, j);
+const vi lane = {0, 1, 2, 3, 4, 5, 6, 7};
+int count = 0;
+float delta = 0.0f;
+for (int i = 0; i < n; i += 8) {
+    vf d = 0.0f;
+    for (int j = 0; j < dof; ++j) {
+        vf x;
+        __builtin_memcpy(&x, col0 + j * stride + i, sizeof(vf));
+        vf diff = x - q[j];
+        d += diff * diff;
+    }
+    vi idx = lane + i;
+    vi hit = (d <= r2) & (idx < n) & (idx != skip);
+    if (!__builtin_reduce_or(hit)) continue;
+    for (int w = 0; w < 8; ++w) {
+        if (!hit[w]) continue;
+        float& value = wp::index(node_value, base_row + i + w);
+        delta += 1.0f / (value + 2.0f) - 1.0f / (value + 1.0f);
+        value += 1.0f;
+        ++count;
+    }
+}
+wp::index(node_value, base_row + skip) = (float)count;
+return delta + 1.0f / ((float)count + 1.0f);
+#endif
+""")
+def simd_count_neighbors(columns: wp.array2d(dtype=float), column_row: int, n: int, work: wp.array2d(dtype=float),
+                         target_row: int, r2: float, skip: int, node_value: wp.array(dtype=float),
+                         base_row: int, dof: int) -> float:
+    """`count_neighbors_and_update` by a SIMD scan of the column layout (node `skip` is the new one)."""
+    ...
+
+
 @wp.func
 def nearest_beyond(params: PlannerParams, trees: TreeArrays, b: int, t: int, target_row: int, exclude_d2: float,
                    dof: int) -> int:
     """Row of tree t's node nearest to work[target_row] among those with squared distance > exclude_d2
-    (-1 if none). Linear scan for small trees, else a branch-and-bound kd-tree search."""
+    (-1 if none). Linear scan for small trees, else a kd-tree search that bounds each subtree by the
+    query's full distance to the subtree's cell (Arya & Mount's incremental distance), which prunes far
+    better in 8 dimensions than the distance to the last splitting plane alone."""
     best = float(1.0e30)
     best_row = int(-1)
     base = tree_row(params, b, t, 0)
     n = trees.count[b, t]
+    if params.simd_scan != 0:
+        i = simd_nearest_column(trees.node_columns, (2 * b + t) * dof, n, trees.work, target_row, exclude_d2, dof)
+        return wp.where(i >= 0, base + i, -1)
     depth_limit = trees.kd_stack.shape[1] - 2
     sp = int(0)
     if n >= KD_MIN_NODES:
         trees.kd_stack[b, 0] = base
         trees.kd_bound[b, 0] = 0.0
+        for j in range(dof):
+            trees.kd_offset[b, 0, j] = 0.0
         sp = 1
     else:
         for i in range(n):
@@ -109,7 +204,8 @@ def nearest_beyond(params: PlannerParams, trees: TreeArrays, b: int, t: int, tar
     while sp > 0:
         sp -= 1
         node = trees.kd_stack[b, sp]
-        if trees.kd_bound[b, sp] >= best:
+        bound = trees.kd_bound[b, sp]
+        if bound >= best:
             continue
         d = dist2_row_work(trees, node, target_row, dof)
         if d > exclude_d2 and d < best:
@@ -130,13 +226,25 @@ def nearest_beyond(params: PlannerParams, trees: TreeArrays, b: int, t: int, tar
                     best = d2
                     best_row = base + i
         else:
-            if far >= 0 and diff * diff < best:
+            # Slot sp still holds this node's cell offsets: the near child inherits them (copied to
+            # sp + 1, popped first); the far child's cell is offset by `diff` along k.
+            old = trees.kd_offset[b, sp, k]
+            far_bound = bound - old * old + diff * diff
+            if far >= 0 and far_bound < best:
+                if near >= 0:
+                    for j in range(dof):
+                        trees.kd_offset[b, sp + 1, j] = trees.kd_offset[b, sp, j]
+                    trees.kd_stack[b, sp + 1] = near
+                    trees.kd_bound[b, sp + 1] = bound
+                trees.kd_offset[b, sp, k] = diff
                 trees.kd_stack[b, sp] = far
-                trees.kd_bound[b, sp] = diff * diff
+                trees.kd_bound[b, sp] = far_bound
                 sp += 1
-            if near >= 0:
+                if near >= 0:
+                    sp += 1
+            elif near >= 0:
                 trees.kd_stack[b, sp] = near
-                trees.kd_bound[b, sp] = 0.0
+                trees.kd_bound[b, sp] = bound
                 sp += 1
     return best_row
 
@@ -177,10 +285,14 @@ def add_node(params: PlannerParams, trees: TreeArrays, b: int, t: int, src_row: 
     row = tree_row(params, b, t, n)
     for j in range(dof):
         trees.nodes[row, j] = trees.work[src_row, j]
+    if params.simd_scan != 0:
+        for j in range(dof):
+            trees.node_columns[(2 * b + t) * dof + j, n] = trees.work[src_row, j]
     trees.parent[row] = parent_row
     trees.node_value[row] = value
     trees.count[b, t] = n + 1
-    kd_insert(params, trees, b, t, row, dof)
+    if params.simd_scan == 0:
+        kd_insert(params, trees, b, t, row, dof)
     return row
 
 
@@ -298,6 +410,9 @@ def count_neighbors_and_update(params: PlannerParams, trees: TreeArrays, b: int,
     (also in work[target_row]) gain one neighbour; returns the change of the tree's weight sum."""
     base = tree_row(params, b, t, 0)
     r2 = params.neighbor_range * params.neighbor_range
+    if params.simd_scan != 0:
+        return simd_count_neighbors(trees.node_columns, (2 * b + t) * dof, trees.count[b, t], trees.work, target_row,
+                                    r2, row - base, trees.node_value, base, dof)
     n = int(0)
     delta = float(0.0)
     trees.kd_stack[b, 0] = base
@@ -434,11 +549,14 @@ def reset_trees_kernel(
     b = wp.tid()
     for t in range(2):
         row = tree_row(params, b, t, 0)
-        for j in range(start_in.shape[1]):
+        dof = start_in.shape[1]
+        for j in range(dof):
             if t == 0:
                 trees.nodes[row, j] = start_in[b, j]
             else:
                 trees.nodes[row, j] = goal_in[b, j]
+            if params.simd_scan != 0:
+                trees.node_columns[(2 * b + t) * dof + j, 0] = trees.nodes[row, j]
         trees.parent[row] = -1
         trees.kd_left[row] = -1
         trees.kd_right[row] = -1

@@ -71,12 +71,15 @@ def grow_and_query_kernel(params: planners.PlannerParams, trees: planners.TreeAr
         nearest_out[q] = planners.nearest_node(params, trees, 0, 0, 0, 8)
 
 
-def test_kd_tree_nearest_and_neighbour_counts_match_numpy():
+@pytest.mark.parametrize("simd_scan", [0, 1], ids=["kd-tree", "simd-scan"])
+def test_nearest_and_neighbour_counts_match_numpy(simd_scan):
+    """Both nearest-neighbour searches (kd-tree; the CPU's SIMD column scan) are exact."""
     rng = np.random.default_rng(1)
     n, dof = 3000, 8
     params = planners.PlannerParams()
     params.max_nodes = n + 1
     params.neighbor_range = 1.2
+    params.simd_scan = simd_scan
     trees = planners.TreeArrays()
     rows = 2 * (n + 1)
     trees.nodes = wp.zeros((rows, dof), dtype=float)
@@ -85,6 +88,8 @@ def test_kd_tree_nearest_and_neighbour_counts_match_numpy():
     trees.kd_right = wp.full(rows, -1, dtype=wp.int32)
     trees.kd_dim = wp.zeros(rows, dtype=wp.int32)
     trees.kd_stack, trees.kd_bound = wp.zeros((1, 96), dtype=wp.int32), wp.zeros((1, 96), dtype=float)
+    trees.kd_offset = wp.zeros((1, 96, dof), dtype=float)
+    trees.node_columns = wp.zeros((2 * dof, -(-(n + 1) // 8) * 8), dtype=float)  # root column: zeros
     trees.count = wp.array(np.ones((1, 2), np.int32), dtype=wp.int32)  # the root (row 0) is all zeros
     trees.work = wp.zeros((3, dof), dtype=float)
     points = rng.uniform(-1, 1, size=(n, dof)).astype(np.float32)

@@ -128,7 +128,8 @@ class IKSolver:
     """Batched IK for one robot's tip link (one kernel launch per batch of restarts)."""
 
     def __init__(self, robot: RobotModel, tip_link: str = DEFAULT_TIP, device: str | None = "cpu",
-                 restarts: int = 64, iterations: int = 120, max_rounds: int = 4, max_step: float = 0.5):
+                 restarts: int = 64, iterations: int = 120, max_rounds: int = 4, max_step: float = 0.5,
+                 damping: float = 1e-2):
         if tip_link not in robot.link_names:
             raise ValueError(f"tip link {tip_link!r} is not a link of {robot.name}")
         self.wp = wp = init_warp()
@@ -139,6 +140,7 @@ class IKSolver:
         self.tip_index = robot.link_names.index(tip_link)
         self.device = resolve_device(device)
         self.restarts, self.iterations, self.max_rounds, self.max_step = restarts, iterations, max_rounds, max_step
+        self.damping = damping  # initial LM damping (adapted per thread)
         self._arrays = self._upload_robot()
         self._scratch: dict[int, tuple] = {}
         wp.load_module(ik, device=self.device)
@@ -172,7 +174,7 @@ class IKSolver:
         rot_err = wp.empty(n, dtype=float, device=dev)
         wp.launch(self._ik.ik_solve_kernel, dim=n,
                   inputs=[self._arrays, self.tip_index, wp.transform_identity(), int(self.iterations),
-                          float(pos_eps), float(rot_eps), float(self.max_step),
+                          float(pos_eps), float(rot_eps), float(self.max_step), float(self.damping),
                           wp.array(targets, dtype=wp.transform, device=dev),
                           wp.array(seeds, dtype=float, device=dev), link_pose, q_best, jac, err, a],
                   outputs=[q, status, pos_err, rot_err], device=dev)

@@ -85,10 +85,15 @@ class _Engine:
         zeros = lambda shape, dtype=float: wp.zeros(shape, dtype=dtype, device=device)  # noqa: E731
         self.trees = t = planners.TreeArrays()
         t.nodes, t.parent, t.node_value = zeros((rows, dof)), zeros(rows, wp.int32), zeros(rows)
+        # Column copy for the CPU's SIMD nearest-neighbour scan (read 8 nodes past the last one).
+        p.simd_scan = int(str(device) == "cpu" and bool(env_arrays.native) and dof <= 16)
+        columns = -(-config.max_nodes // 8) * 8 if p.simd_scan else 1
+        t.node_columns = zeros((2 * b * dof, columns))
         t.count, t.weight_sum = zeros((b, 2), wp.int32), zeros((b, 2))
         t.work = zeros((3 * b, dof))
         t.kd_left, t.kd_right, t.kd_dim = zeros(rows, wp.int32), zeros(rows, wp.int32), zeros(rows, wp.int32)
         t.kd_stack, t.kd_bound = zeros((b, KD_STACK), wp.int32), zeros((b, KD_STACK))
+        t.kd_offset = zeros((b, KD_STACK, robot.dof))
         t.link_pose = zeros((b, len(robot.link_names)), wp.transform)
         t.sphere_world = zeros((b, robot.num_spheres + len(robot.link_names)), wp.vec3)
         self.rng, self.status = zeros(b, wp.uint32), zeros(b, wp.int32)
@@ -261,7 +266,12 @@ class KernelPlanner:
             winner = engine.run(stop, np.ones(1, bool))[0]
             _accumulate(stats, engine.problem_stats(0))
             if winner < 0:
-                break
+                if stop():
+                    break
+                # Every tree pair filled up without meeting: start over with fresh trees (a restart
+                # also cuts the heavy tail of RRT search times).
+                stats["full_restarts"] = stats.get("full_restarts", 0) + 1
+                continue
             path, failure = finish_path(self.checker, engine.path(0, winner), start, goal, self.config,
                                         np.random.default_rng([self.config.seed, self._attempt]))
             if path is not None:
@@ -325,9 +335,7 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
             results[i] = PlanResult(problem=i, status=PlanStatus.EXACT_SOLUTION, time_s=search_s,
                                     joint_names=robot.joint_names, path=path, planner=f"{config.algorithm.value}:batch",
                                     seed=config.seed, stats=engine.problem_stats(i))
-        if not (winner[active] >= 0).any():
-            break  # nothing left that a restart could fix within the limit
-        attempt += 1
+        attempt += 1  # unsolved problems (full trees or sub-resolution contacts) start over
     for i in np.flatnonzero(active):
         results[i] = PlanResult(problem=i, status=PlanStatus.TIMEOUT, time_s=search_s, joint_names=robot.joint_names,
                                 path=[], planner=f"{config.algorithm.value}:batch", seed=config.seed,
