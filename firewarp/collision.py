@@ -152,6 +152,31 @@ class _RecordedLaunch:
     def launch(self) -> None:
         self.launch_cmd.launch()
 
+    def direct_cpu_call(self):
+        """A callable that runs this CPU launch through its compiled entry point, skipping Warp's
+        per-launch argument packing (~10 us); None where that is not available (CUDA, other Warp
+        versions). Valid while the launch size and arrays stay as they are."""
+        import ctypes
+
+        cmd = self.launch_cmd
+        try:
+            if self.views is None or cmd.block_dim > 1 or cmd.adjoint:
+                return None
+            cmd.launch()  # fills Warp's argument-struct cache for these parameter types
+            struct_type, fields = cmd.kernel._invoke_cache[(tuple(type(p) for p in cmd.params[1:]), False)]
+            args = struct_type()
+            for i, field in enumerate(fields):
+                setattr(args, field[0], cmd.params[1 + i])
+            forward, bounds, packed = cmd.hooks.forward, ctypes.byref(cmd.params[0]), ctypes.byref(args)
+        except (AttributeError, KeyError, TypeError, ValueError):
+            return None
+        keep = (args, cmd.params)  # the packed struct points into these
+
+        def call(keep=keep):
+            forward(bounds, packed)
+
+        return call
+
     def get(self, key: str, n: int) -> np.ndarray:
         if self.views is not None:
             return self.views[key][:n]
@@ -284,25 +309,41 @@ class Checker:
         cached.resize(threads(batch))
         return cached
 
+    def _states_run(self, batch: int, name: str = "states") -> _RecordedLaunch:
+        columns = {"q": ((self.robot.dof,), float), "out": ((), self.wp.int32)}
+        if self.simd:
+            # One thread per block of 8 rows; rows past the batch in the last block are never read.
+            return self._recorded(name + "-simd", self._collide.valid_states_simd_kernel, batch, columns,
+                                  lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], io["out"]],
+                                  threads=lambda n: (n + 7) // 8)
+        return self._recorded(
+            name, self._collide.valid_states_kernel, batch, columns,
+            lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], self._link_pose_scratch(n),
+                           self._sphere_scratch(n), io["out"]])
+
+    def _edges_run(self, batch: int, name: str = "edges") -> _RecordedLaunch:
+        wp, dof = self.wp, self.robot.dof
+        return self._recorded(
+            name, self._collide.valid_edges_kernel, batch,
+            {"a": ((dof,), float), "b": ((dof,), float), "steps": ((), wp.int32),
+             "checks": ((), wp.int32), "out": ((), wp.int32)},
+            lambda io, n: [self._robot_arrays, self._env_arrays, io["a"], io["b"], io["steps"],
+                           self._scratch_array("edge_q", (n, dof), float), self._link_pose_scratch(n),
+                           self._sphere_scratch(n), io["checks"], io["out"]])
+
     def valid_states(self, q) -> np.ndarray:
         """bool (B,): inside the joint limits, free of self- and environment collision."""
         q = self._batch(q)
         if self.static_collisions or len(q) == 0:
             return np.zeros(len(q), bool)
-        columns = {"q": ((self.robot.dof,), float), "out": ((), self.wp.int32)}
-        if self.simd:
-            # One thread per block of 8 rows; rows past len(q) in the last block are never read.
-            run = self._recorded("states-simd", self._collide.valid_states_simd_kernel, len(q), columns,
-                                 lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], io["out"]],
-                                 threads=lambda n: (n + 7) // 8)
-        else:
-            run = self._recorded(
-                "states", self._collide.valid_states_kernel, len(q), columns,
-                lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], self._link_pose_scratch(n),
-                               self._sphere_scratch(n), io["out"]])
+        run = self._states_run(len(q))
         run.put("q", q)
         run.launch()
         return run.get("out", len(q)).astype(bool)
+
+    def one_at_a_time(self) -> "SingleQueries":
+        """State/edge checks for callers that ask one query at a time (OMPL's callbacks)."""
+        return SingleQueries(self)
 
     @property
     def simd(self) -> bool:
@@ -330,14 +371,7 @@ class Checker:
             raise ValueError(f"edge endpoints differ in shape: {a.shape} vs {b.shape}")
         if self.static_collisions or len(a) == 0:
             return np.zeros(len(a), bool)
-        wp, dof = self.wp, self.robot.dof
-        run = self._recorded(
-            "edges", self._collide.valid_edges_kernel, len(a),
-            {"a": ((dof,), float), "b": ((dof,), float), "steps": ((), wp.int32),
-             "checks": ((), wp.int32), "out": ((), wp.int32)},
-            lambda io, n: [self._robot_arrays, self._env_arrays, io["a"], io["b"], io["steps"],
-                           self._scratch_array("edge_q", (n, dof), float), self._link_pose_scratch(n),
-                           self._sphere_scratch(n), io["checks"], io["out"]])
+        run = self._edges_run(len(a))
         run.put("a", a)
         run.put("b", b)
         if steps is None:
@@ -398,3 +432,47 @@ class Checker:
         for a, b in np.unique(r.sphere_link[r.self_pairs[touching]], axis=0):
             reasons.append(f"self: {r.link_names[a]}-{r.link_names[b]}")
         return list(dict.fromkeys(reasons))
+
+
+class SingleQueries:
+    """One state or one edge per call, for callers that cannot batch (OMPL's C++ loop calling Python).
+
+    Each query writes into the preallocated arrays of a recorded one-thread launch and re-launches it,
+    so a call costs the launch (~10 us on the CPU) and the check itself, without the argument
+    conversion and packing of `Checker.valid_states` / `valid_edges`.
+    """
+
+    def __init__(self, checker: Checker):
+        self._blocked = bool(checker.static_collisions)
+        state, edge = checker._states_run(1, "one-state"), checker._edges_run(1, "one-edge")
+        self._state_launch = state.direct_cpu_call() or state.launch
+        self._edge_launch = edge.direct_cpu_call() or edge.launch
+        host = state.views is not None
+        # Host views of the one-row inputs/outputs (CPU), else the recorded launches' put/get.
+        self._q, self._state_out = (state.views["q"], state.views["out"]) if host else (None, None)
+        self._a, self._b, self._steps, self._edge_out = (
+            (edge.views["a"], edge.views["b"], edge.views["steps"], edge.views["out"]) if host else (None,) * 4)
+        self._state_run, self._edge_run = state, edge
+
+    def state(self, q) -> bool:
+        if self._q is not None:
+            self._q[0] = q
+            self._state_launch()
+            return not self._blocked and bool(self._state_out[0])
+        self._state_run.put("q", np.asarray(q, np.float32)[None])
+        self._state_launch()
+        return not self._blocked and bool(self._state_run.get("out", 1)[0])
+
+    def edge(self, a, b, steps: int) -> bool:
+        """Edge a -> b checked at `steps` + 1 evenly spaced configurations (both endpoints)."""
+        steps = max(1, int(steps))
+        if self._a is not None:
+            self._a[0], self._b[0], self._steps[0] = a, b, steps
+            self._edge_launch()
+            return not self._blocked and bool(self._edge_out[0])
+        run = self._edge_run
+        run.put("a", np.asarray(a, np.float32)[None])
+        run.put("b", np.asarray(b, np.float32)[None])
+        run.put("steps", np.array([steps], np.int32))
+        self._edge_launch()
+        return not self._blocked and bool(run.get("out", 1)[0])

@@ -34,6 +34,7 @@ Runs are reproducible for the same seed *and* the same sequence of queries in a 
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from typing import Any
@@ -142,53 +143,45 @@ class _Counters:
 
 
 class _StateValidity(ob.StateValidityChecker):
-    # Holds the checker, never the OMPLPlanner: the SpaceInformation keeps this object alive from
-    # C++, where Python's GC cannot see it, so a reference back to the planner would leak the lot.
+    # Holds the checker's single-query interface, never the OMPLPlanner: the SpaceInformation keeps
+    # this object alive from C++, where Python's GC cannot see it, so a reference back to the planner
+    # would leak the lot.
     def __init__(self, si, dim: int, checker, counters: _Counters):
         super().__init__(si)
-        self._dim, self._checker, self._counters = dim, checker, counters
+        self._dim, self._one, self._counters = dim, checker.one_at_a_time(), counters
 
     def isValid(self, state) -> bool:
         self._counters.states += 1
-        q = _state_to_array(state, self._dim)[None]
-        return bool(np.asarray(self._checker.valid_states(q)).reshape(-1)[0])
+        return self._one.state([state[i] for i in range(self._dim)])
 
 
 class _MotionValidity(ob.MotionValidator):
-    """Straight joint-space edge check through ``Checker.valid_edges``.
+    """Straight joint-space edge check, one recorded launch per motion.
 
-    With ``edge_step`` (metres) the per-edge resolution is chosen so that no robot sphere moves more
-    than ``edge_step`` between checked configurations (the lever-arm bound also used by
-    :func:`firewarp.planning.validate.validate_path`); with ``resolution`` (joint-space distance) the
-    checker's fixed-resolution semantics are used instead.
+    With ``edge_step`` (metres) the edge is checked at enough configurations that no robot sphere
+    moves more than ``edge_step`` between them (the lever-arm bound also used by
+    :func:`firewarp.planning.validate.validate_path`); with ``resolution`` (joint-space distance) at
+    ``ceil(|b - a| / resolution)`` steps, the checker's fixed-resolution semantics.
     """
 
     def __init__(self, si, dim: int, checker, counters: _Counters, *, lever: np.ndarray | None,
                  edge_step: float | None, resolution: float | None):
         super().__init__(si)
-        self._dim, self._checker, self._counters = dim, checker, counters
-        self._lever, self._edge_step, self._resolution = lever, edge_step, resolution
+        self._dim, self._one, self._counters = dim, checker.one_at_a_time(), counters
+        self._lever = None if lever is None else [float(x) for x in lever]
+        self._edge_step = edge_step
+        self._resolution = resolution or checker.config.edge_resolution
 
     def checkMotion(self, s1, s2) -> bool:
         self._counters.motions += 1
-        a = _state_to_array(s1, self._dim)
-        b = _state_to_array(s2, self._dim)
-        resolution = self._resolution
+        a = [s1[i] for i in range(self._dim)]
+        b = [s2[i] for i in range(self._dim)]
         if self._edge_step is not None:
-            d = b - a
-            norm = float(np.sqrt(d @ d))
-            motion = float(np.abs(d) @ self._lever)
-            if norm == 0.0 or motion == 0.0:
-                resolution = None
-            else:
-                steps = max(1, int(np.ceil(motion / self._edge_step)))
-                # Checker.valid_edges uses ceil(norm / resolution) steps; aim a hair below.
-                resolution = norm / (steps - 0.5) if steps > 1 else norm * 1.0001
-        if resolution is None:
-            ok = self._checker.valid_edges(a[None], b[None])
+            motion = sum(abs(y - x) * w for x, y, w in zip(a, b, self._lever))
+            steps = math.ceil(motion / self._edge_step)
         else:
-            ok = self._checker.valid_edges(a[None], b[None], resolution=resolution)
-        return bool(np.asarray(ok).reshape(-1)[0])
+            steps = math.ceil(math.sqrt(sum((y - x) * (y - x) for x, y in zip(a, b))) / self._resolution)
+        return self._one.edge(a, b, steps)
 
 
 # ---------------------------------------------------------------------------------------- planner
