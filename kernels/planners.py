@@ -89,11 +89,10 @@ def dist2_row_work(trees: TreeArrays, row: int, target_row: int, dof: int) -> fl
     return d
 
 
-# CUDA modules compile this too but never call it (PlannerParams.simd_scan is 0 there).
-@wp.func_native("""
-#if defined(__CUDA_ARCH__)
-return -1;
-#else
+# --------------------------------------------------------------------------- CPU SIMD scans
+# Nodes are also stored by column (`TreeArrays.node_columns`), so 8 nodes' squared distances to a
+# query take one vector operation per dimension.
+_SCAN_HEAD = r"""
 typedef float vf __attribute__((ext_vector_type(8)));
 typedef int vi __attribute__((ext_vector_type(8)));
 const int stride = (int)(columns.strides[0] / sizeof(float));
@@ -101,9 +100,9 @@ const float* col0 = &wp::index(columns, column_row, 0);
 float q[16];
 for (int j = 0; j < dof; ++j) q[j] = wp::index(work, target_row, j);
 const vi lane = {0, 1, 2, 3, 4, 5, 6, 7};
-vf best = 1.0e30f;
-vi best_i = -1;
-for (int i = 0; i < n; i += 8) {
+"""
+# Squared distances `d` of nodes i .. i + 7 to the query, and their indices `idx`.
+_SCAN_DISTANCE = r"""
     vf d = 0.0f;
     for (int j = 0; j < dof; ++j) {
         vf x;
@@ -112,7 +111,19 @@ for (int i = 0; i < n; i += 8) {
         d += diff * diff;
     }
     vi idx = lane + i;
-    vi better = (d > exclude_d2) & (d < best) & (idx < n);
+"""
+
+
+def _column_scan(cuda_return: str, body: str) -> str:
+    """A scan snippet for the CPU; CUDA modules compile it too but never call it (simd_scan is 0)."""
+    cpu = _SCAN_HEAD + body.replace("{distance}", _SCAN_DISTANCE)
+    return f"#if defined(__CUDA_ARCH__)\nreturn {cuda_return};\n#else\n{cpu}\n#endif\n"
+
+
+@wp.func_native(_column_scan("-1", r"""vf best = 1.0e30f;
+vi best_i = -1;
+for (int i = 0; i < n; i += 8) {
+{distance}    vi better = (d > exclude_d2) & (d < best) & (idx < n);
     best = better ? d : best;
     best_i = better ? idx : best_i;
 }
@@ -121,8 +132,7 @@ float out_d = 1.0e30f;
 for (int w = 0; w < 8; ++w)
     if (best_i[w] >= 0 && (best[w] < out_d || (best[w] == out_d && best_i[w] < out))) { out = best_i[w]; out_d = best[w]; }
 return out;
-#endif
-""")
+"""))
 def simd_nearest_column(columns: wp.array2d(dtype=float), column_row: int, n: int, work: wp.array2d(dtype=float),
                         target_row: int, exclude_d2: float, dof: int) -> int:
     """Index (< n) of the node nearest to work[target_row] with squared distance > exclude_d2, -1 if none:
@@ -130,29 +140,10 @@ def simd_nearest_column(columns: wp.array2d(dtype=float), column_row: int, n: in
     ...
 
 
-@wp.func_native("""
-#if defined(__CUDA_ARCH__)
-return 0.0f;
-#else
-typedef float vf __attribute__((ext_vector_type(8)));
-typedef int vi __attribute__((ext_vector_type(8)));
-const int stride = (int)(columns.strides[0] / sizeof(float));
-const float* col0 = &wp::index(columns, column_row, 0);
-float q[16];
-for (int j = 0; j < dof; ++j) q[j] = wp::index(work, target_row, j);
-const vi lane = {0, 1, 2, 3, 4, 5, 6, 7};
-int count = 0;
+@wp.func_native(_column_scan("0.0f", r"""int count = 0;
 float delta = 0.0f;
 for (int i = 0; i < n; i += 8) {
-    vf d = 0.0f;
-    for (int j = 0; j < dof; ++j) {
-        vf x;
-        __builtin_memcpy(&x, col0 + j * stride + i, sizeof(vf));
-        vf diff = x - q[j];
-        d += diff * diff;
-    }
-    vi idx = lane + i;
-    vi hit = (d <= r2) & (idx < n) & (idx != skip);
+{distance}    vi hit = (d <= r2) & (idx < n) & (idx != skip);
     if (!__builtin_reduce_or(hit)) continue;
     for (int w = 0; w < 8; ++w) {
         if (!hit[w]) continue;
@@ -164,8 +155,7 @@ for (int i = 0; i < n; i += 8) {
 }
 wp::index(node_value, base_row + skip) = (float)count;
 return delta + 1.0f / ((float)count + 1.0f);
-#endif
-""")
+"""))
 def simd_count_neighbors(columns: wp.array2d(dtype=float), column_row: int, n: int, work: wp.array2d(dtype=float),
                          target_row: int, r2: float, skip: int, node_value: wp.array(dtype=float),
                          base_row: int, dof: int) -> float:
