@@ -163,6 +163,38 @@ def simd_count_neighbors(columns: wp.array2d(dtype=float), column_row: int, n: i
     ...
 
 
+@wp.func_native(r"""
+#if defined(__CUDA_ARCH__)
+return n - 1;
+#else
+typedef float vf __attribute__((ext_vector_type(8)));
+typedef int vi __attribute__((ext_vector_type(8)));
+const vi lane = {0, 1, 2, 3, 4, 5, 6, 7};
+const float* value = &wp::index(node_value, base_row);
+float acc = 0.0f;
+for (int i = 0; i < n; i += 8) {
+    vf v;
+    __builtin_memcpy(&v, value + i, sizeof(vf));
+    vf w = 1.0f / (v + 1.0f);
+    w = (lane + i < n) ? w : 0.0f;
+    float block = ((w[0] + w[1]) + (w[2] + w[3])) + ((w[4] + w[5]) + (w[6] + w[7]));
+    if (acc + block >= u) {
+        for (int k = 0; k < 8 && i + k < n; ++k) {
+            acc += w[k];
+            if (acc >= u) return i + k;
+        }
+    }
+    acc += block;
+}
+return n - 1;
+#endif
+""")
+def simd_weighted_choice(node_value: wp.array(dtype=float), base_row: int, n: int, u: float) -> int:
+    """BiEST's node choice (probability proportional to 1 / (1 + neighbours)) by 8-node blocks: the
+    first node where the running weight reaches u. Reads up to 7 values past the tree's last node."""
+    ...
+
+
 @wp.func
 def nearest_beyond(params: PlannerParams, trees: TreeArrays, b: int, t: int, target_row: int, exclude_d2: float,
                    dof: int) -> int:
@@ -474,12 +506,15 @@ def biest_kernel(
         base = tree_row(params, b, ta, 0)
         n = trees.count[b, ta]
         chosen = base + n - 1
-        acc = float(0.0)
-        for i in range(n):
-            acc += 1.0 / (trees.node_value[base + i] + 1.0)
-            if acc >= u:
-                chosen = base + i
-                break
+        if params.simd_scan != 0:
+            chosen = base + simd_weighted_choice(trees.node_value, base, n, u)
+        else:
+            acc = float(0.0)
+            for i in range(n):
+                acc += 1.0 / (trees.node_value[base + i] + 1.0)
+                if acc >= u:
+                    chosen = base + i
+                    break
         for j in range(dof):
             trees.work[sample_row, j] = trees.nodes[chosen, j]
         count_sample(stats, b, sample_near(sampler, robot, e, rng_state, b, trees.work, sample_row, params.range,

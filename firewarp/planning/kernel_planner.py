@@ -84,7 +84,8 @@ class _Engine:
         p.neighbor_range = config.neighbor_fraction * range_
         zeros = lambda shape, dtype=float: wp.zeros(shape, dtype=dtype, device=device)  # noqa: E731
         self.trees = t = planners.TreeArrays()
-        t.nodes, t.parent, t.node_value = zeros((rows, dof)), zeros(rows, wp.int32), zeros(rows)
+        t.nodes, t.parent = zeros((rows, dof)), zeros(rows, wp.int32)
+        t.node_value = zeros(rows + 8)  # SIMD scans read up to 7 values past a tree's last node
         # Column copy for the CPU's SIMD nearest-neighbour scan (read 8 nodes past the last one).
         p.simd_scan = int(str(device) == "cpu" and bool(env_arrays.native) and dof <= 16)
         columns = -(-config.max_nodes // 8) * 8 if p.simd_scan else 1
