@@ -150,15 +150,32 @@ def _format_ids(ids: list[int]) -> str:
     return ",".join(parts)
 
 
-def _load(files, robot):
+def _load(files, robot, sensed: bool = False):
+    """The problem of `files`; with `sensed`, its scene is the depth cameras' cloud scene_sensedNNNN.npy."""
     from .datasets.mbm import ProblemFormatError, load_problem
 
     try:
-        return load_problem(files, robot)
+        problem = load_problem(files, robot)
     except ProblemFormatError as exc:
         raise _fail(f"malformed problem {files.id}: {exc}") from None
     except (OSError, ValueError, KeyError) as exc:
         raise _fail(f"cannot read problem {files.id} ({files.scene.name}, {files.request.name}): {exc}") from None
+    if sensed:
+        from .datasets.generate import load_sensed_cloud, sensed_cloud_path
+        from .scene import Scene
+
+        cloud = load_sensed_cloud(files)
+        if cloud is None:
+            raise _fail(f"problem {files.id} has no sensed cloud {sensed_cloud_path(files.scene.parent, files.id)} "
+                        f"(make one with 'firewarp generate --sensed')")
+        problem.scene = Scene.from_points(cloud)
+    return problem
+
+
+def _sensed_backend(sensed: bool, backend: str) -> str:
+    if sensed and backend != "voxels":
+        raise click.BadParameter("--sensed plans against a point cloud: use --backend voxels", param_hint="--backend")
+    return backend
 
 
 def _robot():
@@ -283,6 +300,9 @@ def main(ctx: click.Context) -> None:
                    "the same seed and problem list, not across resumed runs).")
 @click.option("--backend", type=click.Choice(BACKENDS), default="primitives", show_default=True,
               help="Collision backend.")
+@click.option("--sensed", is_flag=True,
+              help="Plan against the depth cameras' cloud of each problem (scene_sensedNNNN.npy, from "
+                   "'firewarp generate --sensed'); needs --backend voxels.")
 @click.option("--device", default=None, help="Warp device (cpu, cuda, cuda:N); default: CUDA if present.")
 @click.option("--simplify/--no-simplify", default=True, show_default=True,
               help="Shortcut and smooth solutions with OMPL's PathSimplifier.")
@@ -293,7 +313,7 @@ def main(ctx: click.Context) -> None:
 @click.option("--overwrite", is_flag=True, help="Start the results file afresh instead of resuming.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
 def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, dynamic_domain,
-         seed, backend: str, device, simplify: bool, edge_step: float, out: Path, overwrite: bool,
+         seed, backend: str, sensed: bool, device, simplify: bool, edge_step: float, out: Path, overwrite: bool,
          progress) -> None:
     """Plan MBM problems and append one JSON line per problem to --out."""
     from tqdm import tqdm
@@ -301,6 +321,7 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
     from .planning.factory import SamplerSpec, is_kernel_planner, resolve_range
     from .planning.ompl_planners import RECOMMENDED_RANGE, resolve_planner
 
+    backend = _sensed_backend(sensed, backend)
     try:
         range_ = resolve_range(range_, planner)
     except ValueError as exc:
@@ -339,7 +360,7 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
     skipped = len(selected) - len(todo)
 
     robot = _robot()
-    problems = [_load(f, robot) for f in todo]  # all inputs are read before any planning starts
+    problems = [_load(f, robot, sensed) for f in todo]  # all inputs are read before any planning starts
     click.echo(f"planning {len(todo)} problem(s) from {problems_dir} with {planner}"
                + (f" ({skipped} already in {out})" if skipped else ""), err=True)
 
@@ -403,11 +424,13 @@ def _plan_one(robot, problem, planner: str, time_limit: float, range_, seed, bac
               help="Only validate these problem ids (default: every result).")
 @click.option("--backend", type=click.Choice(BACKENDS), default="primitives", show_default=True,
               help="Collision backend for the re-check.")
+@click.option("--sensed", is_flag=True, help="Re-check against the sensed clouds (as 'plan --sensed').")
 @click.option("--device", default=None, help="Warp device; default: CUDA if present.")
 @click.option("--max-step", type=click.FloatRange(min=0, min_open=True), default=0.01, show_default=True,
               help="Largest sphere motion (m) between re-checked configurations.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
-def validate(problems_dir: Path, results: Path, ids, backend: str, device, max_step: float, progress) -> None:
+def validate(problems_dir: Path, results: Path, ids, backend: str, sensed: bool, device, max_step: float,
+             progress) -> None:
     """Densely re-check every solved path in --results; exit code 1 if any is invalid."""
     import numpy as np
     from tqdm import tqdm
@@ -415,6 +438,7 @@ def validate(problems_dir: Path, results: Path, ids, backend: str, device, max_s
     from .datasets.mbm import list_problems
     from .planning.validate import validate_path
 
+    backend = _sensed_backend(sensed, backend)
     if not results.exists():
         raise _fail(f"results file {results} does not exist")
     records, _, notes = read_results(results)
@@ -449,7 +473,7 @@ def validate(problems_dir: Path, results: Path, ids, backend: str, device, max_s
                     failures.append((key, f"joint_names {list(names)} do not match the robot's group"))
                     continue
                 path = path[:, [names.index(j) for j in robot.joint_names]]
-            problem = _load(files[key], robot)
+            problem = _load(files[key], robot, sensed)
             checker = _checker(robot, problem.scene, backend, device)
             check = validate_path(path, problem.start, problem.goal, checker, robot, max_step=max_step)
             if check.valid:

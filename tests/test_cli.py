@@ -172,3 +172,31 @@ def test_group_lists_commands_and_survives_broken_ones(monkeypatch):
     assert r.exit_code != 0 and "unavailable" in r.output and "Traceback" not in r.output
     r = CliRunner().invoke(main, ["plan", "--help"])
     assert r.exit_code == 0 and "--time-limit" in r.output
+
+
+def test_plan_and_validate_against_sensed_clouds(problems, tmp_path):
+    """--sensed swaps each problem's scene for its point cloud (voxel backend); clear errors otherwise."""
+    import shutil
+
+    d = tmp_path / "sensed"
+    d.mkdir()
+    for name in ("scene0001.yaml", "request0001.yaml", "scene0002.yaml", "request0002.yaml"):
+        shutil.copy(problems / name, d / name)
+    # Problem 1's cloud: points on the plate's top face only, as a camera above it would see them.
+    xs, ys = np.meshgrid(np.linspace(0.55, 1.05, 26), np.linspace(-0.4, 0.4, 41))
+    np.save(d / "scene_sensed0001.npy", np.c_[xs.ravel(), ys.ravel(), np.full(xs.size, 0.62)].astype(np.float32))
+    out = tmp_path / "sensed.jsonl"
+    r = invoke("plan", "--problems", d, "--ids", "1", "--planner", "rrtc", "--range", "tuned", "--sensed",
+               "--backend", "voxels", "--time-limit", 10, "--device", "cpu", "--out", out)
+    assert r.exit_code == 0, r.output
+    rec = lines(out)[0]
+    assert rec["status"] == "exact_solution", rec["reason"]
+    assert rec["stats"]["backend"] == "voxels"
+    r = invoke("validate", "--problems", d, "--results", out, "--sensed", "--backend", "voxels", "--device", "cpu")
+    assert r.exit_code == 0 and "1 valid, 0 invalid" in r.output, r.output
+    # the wrong backend, and a problem without a cloud, are refused before planning
+    r = invoke("plan", "--problems", d, "--ids", "1", "--sensed", "--out", tmp_path / "x.jsonl")
+    assert r.exit_code != 0 and "--backend voxels" in r.output
+    r = invoke("plan", "--problems", d, "--ids", "2", "--sensed", "--backend", "voxels", "--out", tmp_path / "y.jsonl")
+    assert r.exit_code != 0 and "no sensed cloud" in r.output
+    assert not (tmp_path / "y.jsonl").exists()
