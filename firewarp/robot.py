@@ -6,6 +6,8 @@ code) can read them without knowing about URDF parsing.
 
 from __future__ import annotations
 
+import functools
+
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from importlib import resources
@@ -109,6 +111,11 @@ class RobotModel:
         return cls.load(Path(str(base / "fetch_spheres.urdf")), Path(str(base / "fetch.srdf")),
                         group="arm_with_torso", fixed_joint_values=FETCH_TUCK,
                         projection_links=FETCH_PROJECTION_LINKS)
+
+    @classmethod
+    def fetch_shared(cls) -> "RobotModel":
+        """One packaged Fetch model per process, for workers that plan many problems (read-only)."""
+        return _shared_fetch()
 
     @classmethod
     def load(cls, urdf: str | Path, srdf: str | Path, group: str = "arm_with_torso",
@@ -320,3 +327,8 @@ def _self_collision_pairs(order, link_parent, link_q, sphere_link, disabled) -> 
             if len(sa) and len(sb):
                 pairs.append(np.stack(np.meshgrid(sa, sb, indexing="ij"), -1).reshape(-1, 2))
     return np.concatenate(pairs).astype(np.int32) if pairs else np.zeros((0, 2), np.int32)
+
+
+@functools.lru_cache(maxsize=1)
+def _shared_fetch() -> RobotModel:
+    return RobotModel.fetch()

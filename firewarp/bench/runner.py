@@ -32,6 +32,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..robot import RobotModel
 from .experiment import Experiment, ExperimentError, ProblemSet, SamplerSpec
 
 ROW_FIELDS = ("experiment", "set", "problem", "planner", "sampler", "method", "group", "seed", "kernel_seed",
@@ -104,18 +105,6 @@ def _safe(name: str) -> str:
 
 
 # ---------------------------------------------------------------------------------- problems
-_ROBOT = None
-
-
-def _robot():
-    global _ROBOT
-    if _ROBOT is None:
-        from ..robot import RobotModel
-
-        _ROBOT = RobotModel.fetch()
-    return _ROBOT
-
-
 def set_files(exp: Experiment, pset: ProblemSet):
     """The set's problem files (ids filter applied), or raises FileNotFoundError."""
     from ..datasets.mbm import list_problems, parse_ids
@@ -137,7 +126,7 @@ def check_problem(exp: Experiment, files, device: str) -> tuple[bool, str]:
     from ..datasets.mbm import load_problem
     from ..robot import JointLimitError
 
-    robot = _robot()
+    robot = RobotModel.fetch_shared()
     try:
         problem = load_problem(files, robot)
         start, goal = robot.prepare_state(problem.start), robot.prepare_state(problem.goal)
@@ -360,7 +349,7 @@ def run_problem(task: ProblemTask) -> dict:
     from ..planning.kernel_planner import KernelPlanner, KernelPlannerConfig
 
     t_start = time.perf_counter()
-    exp, robot = task.exp, _robot()
+    exp, robot = task.exp, RobotModel.fetch_shared()
     problem = load_problem(task.files, robot)
     checker = Checker(robot, problem.scene, backend=exp.backend, device=task.device)
     start, goal = robot.prepare_state(problem.start), robot.prepare_state(problem.goal)
@@ -579,7 +568,7 @@ def build_tiny_experience(exp: Experiment, out: Path, device: str, log: Callable
     if db_path.is_file() and model_path.is_file() and stamp.is_file() and json.loads(stamp.read_text()) == wanted:
         return db_path, model_path
     t0 = time.perf_counter()
-    robot = _robot()
+    robot = RobotModel.fetch_shared()
     ids = parse_ids(spec.ids)
     paths_file = out / "paths.jsonl"
     solve_directory(directory, paths_file, SolveOptions(time_limit=spec.solve_time_limit, device=device),

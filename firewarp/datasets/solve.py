@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..robot import RobotModel
 from .mbm import ProblemFiles, list_problems, load_problem
 
 PLANNERS = ("rrtc", "biest")
@@ -59,18 +60,6 @@ def read_records(path: Path) -> list[dict]:
     return records
 
 
-_ROBOT = None
-
-
-def _robot():
-    global _ROBOT
-    if _ROBOT is None:
-        from ..robot import RobotModel
-
-        _ROBOT = RobotModel.fetch()
-    return _ROBOT
-
-
 def solve_problem(files: ProblemFiles, options: SolveOptions) -> dict:
     """Plan, shortcut and re-validate one problem; returns its JSON record."""
     from ..collision import Checker
@@ -81,7 +70,7 @@ def solve_problem(files: ProblemFiles, options: SolveOptions) -> dict:
     from ..scene import Scene
     from .generate import load_sensed_cloud
 
-    robot = _robot()
+    robot = RobotModel.fetch_shared()
     t0 = time.perf_counter()
     record = {"id": files.id, "scene": str(files.scene), "request": str(files.request)}
     try:
