@@ -7,7 +7,6 @@ assets/planners/tuned_ranges.yaml).
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from importlib import resources
 
@@ -60,11 +59,16 @@ def is_kernel_planner(name: str) -> bool:
 def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=None, seed: int | None = None,
                simplify: bool = True, dynamic_domain: bool = False, sampler: SamplerSpec = SamplerSpec(),
                edge_step: float | None = None) -> PlanResult:
-    """Plan one `firewarp.datasets.mbm.Problem`; retrieval time counts as planning time."""
+    """Plan one `firewarp.datasets.mbm.Problem`; retrieval time counts as planning time.
+
+    Retrieval time is the retrieval proper (decomposition, projections, embedding, queries, GMM), as
+    in the paper; loading and embedding the database (once per process, `setup_s`) and building the
+    problem's occupancy grid (the sensed workspace, an input; `occupancy_s`) are reported apart.
+    """
     range_ = resolve_range(range_, name)
     if is_kernel_planner(name):
-        t0 = time.perf_counter()
         info = {}
+        retrieval_s = 0.0
         if sampler.kind == "uniform":
             from .samplers import Sampler
 
@@ -72,9 +76,8 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         else:
             from ..fire.retrieval import make_sampler
 
-            chosen, _, info = make_sampler(sampler.kind, problem.scene, problem.start, problem.goal, checker,
-                                           sampler.db, sampler.model)
-        retrieval_s = time.perf_counter() - t0
+            chosen, retrieval_s, info = make_sampler(sampler.kind, problem.scene, problem.start, problem.goal,
+                                                     checker, sampler.db, sampler.model)
         config = KernelPlannerConfig(algorithm=KERNEL_PLANNERS[name], range=range_, seed=seed or 0,
                                      simplify=simplify, dynamic_domain=dynamic_domain, balance=dynamic_domain)
         result = KernelPlanner(checker, chosen, config).solve(problem.start, problem.goal,
