@@ -3,7 +3,8 @@
     python scripts/bench_collision.py [--problems DIR] [--devices cpu,cuda] [--repeat 5]
 
 Uses the first scene of an MBM set when one is given (default: ../shared/data/mbm/problems/
-bookshelf_small if present), else the bundled demo shelf. Every row is measured in this run.
+bookshelf_small if present), else the bundled demo shelf. Every row is measured in this run; on the
+CPU the SIMD path (the default) and Warp's scalar path are both measured, with their ratio.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from firewarp.collision import Checker
+from firewarp.collision import Checker, CheckerConfig
 from firewarp.device import init_warp
 from firewarp.robot import RobotModel
 from firewarp.scene import Scene
@@ -51,7 +52,8 @@ def main(problems: Path, devices: str, repeat: int, num_edges: int) -> None:
     b = np.clip(b, robot.lower, robot.upper)
     click.echo(f"scene: {scene_file} ({len(scene.primitives)} primitives), {robot.num_spheres} spheres, "
                f"{len(robot.self_pairs)} self sphere pairs")
-    header = f"{'device':8} {'backend':10} " + " ".join(f"{'B=' + str(n):>12}" for n in BATCHES) + f" {'edges/s':>12} {'cfg/edge':>9}"
+    header = (f"{'device':8} {'backend':10} {'path':7} " + " ".join(f"{'B=' + str(n):>10}" for n in BATCHES)
+              + f" {'edges/s':>10} {'cfg/edge':>9}")
     click.echo("configurations per second (best of %d)" % repeat)
     click.echo(header)
     for device in devices.split(","):
@@ -59,16 +61,24 @@ def main(problems: Path, devices: str, repeat: int, num_edges: int) -> None:
             click.echo(f"{device:8} (no CUDA device: skipped)")
             continue
         for backend in ("primitives", "voxels"):
-            checker = Checker(robot, scene, backend=backend, device=device)
-            rates = []
-            for n in BATCHES:
-                checker.valid_states(q[:n])  # warm-up (allocations)
-                rates.append(n / _best_of(repeat, lambda: checker.valid_states(q[:n])))
-            checker.valid_edges(a, b)
-            edge_rate = num_edges / _best_of(repeat, lambda: checker.valid_edges(a, b))
-            steps = checker.edge_steps(a, b).mean() + 1
-            click.echo(f"{device:8} {backend:10} " + " ".join(f"{r:12.3g}" for r in rates)
-                       + f" {edge_rate:12.3g} {steps:9.1f}")
+            paths = (True, False) if device == "cpu" else (False,)
+            measured = {}
+            for simd in paths:
+                checker = Checker(robot, scene, backend=backend, device=device,
+                                  config=CheckerConfig(backend=backend, simd=simd))
+                rates = []
+                for n in BATCHES:
+                    checker.valid_states(q[:n])  # warm-up (allocations)
+                    rates.append(n / _best_of(repeat, lambda: checker.valid_states(q[:n])))
+                checker.valid_edges(a, b)
+                rates.append(num_edges / _best_of(repeat, lambda: checker.valid_edges(a, b)))
+                measured[simd] = rates
+                steps = checker.edge_steps(a, b).mean() + 1
+                click.echo(f"{device:8} {backend:10} {'simd' if checker.simd else 'warp':7} "
+                           + " ".join(f"{r:10.3g}" for r in rates[:-1]) + f" {rates[-1]:10.3g} {steps:9.1f}")
+            if len(measured) == 2:
+                ratio = np.array(measured[True]) / np.array(measured[False])
+                click.echo(f"{device:8} {backend:10} {'ratio':7} " + " ".join(f"{r:9.1f}x" for r in ratio))
 
 
 if __name__ == "__main__":

@@ -63,7 +63,8 @@ def main(root: Path, sets: str, count: int, time_limit: float, range_, ompl: boo
             times, iterations, solved = [], [], 0
             for i, (p, c) in enumerate(chosen):
                 if config is None:
-                    planner = OMPLPlanner(robot, c, "ompl:RRTConnect", range=range_, seed=i + 1,
+                    # OMPL's RNG takes one seed per process: seeded once, it runs on across problems.
+                    planner = OMPLPlanner(robot, c, "ompl:RRTConnect", range=range_, seed=1,
                                           edge_resolution="default")
                     result = planner.solve(p.start, p.goal, time_limit=time_limit)
                     planner.close()
