@@ -128,12 +128,42 @@ def upload_environments(wp, collide, scenes, fields, grid, backend, voxel_margin
 
 
 class _RecordedLaunch:
-    """A recorded kernel launch and its preallocated input/output arrays (host views on the CPU)."""
+    """A recorded kernel launch and its preallocated input/output arrays (host views on the CPU).
+
+    On the CPU the kernel is called through its compiled entry point with arguments packed once:
+    Warp re-packs every argument of a recorded launch on each `launch()` (~100 µs for the robot and
+    scene tables), which would dominate small queries.
+    """
 
     def __init__(self, launch, io: dict, capacity: int, device: str, dim: int):
         self.launch_cmd, self.io, self.capacity, self.device = launch, io, capacity, device
         self.views = {k: a.numpy() for k, a in io.items()} if device == "cpu" else None
         self.dim = dim
+        self._direct = self._bind_cpu_entry() if self.views is not None else None
+
+    def _bind_cpu_entry(self):
+        """A callable running the kernel with the arguments packed now; None where Warp's internals
+        differ from what this expects (other versions), so that `launch_cmd.launch()` is used."""
+        import ctypes
+
+        cmd = self.launch_cmd
+        try:
+            if cmd.block_dim > 1 or cmd.adjoint:
+                return None
+            cmd.launch()  # fills Warp's argument-struct cache for these parameter types
+            struct_type, fields = cmd.kernel._invoke_cache[(tuple(type(p) for p in cmd.params[1:]), False)]
+            args = struct_type()
+            for i, field in enumerate(fields):
+                setattr(args, field[0], cmd.params[1 + i])
+            forward, packed = cmd.hooks.forward, ctypes.byref(args)
+        except (AttributeError, KeyError, TypeError, ValueError):
+            return None
+        keep = (args, cmd.params[1:])  # the packed struct points into these
+
+        def call(keep=keep):
+            forward(ctypes.byref(cmd.params[0]), packed)  # params[0]: the launch bounds (set_dim)
+
+        return call
 
     def resize(self, batch: int) -> None:
         if batch != self.dim:
@@ -150,32 +180,10 @@ class _RecordedLaunch:
             wp.copy(arr, wp.array(values, dtype=arr.dtype, device=self.device), count=int(np.size(values)))
 
     def launch(self) -> None:
-        self.launch_cmd.launch()
-
-    def direct_cpu_call(self):
-        """A callable that runs this CPU launch through its compiled entry point, skipping Warp's
-        per-launch argument packing (~10 us); None where that is not available (CUDA, other Warp
-        versions). Valid while the launch size and arrays stay as they are."""
-        import ctypes
-
-        cmd = self.launch_cmd
-        try:
-            if self.views is None or cmd.block_dim > 1 or cmd.adjoint:
-                return None
-            cmd.launch()  # fills Warp's argument-struct cache for these parameter types
-            struct_type, fields = cmd.kernel._invoke_cache[(tuple(type(p) for p in cmd.params[1:]), False)]
-            args = struct_type()
-            for i, field in enumerate(fields):
-                setattr(args, field[0], cmd.params[1 + i])
-            forward, bounds, packed = cmd.hooks.forward, ctypes.byref(cmd.params[0]), ctypes.byref(args)
-        except (AttributeError, KeyError, TypeError, ValueError):
-            return None
-        keep = (args, cmd.params)  # the packed struct points into these
-
-        def call(keep=keep):
-            forward(bounds, packed)
-
-        return call
+        if self._direct is not None:
+            self._direct()
+        else:
+            self.launch_cmd.launch()
 
     def get(self, key: str, n: int) -> np.ndarray:
         if self.views is not None:
@@ -445,8 +453,7 @@ class SingleQueries:
     def __init__(self, checker: Checker):
         self._blocked = bool(checker.static_collisions)
         state, edge = checker._states_run(1, "one-state"), checker._edges_run(1, "one-edge")
-        self._state_launch = state.direct_cpu_call() or state.launch
-        self._edge_launch = edge.direct_cpu_call() or edge.launch
+        self._state_launch, self._edge_launch = state.launch, edge.launch
         host = state.views is not None
         # Host views of the one-row inputs/outputs (CPU), else the recorded launches' put/get.
         self._q, self._state_out = (state.views["q"], state.views["out"]) if host else (None, None)
