@@ -29,7 +29,7 @@ def invoke(*args):
 
 
 # ---------------------------------------------------------------------------------- experiments
-@pytest.mark.parametrize("name", ["small", "transfer", "cage", "mbm"])
+@pytest.mark.parametrize("name", ["small", "transfer", "cage", "mbm", "mbm-transfer"])
 def test_experiment_files_load(name):
     exp = Experiment.load(EXPERIMENTS / f"{name}.yaml")
     quick = Experiment.load(EXPERIMENTS / f"{name}.yaml", quick=True)
