@@ -29,7 +29,7 @@ def invoke(*args):
 
 
 # ---------------------------------------------------------------------------------- experiments
-@pytest.mark.parametrize("name", ["small", "transfer", "cage", "mbm", "mbm-transfer"])
+@pytest.mark.parametrize("name", ["small", "transfer", "cage", "mbm", "mbm-transfer", "mbm-cage"])
 def test_experiment_files_load(name):
     exp = Experiment.load(EXPERIMENTS / f"{name}.yaml")
     quick = Experiment.load(EXPERIMENTS / f"{name}.yaml", quick=True)
@@ -38,12 +38,13 @@ def test_experiment_files_load(name):
     assert {p.name for p in quick.planners} <= {p.name for p in exp.planners}
     assert all(s.count is not None or s.ids for s in quick.sets)
     assert exp.baseline == "uniform" and exp.combos()
-    if name != "cage":
+    if "cage" not in name:
         assert [p.name for p in exp.planners] == ["rrtc-default", "rrtc-tuned", "biest-default", "biest-tuned"]
         assert {s.kind for s in exp.samplers} == {"uniform", "flame", "static", "fire"}
     else:
         assert [p.name for p in exp.planners] == ["rrtc-tuned"]
-        assert {s.group for s in exp.samplers if s.kind != "uniform"} == {"500/0", "500/500", "500/1500", "500/4500"}
+        mixes = {"cage": {"500/0", "500/500", "500/1500", "500/4500"}, "mbm-cage": {"500/0", "500/499"}}[name]
+        assert {s.group for s in exp.samplers if s.kind != "uniform"} == mixes
 
 
 def test_experiment_errors(tmp_path):

@@ -170,3 +170,13 @@ def test_database_round_trip_and_append(robot, problems, tmp_path):
     with pytest.raises(DatabaseFormatError):
         FireDatabase.load(bad)
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_problem_without_entries_is_stored(tmp_path):
+    """A path none of whose projections falls in an occupied local grid adds samples but no entries."""
+    db = FireDatabase(dof=8, num_projections=10, side=0.08)
+    none = {"proj": [], "key": [], "code": [], "x_proj": [], "sample": [], "prev": [], "next": []}
+    db.add_problem(7, "empty-workspace", np.zeros(8), True, np.zeros((3, 8)), none)
+    assert db.num_problems == 1 and len(db.samples) == 3 and db.entry_x_proj.shape == (0, 10)
+    db.save(tmp_path / "db.npz")
+    assert FireDatabase.load(tmp_path / "db.npz").num_problems == 1

@@ -128,7 +128,7 @@ class FireDatabase:
         self.entry_code = np.r_[self.entry_code, np.asarray(entries["code"], np.uint64)]
         self.entry_proj = np.r_[self.entry_proj, np.asarray(entries["proj"], np.int16)]
         self.entry_x_proj = np.concatenate([self.entry_x_proj,
-                                            np.asarray(entries["x_proj"], np.float32).reshape(n, -1)])
+                                            np.asarray(entries["x_proj"], np.float32).reshape(n, self.entry_x_proj.shape[1])])
         for name in ("sample", "prev", "next"):
             column = f"entry_{name}"
             setattr(self, column, np.r_[getattr(self, column), np.asarray(entries[name], np.int32) + base])
