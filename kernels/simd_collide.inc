@@ -5,9 +5,9 @@
 // in collision (joint limits, environment primitives, self-collision) for the configurations q[j][lane].
 // The tests are those of `config_valid` in collide.py, in the same order, with the same culls:
 // Warp's code generator keeps scalar code scalar, while clang's vector types turn each test into one
-// AVX instruction over 8 configurations (measured: ~20x fewer cycles per configuration).
-// Only plain C++ with clang vector extensions: CPU-only, never compiled into CUDA modules' call paths
-// (EnvArrays.native is 0 on CUDA devices).
+// AVX instruction over 8 configurations (scripts/bench_collision.py: 5.4x the edges per second of the
+// Warp path, 2.3x the random states, whose lanes diverge). Plain C++ with clang vector extensions:
+// the snippets guard it out of CUDA builds, and EnvArrays.native is 0 on CUDA devices.
 typedef float vf __attribute__((ext_vector_type(8)));
 typedef int vi __attribute__((ext_vector_type(8)));
 const int SIMD_MAX_LINKS = 64;
