@@ -29,7 +29,7 @@ class CheckerConfig:
     # centre-sampled distance field (at most (sqrt(3)-1)/2 voxel near occupied corners).
     voxel_margin: float = 0.008
     # CPU only: check 8 configurations per SIMD block (kernels/simd_collide.inc) instead of one at a
-    # time in Warp's scalar code; same tests, same results, ~10-20x the throughput.
+    # time in Warp's scalar code; same tests, same results (edges 5.4x, random states 2.3x faster).
     simd: bool = True
 
 
@@ -452,34 +452,23 @@ class SingleQueries:
 
     def __init__(self, checker: Checker):
         self._blocked = bool(checker.static_collisions)
-        state, edge = checker._states_run(1, "one-state"), checker._edges_run(1, "one-edge")
-        self._state_launch, self._edge_launch = state.launch, edge.launch
-        host = state.views is not None
-        # Host views of the one-row inputs/outputs (CPU), else the recorded launches' put/get.
-        self._q, self._state_out = (state.views["q"], state.views["out"]) if host else (None, None)
-        self._a, self._b, self._steps, self._edge_out = (
-            (edge.views["a"], edge.views["b"], edge.views["steps"], edge.views["out"]) if host else (None,) * 4)
-        self._state_run, self._edge_run = state, edge
+        self._state, self._edge = checker._states_run(1, "one-state"), checker._edges_run(1, "one-edge")
 
     def state(self, q) -> bool:
-        if self._q is not None:
-            self._q[0] = q
-            self._state_launch()
-            return not self._blocked and bool(self._state_out[0])
-        self._state_run.put("q", np.asarray(q, np.float32)[None])
-        self._state_launch()
-        return not self._blocked and bool(self._state_run.get("out", 1)[0])
+        if self._blocked:
+            return False
+        run = self._state
+        run.put("q", [q])
+        run.launch()
+        return bool(run.get("out", 1)[0])
 
     def edge(self, a, b, steps: int) -> bool:
         """Edge a -> b checked at `steps` + 1 evenly spaced configurations (both endpoints)."""
-        steps = max(1, int(steps))
-        if self._a is not None:
-            self._a[0], self._b[0], self._steps[0] = a, b, steps
-            self._edge_launch()
-            return not self._blocked and bool(self._edge_out[0])
-        run = self._edge_run
-        run.put("a", np.asarray(a, np.float32)[None])
-        run.put("b", np.asarray(b, np.float32)[None])
-        run.put("steps", np.array([steps], np.int32))
-        self._edge_launch()
-        return not self._blocked and bool(run.get("out", 1)[0])
+        if self._blocked:
+            return False
+        run = self._edge
+        run.put("a", [a])
+        run.put("b", [b])
+        run.put("steps", [max(1, int(steps))])
+        run.launch()
+        return bool(run.get("out", 1)[0])

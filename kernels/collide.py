@@ -124,7 +124,8 @@ def link_spheres(robot: RobotArrays, link_pose: wp.array2d(dtype=wp.transform), 
 
 
 # --------------------------------------------------------------------------- CPU SIMD path
-_SIMD_CORE = (Path(__file__).with_name("simd_collide.inc")).read_text()
+_SIMD_CORE = (f"const int SIMD_MAX_LINKS = {SIMD_MAX_LINKS};\nconst int SIMD_MAX_SPHERES = {SIMD_MAX_SPHERES};\n"
+              f"const int SIMD_MAX_DOF = {SIMD_MAX_DOF};\n" + Path(__file__).with_name("simd_collide.inc").read_text())
 # CUDA modules compile these functions too, but never call them (EnvArrays.native is 0 there).
 _CUDA_GUARD = "#if defined(__CUDA_ARCH__)\n{cuda}\n#else\n{cpu}\n#endif\n"
 

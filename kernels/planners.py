@@ -10,7 +10,7 @@ node i of tree t sits in row `(2 b + t) N + i` of `nodes`.
 
 import warp as wp
 
-from .collide import EnvArrays, segment_free
+from .collide import SIMD_MAX_DOF, EnvArrays, segment_free
 from .fk import RobotArrays
 from .sampling import SamplerArrays, sample_near, sample_state, uniform01
 
@@ -92,12 +92,12 @@ def dist2_row_work(trees: TreeArrays, row: int, target_row: int, dof: int) -> fl
 # --------------------------------------------------------------------------- CPU SIMD scans
 # Nodes are also stored by column (`TreeArrays.node_columns`), so 8 nodes' squared distances to a
 # query take one vector operation per dimension.
-_SCAN_HEAD = r"""
+_SCAN_HEAD = f"const int SIMD_MAX_DOF = {SIMD_MAX_DOF};\n" + r"""
 typedef float vf __attribute__((ext_vector_type(8)));
 typedef int vi __attribute__((ext_vector_type(8)));
 const int stride = (int)(columns.strides[0] / sizeof(float));
 const float* col0 = &wp::index(columns, column_row, 0);
-float q[16];
+float q[SIMD_MAX_DOF];
 for (int j = 0; j < dof; ++j) q[j] = wp::index(work, target_row, j);
 const vi lane = {0, 1, 2, 3, 4, 5, 6, 7};
 """

@@ -10,9 +10,7 @@
 // the snippets guard it out of CUDA builds, and EnvArrays.native is 0 on CUDA devices.
 typedef float vf __attribute__((ext_vector_type(8)));
 typedef int vi __attribute__((ext_vector_type(8)));
-const int SIMD_MAX_LINKS = 64;
-const int SIMD_MAX_SPHERES = 256;
-const int SIMD_MAX_DOF = 16;
+// SIMD_MAX_LINKS, SIMD_MAX_SPHERES and SIMD_MAX_DOF are defined ahead of this text by collide.py.
 const vi lane_bit = {1, 2, 4, 8, 16, 32, 64, 128};
 
 auto lanes = [&](vi m) -> int { return __builtin_reduce_or(m & lane_bit); };

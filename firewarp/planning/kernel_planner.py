@@ -87,7 +87,9 @@ class _Engine:
         t.nodes, t.parent = zeros((rows, dof)), zeros(rows, wp.int32)
         t.node_value = zeros(rows + 8)  # SIMD scans read up to 7 values past a tree's last node
         # Column copy for the CPU's SIMD nearest-neighbour scan (read 8 nodes past the last one).
-        p.simd_scan = int(str(device) == "cpu" and bool(env_arrays.native) and dof <= 16)
+        from ..kernels.collide import SIMD_MAX_DOF
+
+        p.simd_scan = int(str(device) == "cpu" and bool(env_arrays.native) and dof <= SIMD_MAX_DOF)
         columns = -(-config.max_nodes // 8) * 8 if p.simd_scan else 1
         t.node_columns = zeros((2 * b * dof, columns))
         t.count, t.weight_sum = zeros((b, 2), wp.int32), zeros((b, 2))
@@ -349,32 +351,21 @@ def shortcut(checker: Checker, path: np.ndarray, rounds: int, rng: np.random.Gen
     """Shorten a path with batched edge checks.
 
     First greedy vertex shortcutting (from each kept waypoint, jump to the farthest waypoint it can
-    see), then OMPL-style partial shortcuts between random points on the path: each round tests
-    `candidates` pairs in one launch and keeps the best gain. Candidates are screened at the
-    checker's resolution and only the chosen ones are confirmed at the dense validation spacing, so
-    shortcuts never introduce a contact that the final re-validation would find, at a fraction of
-    the cost of checking every candidate densely.
+    see; one launch per kept waypoint), then OMPL-style partial shortcuts between random points on
+    the path: each round tests `candidates` pairs in one launch and keeps the best gain. New edges
+    are checked at the dense validation spacing, so shortcuts never introduce a contact that the
+    final re-validation would find.
     """
     path = np.asarray(path, np.float64)
 
-    def first_dense_ok(qa, qb, order):
-        """The first candidate in `order` whose edge also passes the dense check, else None."""
-        for k in order:
-            if checker.valid_edges(qa[k][None], qb[k][None],
-                                   steps=checker.workspace_steps(qa[k][None], qb[k][None], DENSE_MAX_MOTION))[0]:
-                return int(k)
-        return None
+    def visible(qa, qb):
+        return checker.valid_edges(qa, qb, steps=checker.workspace_steps(qa, qb, DENSE_MAX_MOTION))
 
     kept, i = [path[0]], 0
     while i < len(path) - 1:
         far = np.arange(len(path) - 1, i + 1, -1)
-        if len(far):
-            qa = np.repeat(path[i][None], len(far), 0)
-            coarse = checker.valid_edges(qa, path[far])
-            k = first_dense_ok(qa, path[far], np.flatnonzero(coarse))  # farthest first
-            i = int(far[k]) if k is not None else i + 1
-        else:
-            i += 1
+        ok = visible(np.repeat(path[i][None], len(far), 0), path[far]) if len(far) else []
+        i = int(far[np.argmax(ok)]) if np.any(ok) else i + 1
         kept.append(path[i])
     path = np.array(kept)
     for _ in range(rounds):
@@ -392,9 +383,9 @@ def shortcut(checker: Checker, path: np.ndarray, rounds: int, rng: np.random.Gen
         qa = path[ia] + ((s[:, 0] - total[ia]) / seg[ia])[:, None] * (path[ia + 1] - path[ia])
         qb = path[ib] + ((s[:, 1] - total[ib]) / seg[ib])[:, None] * (path[ib + 1] - path[ib])
         gain = (s[:, 1] - s[:, 0]) - np.linalg.norm(qb - qa, axis=1)
-        ok = checker.valid_edges(qa, qb) & (gain > 1e-6)
-        k = first_dense_ok(qa, qb, np.flatnonzero(ok)[np.argsort(-gain[ok], kind="stable")])
-        if k is None:
+        ok = visible(qa, qb) & (gain > 1e-6)
+        if not ok.any():
             continue
+        k = int(np.argmax(np.where(ok, gain, -1)))
         path = np.concatenate([path[: ia[k] + 1], qa[k][None], qb[k][None], path[ib[k] + 1:]])
     return path
