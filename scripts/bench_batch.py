@@ -1,9 +1,12 @@
 """Batched planning: P problems in one launch per chunk vs one problem at a time, same run.
 
-    python scripts/bench_batch.py --problems DIR [--count 100] [--device cuda] [--instances 4]
+    python scripts/bench_batch.py --problems DIR [--count 100] [--device cuda] [--instances 4,32]
 
 Problems beyond those in DIR are repeated with other seeds (say so in reports). Prints total wall time,
-problems per second, and the per-problem median of the sequential CPU run.
+problems per second, and the per-problem median of the sequential CPU run. The batch searches on
+`--device`; found paths are shortcut and densely re-validated on the CPU (SIMD path), where those
+short, launch-bound jobs are fastest. More tree pairs per problem cut the batch's tail: a problem is
+done when its first instance succeeds.
 """
 
 from __future__ import annotations
@@ -25,10 +28,11 @@ from firewarp.robot import RobotModel
 @click.option("--problems", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True)
 @click.option("--count", default=100, show_default=True)
 @click.option("--device", default="cuda", show_default=True)
-@click.option("--instances", default=4, show_default=True, help="tree pairs per problem in the batch")
+@click.option("--instances", default="4", show_default=True,
+              help="tree pairs per problem in the batch; a comma list runs one batch per value")
 @click.option("--time-limit", default=30.0, show_default=True)
 @click.option("--sequential/--no-sequential", default=True, help="also plan one at a time on the CPU")
-def main(problems: Path, count: int, device: str, instances: int, time_limit: float, sequential: bool) -> None:
+def main(problems: Path, count: int, device: str, instances: str, time_limit: float, sequential: bool) -> None:
     robot = RobotModel.fetch()
     files = list_problems(problems)
     loaded = [load_problem(f, robot) for f in files]
@@ -54,22 +58,26 @@ def main(problems: Path, count: int, device: str, instances: int, time_limit: fl
         wall = time.perf_counter() - t0
         rows.append(("cpu, one at a time", wall, count / wall, float(np.median(times)), solved))
 
-    checkers = [Checker(robot, p.scene, device=device) for p in chosen]
-    config = KernelPlannerConfig(instances=instances, **base)
-    plan_batch(robot, checkers[:2], [p.start for p in chosen[:2]], [p.goal for p in chosen[:2]], config=config,
-               time_limit=time_limit, device=device)  # compile and warm up
-    t0 = time.perf_counter()
-    results, timing = plan_batch(robot, checkers, [p.start for p in chosen], [p.goal for p in chosen],
-                                 config=config, time_limit=time_limit, device=device)
-    wall = time.perf_counter() - t0
-    solved = sum(r.status is PlanStatus.EXACT_SOLUTION for r in results)
-    rows.append((f"{device}, batch of {count} x {instances}", wall, count / wall, float("nan"), solved))
+    checkers = [Checker(robot, p.scene, device="cpu") for p in chosen]  # finishing (shortcut, validation)
+    timings = []
+    for n in (int(v) for v in instances.split(",")):
+        config = KernelPlannerConfig(instances=n, **base)
+        plan_batch(robot, checkers[:2], [p.start for p in chosen[:2]], [p.goal for p in chosen[:2]], config=config,
+                   time_limit=time_limit, device=device)  # compile and warm up
+        t0 = time.perf_counter()
+        results, timing = plan_batch(robot, checkers, [p.start for p in chosen], [p.goal for p in chosen],
+                                     config=config, time_limit=time_limit, device=device)
+        wall = time.perf_counter() - t0
+        solved = sum(r.status is PlanStatus.EXACT_SOLUTION for r in results)
+        rows.append((f"{device}, batch of {count} x {n}", wall, count / wall, float("nan"), solved))
+        timings.append((n, timing))
 
     click.echo(f"{'mode':32} {'wall s':>8} {'problems/s':>11} {'median s':>9} {'solved':>7}")
     for mode, w, rate, med, ok in rows:
         click.echo(f"{mode:32} {w:8.2f} {rate:11.2f} {med:9.4f} {ok:4d}/{count}")
-    click.echo(f"batch search {timing['search_s']:.2f} s of {timing['total_s']:.2f} s (rest: set-up, paths, "
-               "shortcutting and dense validation)")
+    for n, timing in timings:
+        click.echo(f"batch x {n}: search {timing['search_s']:.2f} s of {timing['total_s']:.2f} s (rest: set-up, "
+                   "paths, shortcutting and dense validation)")
 
 
 if __name__ == "__main__":
