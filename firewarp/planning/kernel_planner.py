@@ -151,16 +151,19 @@ class _Engine:
 
     def path(self, problem: int, instance: int) -> np.ndarray:
         b, n = problem * self.config.instances + instance, self.config.max_nodes
-        nodes, parent = self.trees.nodes.numpy(), self.trees.parent.numpy()
+        # Copy only this instance's two trees: on CUDA the whole batch's trees are gigabytes.
+        base = int(2 * b * n)
+        nodes = self.trees.nodes[base:base + 2 * n].numpy()
+        parent = self.trees.parent[base:base + 2 * n].numpy()
         ends = self.connection.numpy()[b]
+        assert base <= ends[0] < base + n, "connection row outside the instance's start tree"
         halves = []
         for tree in (0, 1):
             row, chain = int(ends[tree]), []
             while row >= 0:
-                chain.append(nodes[row].astype(np.float64))
-                row = int(parent[row])
+                chain.append(nodes[row - base].astype(np.float64))
+                row = int(parent[row - base])
             halves.append(chain)
-        assert (2 * b) * n <= ends[0] < (2 * b + 1) * n, "connection row outside the instance's start tree"
         return np.array(halves[0][::-1] + halves[1])
 
     def problem_stats(self, problem: int) -> dict:
