@@ -99,7 +99,7 @@ def test_fire_retrieves_the_latent_radius_neighbours(setup):
     assert not own.is_uniform
 
 
-def test_radius_union_strategies_agree(setup):
+def test_radius_union_matches_brute_force(setup):
     from firewarp.fire.retrieval import FireRetriever
 
     _, _, db, db_path, model_path, _ = setup
@@ -109,5 +109,5 @@ def test_radius_union_strategies_agree(setup):
     zq = zq.astype(np.float32)
     d2 = ((zq[:, None, :] - retriever.z[None]) ** 2).sum(-1)
     expected = np.flatnonzero((d2 < 0.1).any(0))
-    for strategy in ("db_tree", "query_tree", "auto"):
-        np.testing.assert_array_equal(retriever.radius_union(zq, np.sqrt(0.1), strategy), expected)
+    assert 0 < len(expected) < len(retriever.z)
+    np.testing.assert_array_equal(retriever.radius_union(zq, np.sqrt(0.1)), expected)

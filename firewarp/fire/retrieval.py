@@ -37,11 +37,9 @@ class RetrievalConfig:
 
 
 class FireRetriever:
-    """A database embedded by a trained encoder, with its K-D tree."""
+    """A database embedded by a trained encoder (the paper's offline step); queries by K-D tree."""
 
     def __init__(self, db: FireDatabase, model, radius: float, config: RetrievalConfig = RetrievalConfig()):
-        from scipy.spatial import cKDTree
-
         from .encoder import InferenceEncoder
 
         self.db, self.model, self.config = db, model, config
@@ -54,7 +52,6 @@ class FireRetriever:
         _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
         self.primitive_of_entry = inverse.ravel()
         self.z = self.encoder.embed(features[first])
-        self.tree = cKDTree(self.z)
         self.entry_sample = db.entry_sample.astype(np.int64)
 
     @classmethod
@@ -81,26 +78,19 @@ class FireRetriever:
         xp = x_proj(centers, points, index, device=checker.device)
         return primitive_features(np.tile(grids.codes, 2), centers, targets[index], xp)
 
-    def radius_union(self, zq: np.ndarray, r: float, strategy: str = "auto") -> np.ndarray:
+    def radius_union(self, zq: np.ndarray, r: float) -> np.ndarray:
         """Sorted rows of `self.z` (distinct database primitives) within distance r of any query.
 
-        "db_tree": one radius query per query primitive on the database's K-D tree (lists every
-        match); "query_tree": a K-D tree over the (few) query primitives, queried once per database
-        entry for its nearest query (no match lists). "auto" takes the second while the database is
-        small next to the query set.
+        A K-D tree over the query primitives, asked once per database primitive for its nearest
+        query within r: no match lists. (Radius queries on the database's tree list every match and
+        were 6-10x slower at every database size measured: 1.8 k to 20 k primitives.)
         """
         from scipy.spatial import cKDTree
 
         if len(zq) == 0 or len(self.z) == 0:
             return np.zeros(0, np.int64)
-        if strategy == "auto":
-            strategy = "query_tree" if len(self.z) <= 8 * len(zq) else "db_tree"
-        if strategy == "query_tree":
-            d, _ = cKDTree(zq).query(self.z, k=1, distance_upper_bound=r)
-            return np.flatnonzero(d < r)
-        hits = self.tree.query_ball_point(zq, r, return_sorted=False)
-        found = np.fromiter((e for h in hits for e in h), np.int64)
-        return np.unique(found)
+        d, _ = cKDTree(zq).query(self.z, k=1, distance_upper_bound=r)
+        return np.flatnonzero(d < r)
 
     def retrieve(self, checker, start, goal) -> tuple[np.ndarray, dict]:
         """-> (critical samples (K, D), info)."""
