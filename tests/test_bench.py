@@ -4,6 +4,7 @@ end to end (OMPL log, Planner Arena database, CSV, box plot, markdown, resume)."
 from __future__ import annotations
 
 import csv
+import shutil
 import sqlite3
 from pathlib import Path
 
@@ -130,10 +131,14 @@ def test_augment_log_round_trips_through_ompl(tmp_path):
 def test_quick_small_experiment(shared_data, tmp_path, monkeypatch):
     """`firewarp bench scripts/experiments/small.yaml --quick` on the CPU (builds its tiny DB/model)."""
     monkeypatch.setenv("FIREWARP_SHARED", str(shared_data))
+    # A copy outside the checkout: its data/ files are missing, whatever the checkout holds.
+    experiment = tmp_path / "small.yaml"
+    shutil.copy(EXPERIMENTS / "small.yaml", experiment)
+    monkeypatch.chdir(tmp_path)
     out = tmp_path / "bench"
-    result = invoke(EXPERIMENTS / "small.yaml", "--quick", "--device", "cpu", "--out", out, "--no-progress")
+    result = invoke(experiment, "--quick", "--device", "cpu", "--out", out, "--no-progress")
     assert result.exit_code == 0, result.output
-    exp = Experiment.load(EXPERIMENTS / "small.yaml", quick=True)
+    exp = Experiment.load(experiment, quick=True)
     n_pairs = len(exp.combos())
     problems = [10, 12]
     n_runs = n_pairs * len(problems) * exp.seeds
@@ -182,12 +187,12 @@ def test_quick_small_experiment(shared_data, tmp_path, monkeypatch):
     assert "tiny database" in summary  # --quick says that it did not use the trained files
 
     # Resume: nothing is run again.
-    again = invoke(EXPERIMENTS / "small.yaml", "--quick", "--device", "cpu", "--out", out, "--no-progress")
+    again = invoke(experiment, "--quick", "--device", "cpu", "--out", out, "--no-progress")
     assert again.exit_code == 0, again.output
     assert f"{n_runs} already done, 0 to run" in again.output
     with open(out / "runs.csv") as f:
         assert len(list(csv.DictReader(f))) == n_runs
 
     # A full run into the same directory is refused (other time limit).
-    refused = invoke(EXPERIMENTS / "small.yaml", "--device", "cpu", "--out", out)
+    refused = invoke(experiment, "--device", "cpu", "--out", out)
     assert refused.exit_code != 0 and ("other settings" in refused.output or "missing" in refused.output)

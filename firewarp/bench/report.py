@@ -161,10 +161,13 @@ def summarize(rows: list[dict], manifest: dict) -> dict:
     for key, cell in cells.items():
         times = [capped_time(r) for r in cell]
         retrieval = [float(r["retrieval_s"]) for r in cell if r.get("retrieval_s")]
+        # Search alone (what the experiences buy, apart from what finding them costs).
+        search = [t - float(r.get("retrieval_s") or 0) if r["solved"] == "1" else t for r, t in zip(cell, times)]
         stats[key] = {"runs": len(cell), "solved": sum(r["solved"] == "1" for r in cell),
                       "problems": len({r["problem"] for r in cell}),
                       "median": statistics.median(times), "mean": statistics.fmean(times),
                       "retrieval_median": statistics.median(retrieval) if retrieval else None,
+                      "search_median": statistics.median(search),
                       "crashes": sum(r["status"] == "crash" for r in cell)}
     baseline = manifest.get("baseline", "uniform")
     for (set_name, planner, sampler), s in stats.items():
@@ -203,15 +206,15 @@ def summary_markdown(out: Path, rows: list[dict], manifest: dict, plots: list[Pa
         n_problems = max(stats[k]["problems"] for k in keys)
         lines += [f"## {set_name} ({n_problems} problems)", "",
                   f"| planner | sampler | runs | solved | median (s) | mean (s) | median ÷ {baseline} | "
-                  f"mean ÷ {baseline} | retrieval median (ms) |",
-                  "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+                  f"mean ÷ {baseline} | retrieval median (ms) | median without retrieval (s) |",
+                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for k in keys:
             s = stats[k]
             retrieval = "" if s["retrieval_median"] is None else f"{1e3 * s['retrieval_median']:.1f}"
             crash = f" ({s['crashes']} crashed)" if s["crashes"] else ""
             lines.append(f"| {k[1]} | {k[2]} | {s['runs']} | {100 * s['solved'] / s['runs']:.0f}%{crash} | "
                          f"{s['median']:.3f} | {s['mean']:.3f} | {_ratio(s['median_ratio'])} | "
-                         f"{_ratio(s['mean_ratio'])} | {retrieval} |")
+                         f"{_ratio(s['mean_ratio'])} | {retrieval} | {s['search_median']:.3f} |")
         plot = [p for p in plots if p.stem == _file(set_name)]
         if plot:
             lines += ["", f"![{set_name}](plots/{plot[0].name})"]
