@@ -7,6 +7,7 @@ clamped to the limits. An environment without centres samples uniformly.
 
 import warp as wp
 
+from .collide import SIMD_MAX_DOF
 from .fk import RobotArrays
 
 wp.set_module_options({"enable_backward": False})
@@ -18,6 +19,10 @@ class SamplerArrays:
     center_start: wp.array(dtype=wp.int32)  # environment e owns centres [start[e], start[e+1])
     sigma: float
     mix: float
+    # CPU: the centres by coordinate (row j = coordinate j of every centre, 8 columns of padding), so
+    # BiEST's search for centres near a node tests 8 centres per vector operation; simd = 0 on CUDA.
+    center_columns: wp.array2d(dtype=float)
+    simd: int
 
 
 @wp.func
@@ -73,6 +78,84 @@ def sample_state(
     return False
 
 
+@wp.func_native(f"const int SIMD_MAX_DOF = {SIMD_MAX_DOF};\n" + r"""
+#if defined(__CUDA_ARCH__)
+return -1;
+#else
+typedef float vf __attribute__((ext_vector_type(8)));
+typedef int vi __attribute__((ext_vector_type(8)));
+const vi lane = {0, 1, 2, 3, 4, 5, 6, 7};
+const int stride = (int)(columns.strides[0] / sizeof(float));
+const float* col0 = &wp::index(columns, 0, 0);
+float q[SIMD_MAX_DOF];
+for (int j = 0; j < dof; ++j) q[j] = wp::index(work, near_row, j);
+int count = 0;
+for (int pass = 0; pass < 2; ++pass) {
+    int target = pass == 0 ? 0 : (int)(u * (float)count);
+    if (pass == 1) {
+        if (count == 0) return -1;
+        if (target > count - 1) target = count - 1;
+    }
+    for (int i = k0; i < k1; i += 8) {
+        vf d = 0.0f;
+        for (int j = 0; j < dof; ++j) {
+            vf x;
+            __builtin_memcpy(&x, col0 + j * stride + i, sizeof(vf));
+            vf diff = x - q[j];
+            d += diff * diff;
+        }
+        vi hit = (d <= r2) & (lane + i < k1);
+        int hits = -__builtin_reduce_add(hit);
+        if (pass == 0) { count += hits; continue; }
+        if (target < hits) {
+            for (int w = 0; w < 8; ++w) {
+                if (!hit[w]) continue;
+                if (target == 0) return i + w;
+                --target;
+            }
+        }
+        target -= hits;
+    }
+}
+return -1;
+#endif
+""")
+def simd_near_center(columns: wp.array2d(dtype=float), k0: int, k1: int, work: wp.array2d(dtype=float),
+                     near_row: int, r2: float, u: float, dof: int) -> int:
+    """`near_center` by 8-centre blocks of the column layout (reads up to 7 columns past k1)."""
+    ...
+
+
+@wp.func
+def near_center(sampler: SamplerArrays, k0: int, k1: int, work: wp.array2d(dtype=float), near_row: int,
+                r2: float, u: float, dof: int) -> int:
+    """The floor(u * n)-th (in index order) of the n centres in [k0, k1) within squared distance r2
+    of work[near_row], -1 if n = 0: a uniform choice among them from one random number."""
+    if sampler.simd != 0:
+        return simd_near_center(sampler.center_columns, k0, k1, work, near_row, r2, u, dof)
+    count = int(0)
+    for k in range(k0, k1):
+        d = float(0.0)
+        for j in range(dof):
+            x = sampler.centers[k, j] - work[near_row, j]
+            d += x * x
+        if d <= r2:
+            count += 1
+    if count == 0:
+        return -1
+    target = wp.min(int(u * float(count)), count - 1)
+    for k in range(k0, k1):
+        d = float(0.0)
+        for j in range(dof):
+            x = sampler.centers[k, j] - work[near_row, j]
+            d += x * x
+        if d <= r2:
+            if target == 0:
+                return k
+            target -= 1
+    return -1
+
+
 @wp.func
 def sample_near(
     # Model
@@ -97,17 +180,7 @@ def sample_near(
     k0 = sampler.center_start[e]
     k1 = sampler.center_start[e + 1]
     if k1 > k0 and uniform01(rng, b) < sampler.mix:
-        chosen = int(-1)
-        seen = int(0)
-        for k in range(k0, k1):
-            d = float(0.0)
-            for j in range(robot.dof):
-                x = sampler.centers[k, j] - work[near_row, j]
-                d += x * x
-            if d <= radius * radius:
-                seen += 1
-                if uniform01(rng, b) * float(seen) < 1.0:  # reservoir sampling: uniform over the seen
-                    chosen = k
+        chosen = near_center(sampler, k0, k1, work, near_row, radius * radius, uniform01(rng, b), robot.dof)
         if chosen >= 0:
             perturb_center(sampler, robot, chosen, rng, b, work, out_row)
             return True

@@ -124,13 +124,15 @@ def test_edge_checks_match_dense_state_checks(toy):
 
 
 def _median_plan_time(checker, sampler, start, goal, seeds=20):
+    """Median CPU time of the solves (the planner runs on this thread): other load does not count."""
     times = []
     for seed in range(seeds):
-        result = KernelPlanner(checker, sampler, KernelPlannerConfig(seed=seed, simplify=False)).solve(
-            start, goal, time_limit=10)
+        planner = KernelPlanner(checker, sampler, KernelPlannerConfig(seed=seed, simplify=False)).setup()
+        t0 = time.process_time()
+        result = planner.solve(start, goal, time_limit=10)
+        times.append(time.process_time() - t0)
         assert result.status is PlanStatus.EXACT_SOLUTION
         assert validate_path(result.path, start, goal, checker, checker.robot).valid
-        times.append(result.time_s)
     return float(np.median(times))
 
 

@@ -232,7 +232,7 @@ class KernelPlanner:
     def setup(self) -> "KernelPlanner":
         if self._engine is None:
             sampler_arrays = upload_samplers(self.checker.wp, self._sampling, [self.sampler], self.robot.dof,
-                                             self.device)
+                                             self.device, simd=bool(self.checker.env_arrays.native))
             self._engine = _Engine(self._planners, self.robot, self.config, self.range, self.checker.robot_arrays,
                                    self.checker.env_arrays, sampler_arrays, 1, self.device)
         return self
@@ -242,7 +242,8 @@ class KernelPlanner:
         self.sampler = sampler
         if self._engine is not None:
             self._engine.sampler_arrays = upload_samplers(self.checker.wp, self._sampling, [sampler],
-                                                          self.robot.dof, self.device)
+                                                          self.robot.dof, self.device,
+                                                          simd=bool(self.checker.env_arrays.native))
 
     def clear(self) -> None:
         """Forget previous queries: the next solve starts with fresh trees and seeds."""
@@ -313,7 +314,8 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
                                                                               device).robot_arrays
     range_ = config.range if config.range is not None else default_range(robot)
     engine = _Engine(planners, robot, config, range_, robot_arrays, env_arrays,
-                     upload_samplers(wp, sampling, samplers, robot.dof, device), len(checkers), device)
+                     upload_samplers(wp, sampling, samplers, robot.dof, device, simd=bool(env_arrays.native)),
+                     len(checkers), device)
     results: list[PlanResult | None] = [None] * len(checkers)
     prepared_s, prepared_g = np.zeros((len(checkers), robot.dof)), np.zeros((len(checkers), robot.dof))
     for i, c in enumerate(checkers):

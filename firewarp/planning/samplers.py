@@ -38,10 +38,11 @@ class Sampler:
         return len(self.centers) == 0 or self.mix == 0
 
 
-def upload_samplers(wp, sampling_module, samplers: list[Sampler], dof: int, device: str):
+def upload_samplers(wp, sampling_module, samplers: list[Sampler], dof: int, device: str, simd: bool = False):
     """SamplerArrays for several environments (environment e uses samplers[e]).
 
-    sigma^2 and lambda are per launch, so all samplers of a batch must share them.
+    sigma^2 and lambda are per launch, so all samplers of a batch must share them. `simd` (CPU
+    only: the collision arrays' `native` flag) adds the centres' column layout for SIMD scans.
     """
     arrays = sampling_module.SamplerArrays()
     mixtures = [s for s in samplers if not s.is_uniform]
@@ -54,4 +55,10 @@ def upload_samplers(wp, sampling_module, samplers: list[Sampler], dof: int, devi
     arrays.center_start = wp.array(start, dtype=wp.int32, device=device)
     arrays.sigma = float(np.sqrt(mixtures[0].sigma2)) if mixtures else 1.0
     arrays.mix = float(mixtures[0].mix) if mixtures else 0.0
+    simd = bool(simd) and dof <= sampling_module.SIMD_MAX_DOF
+    arrays.simd = int(simd)
+    columns = np.zeros((dof, len(table) + 8) if simd else (1, 1), np.float32)
+    if simd:
+        columns[:, :len(table)] = table.T
+    arrays.center_columns = wp.array(columns, dtype=float, device=device)
     return arrays
