@@ -48,6 +48,15 @@ def test_experiment_files_load(name):
         assert {s.group for s in exp.samplers if s.kind != "uniform"} == mixes
 
 
+def test_planner_subset():
+    exp = Experiment.load(EXPERIMENTS / "small.yaml")
+    only = exp.with_planners(["biest-tuned", "biest-default"])
+    assert [p.name for p in only.planners] == ["biest-default", "biest-tuned"]  # the experiment's order
+    assert only.samplers == exp.samplers and only.sets == exp.sets
+    with pytest.raises(ExperimentError, match="unknown planners rrt-tuned"):
+        exp.with_planners(["rrt-tuned"])
+
+
 def test_experiment_errors(tmp_path):
     base = {"name": "x", "planners": [{"name": "r", "planner": "rrtc"}], "samplers": ["uniform"],
             "sets": [{"name": "s", "path": "somewhere"}]}

@@ -20,11 +20,13 @@ import click
               help="Warp device of the collision checker and kernel planners.")
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
               help="Problems benchmarked in parallel processes (timings then share the machine).")
+@click.option("--planners", "planner_names", default=None, metavar="NAMES",
+              help="Run only these of the experiment's planners (comma list of their names).")
 @click.option("--overwrite", is_flag=True, help="Start OUT afresh instead of resuming.")
 @click.option("--report-only", is_flag=True, help="Rebuild the database, plots and summary of OUT; run nothing.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a terminal).")
-def bench(experiment_file: Path, out: Path, quick: bool, device: str, workers: int, overwrite: bool,
-          report_only: bool, progress) -> None:
+def bench(experiment_file: Path, out: Path, quick: bool, device: str, workers: int, planner_names,
+          overwrite: bool, report_only: bool, progress) -> None:
     """Run a benchmark experiment (samplers x planners x sets x seeds) through ompl.tools.Benchmark.
 
     Writes OMPL benchmark logs, a Planner Arena database (benchmark.db), a tidy CSV (runs.csv),
@@ -42,6 +44,8 @@ def bench(experiment_file: Path, out: Path, quick: bool, device: str, workers: i
             manifest = experiment_from_manifest(out)
         else:
             exp = Experiment.load(experiment_file, quick=quick)
+            if planner_names:
+                exp = exp.with_planners([n.strip() for n in planner_names.split(",") if n.strip()])
             if device == "cuda":
                 from ..device import resolve_device
 

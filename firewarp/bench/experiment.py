@@ -225,18 +225,8 @@ class Experiment:
     def quick_variant(self) -> "Experiment":
         q = self.quick or QuickSpec()
         where = self.source or "experiment"
-
-        def keep(items, names, what):
-            if names is None:
-                return items
-            known = {i.name for i in items}
-            bad = [n for n in names if n not in known]
-            if bad:
-                raise ExperimentError(f"{where}: quick.{what} names unknown {what}: {', '.join(bad)}")
-            return tuple(i for i in items if i.name in names)
-
-        planners = keep(self.planners, q.planners, "planners")
-        samplers = keep(self.samplers, q.samplers, "samplers")
+        planners = _keep(self.planners, q.planners, "planners", f"{where}: quick")
+        samplers = _keep(self.samplers, q.samplers, "samplers", f"{where}: quick")
         sets = q.sets if q.sets is not None else self.sets
         if q.count is not None:
             sets = tuple(replace(s, count=q.count if s.count is None else min(s.count, q.count)) for s in sets)
@@ -244,6 +234,24 @@ class Experiment:
                       time_limit=q.time_limit, seeds=q.seeds, is_quick=True)
         exp.check(f"{where} (quick)")
         return exp
+
+    def with_planners(self, names: list[str]) -> "Experiment":
+        """Only the named planners (rerun one of them, say, into another output directory)."""
+        where = self.source or "experiment"
+        exp = replace(self, planners=_keep(self.planners, names, "planners", f"--planners of {where}"))
+        exp.check(where)
+        return exp
+
+
+def _keep(items, names, what, where):
+    """The items named in `names` (all when None); unknown names are an error."""
+    if names is None:
+        return items
+    known = {i.name for i in items}
+    bad = [n for n in names if n not in known]
+    if bad:
+        raise ExperimentError(f"{where}: unknown {what} {', '.join(bad)} (known: {', '.join(sorted(known))})")
+    return tuple(i for i in items if i.name in names)
 
 
 # ---------------------------------------------------------------------------------- paths
