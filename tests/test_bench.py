@@ -48,13 +48,17 @@ def test_experiment_files_load(name):
         assert {s.group for s in exp.samplers if s.kind != "uniform"} == mixes
 
 
-def test_planner_subset():
-    exp = Experiment.load(EXPERIMENTS / "small.yaml")
-    only = exp.with_planners(["biest-tuned", "biest-default"])
+def test_experiment_subset():
+    exp = Experiment.load(EXPERIMENTS / "transfer.yaml")
+    only = exp.subset(planners=["biest-tuned", "biest-default"])
     assert [p.name for p in only.planners] == ["biest-default", "biest-tuned"]  # the experiment's order
     assert only.samplers == exp.samplers and only.sets == exp.sets
+    two = exp.subset(sets=["thin-mbm", "tall-mbm"])
+    assert [s.name for s in two.sets] == ["tall-mbm", "thin-mbm"] and two.planners == exp.planners
     with pytest.raises(ExperimentError, match="unknown planners rrt-tuned"):
-        exp.with_planners(["rrt-tuned"])
+        exp.subset(planners=["rrt-tuned"])
+    with pytest.raises(ExperimentError, match="unknown sets thin"):
+        exp.subset(sets=["thin"])
 
 
 def test_experiment_errors(tmp_path):

@@ -22,10 +22,12 @@ import click
               help="Problems benchmarked in parallel processes (timings then share the machine).")
 @click.option("--planners", "planner_names", default=None, metavar="NAMES",
               help="Run only these of the experiment's planners (comma list of their names).")
+@click.option("--sets", "set_names", default=None, metavar="NAMES",
+              help="Run only these of the experiment's test sets (comma list of their names).")
 @click.option("--overwrite", is_flag=True, help="Start OUT afresh instead of resuming.")
 @click.option("--report-only", is_flag=True, help="Rebuild the database, plots and summary of OUT; run nothing.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a terminal).")
-def bench(experiment_file: Path, out: Path, quick: bool, device: str, workers: int, planner_names,
+def bench(experiment_file: Path, out: Path, quick: bool, device: str, workers: int, planner_names, set_names,
           overwrite: bool, report_only: bool, progress) -> None:
     """Run a benchmark experiment (samplers x planners x sets x seeds) through ompl.tools.Benchmark.
 
@@ -44,8 +46,9 @@ def bench(experiment_file: Path, out: Path, quick: bool, device: str, workers: i
             manifest = experiment_from_manifest(out)
         else:
             exp = Experiment.load(experiment_file, quick=quick)
-            if planner_names:
-                exp = exp.with_planners([n.strip() for n in planner_names.split(",") if n.strip()])
+            if planner_names or set_names:
+                names = lambda text: [n.strip() for n in text.split(",") if n.strip()] if text else None  # noqa: E731
+                exp = exp.subset(planners=names(planner_names), sets=names(set_names))
             if device == "cuda":
                 from ..device import resolve_device
 

@@ -235,10 +235,11 @@ class Experiment:
         exp.check(f"{where} (quick)")
         return exp
 
-    def with_planners(self, names: list[str]) -> "Experiment":
-        """Only the named planners (rerun one of them, say, into another output directory)."""
+    def subset(self, planners: list[str] | None = None, sets: list[str] | None = None) -> "Experiment":
+        """Only the named planners and sets (rerun some of them, say, into another output directory)."""
         where = self.source or "experiment"
-        exp = replace(self, planners=_keep(self.planners, names, "planners", f"--planners of {where}"))
+        exp = replace(self, planners=_keep(self.planners, planners, "planners", f"--planners of {where}"),
+                      sets=_keep(self.sets, sets, "sets", f"--sets of {where}"))
         exp.check(where)
         return exp
 
