@@ -13,6 +13,7 @@ import warp as wp
 from .collide import SIMD_MAX_DOF, EnvArrays, segment_free
 from .fk import RobotArrays
 from .sampling import SamplerArrays, sample_near, sample_state, uniform01
+from .simd_scan import SCAN_DISTANCE
 
 wp.set_module_options({"enable_backward": False})
 
@@ -101,22 +102,11 @@ float q[SIMD_MAX_DOF];
 for (int j = 0; j < dof; ++j) q[j] = wp::index(work, target_row, j);
 const vi lane = {0, 1, 2, 3, 4, 5, 6, 7};
 """
-# Squared distances `d` of nodes i .. i + 7 to the query, and their indices `idx`.
-_SCAN_DISTANCE = r"""
-    vf d = 0.0f;
-    for (int j = 0; j < dof; ++j) {
-        vf x;
-        __builtin_memcpy(&x, col0 + j * stride + i, sizeof(vf));
-        vf diff = x - q[j];
-        d += diff * diff;
-    }
-    vi idx = lane + i;
-"""
 
 
 def _column_scan(cuda_return: str, body: str) -> str:
     """A scan snippet for the CPU; CUDA modules compile it too but never call it (simd_scan is 0)."""
-    cpu = _SCAN_HEAD + body.replace("{distance}", _SCAN_DISTANCE)
+    cpu = _SCAN_HEAD + body.replace("{distance}", SCAN_DISTANCE)
     return f"#if defined(__CUDA_ARCH__)\nreturn {cuda_return};\n#else\n{cpu}\n#endif\n"
 
 

@@ -9,6 +9,7 @@ import warp as wp
 
 from .collide import SIMD_MAX_DOF
 from .fk import RobotArrays
+from .simd_scan import SCAN_DISTANCE
 
 wp.set_module_options({"enable_backward": False})
 
@@ -97,14 +98,7 @@ for (int pass = 0; pass < 2; ++pass) {
         if (target > count - 1) target = count - 1;
     }
     for (int i = k0; i < k1; i += 8) {
-        vf d = 0.0f;
-        for (int j = 0; j < dof; ++j) {
-            vf x;
-            __builtin_memcpy(&x, col0 + j * stride + i, sizeof(vf));
-            vf diff = x - q[j];
-            d += diff * diff;
-        }
-        vi hit = (d <= r2) & (lane + i < k1);
+{distance}        vi hit = (d <= r2) & (idx < k1);
         int hits = -__builtin_reduce_add(hit);
         if (pass == 0) { count += hits; continue; }
         if (target < hits) {
@@ -119,11 +113,20 @@ for (int pass = 0; pass < 2; ++pass) {
 }
 return -1;
 #endif
-""")
+""".replace("{distance}", SCAN_DISTANCE))
 def simd_near_center(columns: wp.array2d(dtype=float), k0: int, k1: int, work: wp.array2d(dtype=float),
                      near_row: int, r2: float, u: float, dof: int) -> int:
     """`near_center` by 8-centre blocks of the column layout (reads up to 7 columns past k1)."""
     ...
+
+
+@wp.func
+def center_dist2(sampler: SamplerArrays, k: int, work: wp.array2d(dtype=float), row: int, dof: int) -> float:
+    d = float(0.0)
+    for j in range(dof):
+        x = sampler.centers[k, j] - work[row, j]
+        d += x * x
+    return d
 
 
 @wp.func
@@ -135,21 +138,13 @@ def near_center(sampler: SamplerArrays, k0: int, k1: int, work: wp.array2d(dtype
         return simd_near_center(sampler.center_columns, k0, k1, work, near_row, r2, u, dof)
     count = int(0)
     for k in range(k0, k1):
-        d = float(0.0)
-        for j in range(dof):
-            x = sampler.centers[k, j] - work[near_row, j]
-            d += x * x
-        if d <= r2:
+        if center_dist2(sampler, k, work, near_row, dof) <= r2:
             count += 1
     if count == 0:
         return -1
     target = wp.min(int(u * float(count)), count - 1)
     for k in range(k0, k1):
-        d = float(0.0)
-        for j in range(dof):
-            x = sampler.centers[k, j] - work[near_row, j]
-            d += x * x
-        if d <= r2:
+        if center_dist2(sampler, k, work, near_row, dof) <= r2:
             if target == 0:
                 return k
             target -= 1
