@@ -10,10 +10,10 @@ node i of tree t sits in row `(2 b + t) N + i` of `nodes`.
 
 import warp as wp
 
-from .collide import SIMD_MAX_DOF, EnvArrays, segment_free
+from .collide import EnvArrays, segment_free
 from .fk import RobotArrays
 from .sampling import SamplerArrays, sample_near, sample_state, uniform01
-from .simd_scan import SCAN_DISTANCE
+from .simd_scan import column_scan
 
 wp.set_module_options({"enable_backward": False})
 
@@ -91,26 +91,8 @@ def dist2_row_work(trees: TreeArrays, row: int, target_row: int, dof: int) -> fl
 
 
 # --------------------------------------------------------------------------- CPU SIMD scans
-# Nodes are also stored by column (`TreeArrays.node_columns`), so 8 nodes' squared distances to a
-# query take one vector operation per dimension.
-_SCAN_HEAD = f"const int SIMD_MAX_DOF = {SIMD_MAX_DOF};\n" + r"""
-typedef float vf __attribute__((ext_vector_type(8)));
-typedef int vi __attribute__((ext_vector_type(8)));
-const int stride = (int)(columns.strides[0] / sizeof(float));
-const float* col0 = &wp::index(columns, column_row, 0);
-float q[SIMD_MAX_DOF];
-for (int j = 0; j < dof; ++j) q[j] = wp::index(work, target_row, j);
-const vi lane = {0, 1, 2, 3, 4, 5, 6, 7};
-"""
-
-
-def _column_scan(cuda_return: str, body: str) -> str:
-    """A scan snippet for the CPU; CUDA modules compile it too but never call it (simd_scan is 0)."""
-    cpu = _SCAN_HEAD + body.replace("{distance}", SCAN_DISTANCE)
-    return f"#if defined(__CUDA_ARCH__)\nreturn {cuda_return};\n#else\n{cpu}\n#endif\n"
-
-
-@wp.func_native(_column_scan("-1", r"""vf best = 1.0e30f;
+# Nodes are also stored by column (`TreeArrays.node_columns`) for these scans (kernels/simd_scan.py).
+@wp.func_native(column_scan("-1", r"""vf best = 1.0e30f;
 vi best_i = -1;
 for (int i = 0; i < n; i += 8) {
 {distance}    vi better = (d > exclude_d2) & (d < best) & (idx < n);
@@ -130,7 +112,7 @@ def simd_nearest_column(columns: wp.array2d(dtype=float), column_row: int, n: in
     ...
 
 
-@wp.func_native(_column_scan("0.0f", r"""int count = 0;
+@wp.func_native(column_scan("0.0f", r"""int count = 0;
 float delta = 0.0f;
 for (int i = 0; i < n; i += 8) {
 {distance}    vi hit = (d <= r2) & (idx < n) & (idx != skip);

@@ -7,9 +7,8 @@ clamped to the limits. An environment without centres samples uniformly.
 
 import warp as wp
 
-from .collide import SIMD_MAX_DOF
 from .fk import RobotArrays
-from .simd_scan import SCAN_DISTANCE
+from .simd_scan import column_scan
 
 wp.set_module_options({"enable_backward": False})
 
@@ -79,18 +78,7 @@ def sample_state(
     return False
 
 
-@wp.func_native(f"const int SIMD_MAX_DOF = {SIMD_MAX_DOF};\n" + r"""
-#if defined(__CUDA_ARCH__)
-return -1;
-#else
-typedef float vf __attribute__((ext_vector_type(8)));
-typedef int vi __attribute__((ext_vector_type(8)));
-const vi lane = {0, 1, 2, 3, 4, 5, 6, 7};
-const int stride = (int)(columns.strides[0] / sizeof(float));
-const float* col0 = &wp::index(columns, 0, 0);
-float q[SIMD_MAX_DOF];
-for (int j = 0; j < dof; ++j) q[j] = wp::index(work, near_row, j);
-int count = 0;
+@wp.func_native(column_scan("-1", r"""int count = 0;
 for (int pass = 0; pass < 2; ++pass) {
     int target = pass == 0 ? 0 : (int)(u * (float)count);
     if (pass == 1) {
@@ -112,10 +100,9 @@ for (int pass = 0; pass < 2; ++pass) {
     }
 }
 return -1;
-#endif
-""".replace("{distance}", SCAN_DISTANCE))
-def simd_near_center(columns: wp.array2d(dtype=float), k0: int, k1: int, work: wp.array2d(dtype=float),
-                     near_row: int, r2: float, u: float, dof: int) -> int:
+"""))
+def simd_near_center(columns: wp.array2d(dtype=float), column_row: int, k0: int, k1: int,
+                     work: wp.array2d(dtype=float), target_row: int, r2: float, u: float, dof: int) -> int:
     """`near_center` by 8-centre blocks of the column layout (reads up to 7 columns past k1)."""
     ...
 
@@ -135,7 +122,7 @@ def near_center(sampler: SamplerArrays, k0: int, k1: int, work: wp.array2d(dtype
     """The floor(u * n)-th (in index order) of the n centres in [k0, k1) within squared distance r2
     of work[near_row], -1 if n = 0: a uniform choice among them from one random number."""
     if sampler.simd != 0:
-        return simd_near_center(sampler.center_columns, k0, k1, work, near_row, r2, u, dof)
+        return simd_near_center(sampler.center_columns, 0, k0, k1, work, near_row, r2, u, dof)
     count = int(0)
     for k in range(k0, k1):
         if center_dist2(sampler, k, work, near_row, dof) <= r2:

@@ -36,12 +36,13 @@ def main(problems: Path, count: int, device: str, instances: str, time_limit: fl
     robot = RobotModel.fetch()
     files = list_problems(problems)
     loaded = [load_problem(f, robot) for f in files]
-    valid = []
+    valid = []  # (problem, its CPU checker: also the batch's, for shortcutting and validation)
     for p in loaded:
         c = Checker(robot, p.scene, device="cpu")
         if c.valid_states(np.stack([robot.prepare_state(p.start), robot.prepare_state(p.goal)])).all():
-            valid.append(p)
-    chosen = [valid[i % len(valid)] for i in range(count)]
+            valid.append((p, c))
+    chosen = [valid[i % len(valid)][0] for i in range(count)]
+    checkers = [valid[i % len(valid)][1] for i in range(count)]
     click.echo(f"{problems.name}: {len(valid)} valid problems, planning {count} "
                f"({'repeats included' if count > len(valid) else 'no repeats'})")
     base = dict(range=1.0, dynamic_domain=True, balance=True, max_nodes=8192)
@@ -58,7 +59,6 @@ def main(problems: Path, count: int, device: str, instances: str, time_limit: fl
         wall = time.perf_counter() - t0
         rows.append(("cpu, one at a time", wall, count / wall, float(np.median(times)), solved))
 
-    checkers = [Checker(robot, p.scene, device="cpu") for p in chosen]  # finishing (shortcut, validation)
     timings = []
     for n in (int(v) for v in instances.split(",")):
         config = KernelPlannerConfig(instances=n, **base)

@@ -47,8 +47,7 @@ def bench(experiment_file: Path, out: Path, quick: bool, device: str, workers: i
         else:
             exp = Experiment.load(experiment_file, quick=quick)
             if planner_names or set_names:
-                names = lambda text: [n.strip() for n in text.split(",") if n.strip()] if text else None  # noqa: E731
-                exp = exp.subset(planners=names(planner_names), sets=names(set_names))
+                exp = exp.subset(planners=_names(planner_names), sets=_names(set_names))
             if device == "cuda":
                 from ..device import resolve_device
 
@@ -70,3 +69,8 @@ def bench(experiment_file: Path, out: Path, quick: bool, device: str, workers: i
     click.echo(f"{report['rows']} runs -> {out / 'runs.csv'}, {report['db']}, {out / 'summary.md'}, "
                f"{len(report['plots'])} plot(s) in {out / 'plots'}")
     click.echo(Path(report["summary"]).read_text())
+
+
+def _names(text: str | None) -> list[str] | None:
+    """A comma list of names (None when the option is not given)."""
+    return [n.strip() for n in text.split(",") if n.strip()] if text else None

@@ -231,19 +231,19 @@ class KernelPlanner:
 
     def setup(self) -> "KernelPlanner":
         if self._engine is None:
-            sampler_arrays = upload_samplers(self.checker.wp, self._sampling, [self.sampler], self.robot.dof,
-                                             self.device, simd=bool(self.checker.env_arrays.native))
             self._engine = _Engine(self._planners, self.robot, self.config, self.range, self.checker.robot_arrays,
-                                   self.checker.env_arrays, sampler_arrays, 1, self.device)
+                                   self.checker.env_arrays, self._sampler_arrays(), 1, self.device)
         return self
 
     def set_sampler(self, sampler: Sampler) -> None:
         """Swap the sampler (e.g. FIRE's per-problem GMM) without re-allocating the trees."""
         self.sampler = sampler
         if self._engine is not None:
-            self._engine.sampler_arrays = upload_samplers(self.checker.wp, self._sampling, [sampler],
-                                                          self.robot.dof, self.device,
-                                                          simd=bool(self.checker.env_arrays.native))
+            self._engine.sampler_arrays = self._sampler_arrays()
+
+    def _sampler_arrays(self):
+        return upload_samplers(self.checker.wp, self._sampling, [self.sampler], self.robot.dof, self.device,
+                               simd=bool(self.checker.env_arrays.native))
 
     def clear(self) -> None:
         """Forget previous queries: the next solve starts with fresh trees and seeds."""

@@ -55,7 +55,9 @@ def upload_samplers(wp, sampling_module, samplers: list[Sampler], dof: int, devi
     arrays.center_start = wp.array(start, dtype=wp.int32, device=device)
     arrays.sigma = float(np.sqrt(mixtures[0].sigma2)) if mixtures else 1.0
     arrays.mix = float(mixtures[0].mix) if mixtures else 0.0
-    simd = bool(simd) and dof <= sampling_module.SIMD_MAX_DOF
+    from ..kernels.collide import SIMD_MAX_DOF
+
+    simd = bool(simd) and dof <= SIMD_MAX_DOF
     arrays.simd = int(simd)
     columns = np.zeros((dof, len(table) + 8) if simd else (1, 1), np.float32)
     if simd:
