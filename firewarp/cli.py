@@ -293,8 +293,9 @@ def main(ctx: click.Context) -> None:
               help="Experience database written by 'firewarp mine'.")
 @click.option("--model", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Encoder checkpoint written by 'firewarp train' (for --sampler fire).")
-@click.option("--dynamic-domain/--no-dynamic-domain", default=False, show_default=True,
-              help="rrtc only: VAMP-style dynamic domain and balanced trees.")
+@click.option("--dynamic-domain/--no-dynamic-domain", default=True, show_default=True,
+              help="rrtc only: VAMP-style dynamic domain and balanced trees (VAMP's default; "
+                   "--no-dynamic-domain is the paper's plain RRT-Connect).")
 @click.option("--seed", type=click.IntRange(1, 2**32 - 1), default=None,
               help="Seed OMPL's RNG (once per process: a run is reproducible from a fresh start with "
                    "the same seed and problem list, not across resumed runs).")

@@ -296,13 +296,14 @@ class Checker:
         columns = self.robot.num_spheres + len(self.robot.link_names)
         return self._scratch_array("sphere_world", (batch, columns), self.wp.vec3)
 
-    def _recorded(self, name: str, kernel, batch: int, columns: dict[str, tuple], params, threads=None):
+    def recorded_launch(self, name: str, kernel, batch: int, columns: dict[str, tuple], params, threads=None):
         """A recorded launch over preallocated arrays (capacity >= batch), re-used across calls.
 
         Packing a launch's struct arguments costs more than checking a few states, so small
         queries (OMPL's one state or one edge at a time) re-launch a recorded command instead.
         `params(io, capacity)` lists the kernel's arguments; `threads(batch)` the launch size (default
-        one thread per row). Returns (launch, {column: array}).
+        one thread per row). Other modules add their kernels over this checker's tables this way
+        (the path shortcutter). Returns the `_RecordedLaunch` (put, launch, get).
         """
         threads = threads or (lambda n: n)
         cached = self._scratch.get(("launch", name))
@@ -321,17 +322,17 @@ class Checker:
         columns = {"q": ((self.robot.dof,), float), "out": ((), self.wp.int32)}
         if self.simd:
             # One thread per block of 8 rows; rows past the batch in the last block are never read.
-            return self._recorded(name + "-simd", self._collide.valid_states_simd_kernel, batch, columns,
+            return self.recorded_launch(name + "-simd", self._collide.valid_states_simd_kernel, batch, columns,
                                   lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], io["out"]],
                                   threads=lambda n: (n + 7) // 8)
-        return self._recorded(
+        return self.recorded_launch(
             name, self._collide.valid_states_kernel, batch, columns,
             lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], self._link_pose_scratch(n),
                            self._sphere_scratch(n), io["out"]])
 
     def _edges_run(self, batch: int, name: str = "edges") -> _RecordedLaunch:
         wp, dof = self.wp, self.robot.dof
-        return self._recorded(
+        return self.recorded_launch(
             name, self._collide.valid_edges_kernel, batch,
             {"a": ((dof,), float), "b": ((dof,), float), "steps": ((), wp.int32),
              "checks": ((), wp.int32), "out": ((), wp.int32)},

@@ -66,12 +66,13 @@ def choose_target(checker, start, goal, cfg: MiningConfig, rng: np.random.Genera
 def process_experience(checker, start, goal, path, cfg: MiningConfig, rng: np.random.Generator,
                        projector: Projector | None = None) -> dict:
     """Alg. 1 for one problem: returns target, target_is_goal, samples (W, D), entries (columns)."""
-    from ..planning.kernel_planner import shortcut
+    from ..planning.shortcut import PathShortcutter
 
     path = np.asarray(path, np.float64)
     if path.ndim != 2 or path.shape[1] != checker.robot.dof or len(path) < 2:
         raise ValueError(f"a training path must be (N >= 2, {checker.robot.dof}), got {path.shape}")
-    samples = shortcut(checker, path, cfg.shortcut_rounds, rng)
+    seed = int(rng.integers(2**31 - 1)) if cfg.shortcut_rounds else 0  # greedy alone draws nothing
+    samples = PathShortcutter(checker, cfg.shortcut_rounds)(path, seed)
     target, is_goal = choose_target(checker, np.asarray(start, np.float64), np.asarray(goal, np.float64), cfg, rng)
     grids = decompose(checker.occupancy, cfg.side_voxels)
     projector = projector or Projector(checker)

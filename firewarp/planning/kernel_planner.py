@@ -2,7 +2,7 @@
 
 The planning loop runs inside one kernel launch per chunk of iterations; between chunks the host
 checks the termination condition, so time limits hold to within one chunk (a few ms at most).
-A found path is shortcut with batched edge checks and then re-validated densely (no sphere moves
+A found path is shortcut in one kernel launch (`planning.shortcut`) and then re-validated densely (no sphere moves
 more than 1 cm between checked configurations) before it is reported; a path that fails the dense
 check is discarded and the search restarts within the remaining time.
 """
@@ -19,8 +19,8 @@ import numpy as np
 from ..collision import Checker, upload_environments
 from ..robot import JointLimitError, RobotModel
 from .samplers import Sampler, upload_samplers
+from .shortcut import PathShortcutter
 from .status import PlanResult, PlanStatus
-from .validate import DEFAULT_MAX_STEP as DENSE_MAX_MOTION
 from .validate import validate_path
 
 
@@ -196,12 +196,12 @@ def _endpoint_failure(robot: RobotModel, checker: Checker, start, goal):
     return None, [], prepared[0], prepared[1]
 
 
-def finish_path(checker: Checker, path: np.ndarray, start, goal, config: KernelPlannerConfig,
-                rng: np.random.Generator):
-    """Shortcut (optional) and densely re-validate a raw tree path; None if it fails the dense check."""
+def finish_path(checker: Checker, path: np.ndarray, start, goal, shortcutter: PathShortcutter | None, seed: int):
+    """Shortcut (unless `shortcutter` is None) and densely re-validate a raw tree path; None if it
+    fails the dense check."""
     path[0], path[-1] = start, goal
-    if config.simplify:
-        path = shortcut(checker, path, config.shortcut_rounds, rng)
+    if shortcutter is not None:
+        path = shortcutter(path, seed)
     check = validate_path(path, start, goal, checker, checker.robot)
     return (path, None) if check.valid else (None, check.describe())
 
@@ -219,6 +219,7 @@ class KernelPlanner:
         self.config = config or KernelPlannerConfig()
         self.sampler = sampler or Sampler.uniform(self.robot.dof)
         self._engine: _Engine | None = None
+        self._shortcutter: PathShortcutter | None = None
         self._attempt = 0
 
     @property
@@ -231,6 +232,8 @@ class KernelPlanner:
 
     def setup(self) -> "KernelPlanner":
         if self._engine is None:
+            if self.config.simplify:
+                self._shortcutter = PathShortcutter(self.checker, self.config.shortcut_rounds)
             self._engine = _Engine(self._planners, self.robot, self.config, self.range, self.checker.robot_arrays,
                                    self.checker.env_arrays, self._sampler_arrays(), 1, self.device)
         return self
@@ -279,8 +282,8 @@ class KernelPlanner:
                 # also cuts the heavy tail of RRT search times).
                 stats["full_restarts"] = stats.get("full_restarts", 0) + 1
                 continue
-            path, failure = finish_path(self.checker, engine.path(0, winner), start, goal, self.config,
-                                        np.random.default_rng([self.config.seed, self._attempt]))
+            path, failure = finish_path(self.checker, engine.path(0, winner), start, goal, self._shortcutter,
+                                        self.config.seed * 7919 + self._attempt)
             if path is not None:
                 stats["waypoints"] = len(path)
                 return result(PlanStatus.EXACT_SOLUTION, path)
@@ -335,8 +338,9 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
         winner = engine.run(lambda: time.perf_counter() >= deadline, active)
         search_s += time.perf_counter() - t_search
         for i in np.flatnonzero(active & (winner >= 0)):
+            shortcutter = PathShortcutter(checkers[i], config.shortcut_rounds) if config.simplify else None
             path, failure = finish_path(checkers[i], engine.path(i, winner[i]), prepared_s[i], prepared_g[i],
-                                        config, np.random.default_rng([config.seed, i]))
+                                        shortcutter, config.seed * 7919 + i)
             if path is None:
                 continue  # a sub-resolution contact: planned again in the next round
             active[i] = False
@@ -349,48 +353,3 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
                                 path=[], planner=f"{config.algorithm.value}:batch", seed=config.seed,
                                 reason=[f"no solution within {time_limit:g} s"], stats=engine.problem_stats(i))
     return results, {"search_s": search_s, "total_s": time.perf_counter() - t0}
-
-
-def shortcut(checker: Checker, path: np.ndarray, rounds: int, rng: np.random.Generator,
-             candidates: int = 16) -> np.ndarray:
-    """Shorten a path with batched edge checks.
-
-    First greedy vertex shortcutting (from each kept waypoint, jump to the farthest waypoint it can
-    see; one launch per kept waypoint), then OMPL-style partial shortcuts between random points on
-    the path: each round tests `candidates` pairs in one launch and keeps the best gain. New edges
-    are checked at the dense validation spacing, so shortcuts never introduce a contact that the
-    final re-validation would find.
-    """
-    path = np.asarray(path, np.float64)
-
-    def visible(qa, qb):
-        return checker.valid_edges(qa, qb, steps=checker.workspace_steps(qa, qb, DENSE_MAX_MOTION))
-
-    kept, i = [path[0]], 0
-    while i < len(path) - 1:
-        far = np.arange(len(path) - 1, i + 1, -1)
-        ok = visible(np.repeat(path[i][None], len(far), 0), path[far]) if len(far) else []
-        i = int(far[np.argmax(ok)]) if np.any(ok) else i + 1
-        kept.append(path[i])
-    path = np.array(kept)
-    for _ in range(rounds):
-        seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-        total = np.r_[0.0, np.cumsum(seg)]
-        if len(path) < 3 or total[-1] <= 0:
-            break
-        s = np.sort(rng.uniform(0, total[-1], size=(candidates, 2)), axis=1)
-        ia = np.searchsorted(total, s[:, 0], side="right") - 1
-        ib = np.searchsorted(total, s[:, 1], side="right") - 1
-        keep = ib > ia  # points on the same segment gain nothing
-        if not keep.any():
-            continue
-        s, ia, ib = s[keep], ia[keep], np.minimum(ib[keep], len(path) - 2)
-        qa = path[ia] + ((s[:, 0] - total[ia]) / seg[ia])[:, None] * (path[ia + 1] - path[ia])
-        qb = path[ib] + ((s[:, 1] - total[ib]) / seg[ib])[:, None] * (path[ib + 1] - path[ib])
-        gain = (s[:, 1] - s[:, 0]) - np.linalg.norm(qb - qa, axis=1)
-        ok = visible(qa, qb) & (gain > 1e-6)
-        if not ok.any():
-            continue
-        k = int(np.argmax(np.where(ok, gain, -1)))
-        path = np.concatenate([path[: ia[k] + 1], qa[k][None], qb[k][None], path[ib[k] + 1:]])
-    return path

@@ -1,0 +1,58 @@
+"""Path shortening with one kernel launch per path (`kernels/shortcut.py`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..collision import Checker
+from .validate import DEFAULT_MAX_STEP
+
+
+class PathShortcutter:
+    """Greedy vertex shortcutting plus `rounds` random partial shortcuts, for one checker's scene.
+
+    New edges are checked so that no sphere centre moves more than `max_motion` (the dense
+    validation's spacing) between checked configurations.
+    """
+
+    def __init__(self, checker: Checker, rounds: int = 10, candidates: int = 16,
+                 max_motion: float = DEFAULT_MAX_STEP):
+        from ..kernels import shortcut
+
+        self.checker, self._kernels = checker, shortcut
+        self.rounds, self.candidates, self.max_motion = int(rounds), int(candidates), float(max_motion)
+        wp = checker.wp
+        self._lever = wp.array(checker.robot.lever_arms().astype(np.float32), dtype=float, device=checker.device)
+        wp.load_module(shortcut, device=checker.device)
+        self.checks = 0  # configurations checked by the last call
+
+    def __call__(self, path: np.ndarray, seed: int) -> np.ndarray:
+        path = np.asarray(path, np.float64)
+        if path.ndim != 2 or path.shape[1] != self.checker.robot.dof or len(path) < 2:
+            raise ValueError(f"a path must be (N >= 2, {self.checker.robot.dof}), got {path.shape}")
+        run = self._run(len(path))
+        run.put("path_in", path.astype(np.float32))
+        run.put("meta", np.array([len(path), self.rounds, self.candidates, seed % (2**31 - 1)], np.int32))
+        run.put("checks", np.zeros(1, np.int32))
+        run.launch()
+        n = int(run.get("waypoints", 1)[0])
+        self.checks = int(run.get("checks", 1)[0])
+        out = run.get("path_out", n).astype(np.float64)
+        out[0], out[-1] = path[0], path[-1]  # exact endpoints, not their float32 copies
+        return out
+
+    def _run(self, waypoints: int):
+        wp, c, dof = self.checker.wp, self.checker, self.checker.robot.dof
+        rows = max(waypoints + self.rounds + 1, self.candidates, 4)
+        links, spheres = len(c.robot.link_names), c.robot.num_spheres
+        columns = {"path_in": ((dof,), float), "meta": ((), wp.int32), "cum": ((), float),
+                   "cand_s": ((2,), float), "cand_gain": ((), float), "ends": ((dof,), float),
+                   "q": ((dof,), float), "link_pose": ((links,), wp.transform),
+                   "sphere_world": ((spheres + links,), wp.vec3), "path_out": ((dof,), float),
+                   "waypoints": ((), wp.int32), "checks": ((), wp.int32)}
+        return c.recorded_launch(
+            f"shortcut-{self.max_motion}", self._kernels.shortcut_kernel, rows, columns,
+            lambda io, n: [c.robot_arrays, c.env_arrays, self._lever, self.max_motion, io["path_in"], io["meta"],
+                           io["cum"], io["cand_s"], io["cand_gain"], io["ends"], io["q"], io["link_pose"],
+                           io["sphere_world"], io["path_out"], io["waypoints"], io["checks"]],
+            threads=lambda n: 1)

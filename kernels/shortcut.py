@@ -1,0 +1,175 @@
+"""Path shortcutting inside one kernel launch (one thread per path).
+
+Host-driven shortcutting needs a launch per greedy step and per random round, and checks every
+candidate edge; here the loop runs where the edges are checked, so it can stop at the first visible
+waypoint and test random shortcuts in order of decreasing gain. New edges are checked at the dense
+validation spacing (no sphere centre moves more than `max_motion` between checked configurations,
+by the robot's lever-arm bound), so a shortcut never adds a contact that the final re-check finds.
+"""
+
+import warp as wp
+
+from .collide import EnvArrays, segment_free
+from .fk import RobotArrays
+
+wp.set_module_options({"enable_backward": False})
+
+# Layout of `meta_in`.
+META_WAYPOINTS = wp.constant(0)
+META_ROUNDS = wp.constant(1)
+META_CANDIDATES = wp.constant(2)
+META_SEED = wp.constant(3)
+MIN_GAIN = wp.constant(1.0e-6)
+
+
+@wp.func
+def dense_steps(lever: wp.array(dtype=float), a_in: wp.array2d(dtype=float), a_row: int,
+                b_in: wp.array2d(dtype=float), b_row: int, max_motion: float, dof: int) -> int:
+    """Intervals such that no sphere centre moves more than max_motion between checks."""
+    motion = float(0.0)
+    for j in range(dof):
+        motion += lever[j] * wp.abs(b_in[b_row, j] - a_in[a_row, j])
+    return wp.max(1, int(wp.ceil(motion / max_motion)))
+
+
+@wp.func
+def visible(robot: RobotArrays, env: EnvArrays, lever: wp.array(dtype=float), max_motion: float,
+            a_in: wp.array2d(dtype=float), a_row: int, b_in: wp.array2d(dtype=float), b_row: int,
+            q_scratch: wp.array2d(dtype=float), link_pose: wp.array2d(dtype=wp.transform),
+            sphere_world: wp.array2d(dtype=wp.vec3), checks_out: wp.array(dtype=wp.int32)) -> bool:
+    steps = dense_steps(lever, a_in, a_row, b_in, b_row, max_motion, robot.dof)
+    return segment_free(robot, env, 0, a_in, a_row, b_in, b_row, steps, True,
+                        q_scratch, 0, link_pose, sphere_world, 0, checks_out, 0)
+
+
+@wp.func
+def point_on_path(path: wp.array2d(dtype=float), cum: wp.array(dtype=float), n: int, s: float, dof: int,
+                  q_out: wp.array2d(dtype=float), out_row: int) -> int:
+    """q_out[out_row] = the point at arc length s; returns its segment (last one at the end)."""
+    k = int(0)
+    while k < n - 2 and cum[k + 1] <= s:
+        k += 1
+    seg = cum[k + 1] - cum[k]
+    t = float(0.0)
+    if seg > 0.0:
+        t = wp.clamp((s - cum[k]) / seg, 0.0, 1.0)
+    for j in range(dof):
+        q_out[out_row, j] = path[k, j] + t * (path[k + 1, j] - path[k, j])
+    return k
+
+
+@wp.func
+def row_distance(a_in: wp.array2d(dtype=float), a_row: int, b_in: wp.array2d(dtype=float), b_row: int,
+                 dof: int) -> float:
+    d = float(0.0)
+    for j in range(dof):
+        x = a_in[a_row, j] - b_in[b_row, j]
+        d += x * x
+    return wp.sqrt(d)
+
+
+@wp.kernel
+def shortcut_kernel(
+    # Model
+    robot: RobotArrays,
+    env: EnvArrays,
+    lever: wp.array(dtype=float),  # per joint: bound on any sphere's motion per unit of that joint
+    max_motion: float,
+    # In
+    path_in: wp.array2d(dtype=float),
+    meta_in: wp.array(dtype=wp.int32),  # waypoints, random rounds, candidates per round, seed
+    # Scratch
+    cum: wp.array(dtype=float),  # arc length at each waypoint
+    cand_s: wp.array2d(dtype=float),  # per candidate: arc lengths of its two ends
+    cand_gain: wp.array(dtype=float),
+    ends: wp.array2d(dtype=float),  # the tested shortcut's two end configurations
+    q_scratch: wp.array2d(dtype=float),
+    link_pose: wp.array2d(dtype=wp.transform),
+    sphere_world: wp.array2d(dtype=wp.vec3),
+    # Out
+    path_out: wp.array2d(dtype=float),  # room for waypoints + rounds rows
+    waypoints_out: wp.array(dtype=wp.int32),
+    checks_out: wp.array(dtype=wp.int32),
+):
+    """Greedy vertex shortcutting, then OMPL-style partial shortcuts between random path points.
+
+    Greedy: from each kept waypoint jump to the farthest waypoint it sees. Each random round draws
+    `candidates` pairs of arc lengths and splices in the visible one of largest gain (the same choice
+    as testing them all, usually after one or two edge checks).
+    """
+    dof = robot.dof
+    n_in = meta_in[META_WAYPOINTS]
+    for j in range(dof):
+        path_out[0, j] = path_in[0, j]
+    n = int(1)
+    i = int(0)
+    while i < n_in - 1:
+        nxt = i + 1
+        far = n_in - 1
+        while far > i + 1:
+            if visible(robot, env, lever, max_motion, path_in, i, path_in, far, q_scratch, link_pose,
+                       sphere_world, checks_out):
+                nxt = far
+                far = i
+            far -= 1
+        for j in range(dof):
+            path_out[n, j] = path_in[nxt, j]
+        n += 1
+        i = nxt
+
+    state = wp.rand_init(meta_in[META_SEED])
+    candidates = meta_in[META_CANDIDATES]
+    for _round in range(meta_in[META_ROUNDS]):
+        if n < 3:
+            break
+        cum[0] = 0.0
+        for k in range(n - 1):
+            cum[k + 1] = cum[k] + row_distance(path_out, k, path_out, k + 1, dof)
+        total = cum[n - 1]
+        if total <= 0.0:
+            break
+        for c in range(candidates):
+            u = wp.randf(state) * total
+            v = wp.randf(state) * total
+            sa = wp.min(u, v)
+            sb = wp.max(u, v)
+            cand_s[c, 0] = sa
+            cand_s[c, 1] = sb
+            ia = point_on_path(path_out, cum, n, sa, dof, ends, 0)
+            ib = point_on_path(path_out, cum, n, sb, dof, ends, 1)
+            cand_gain[c] = -1.0
+            if ib > ia:  # points on the same segment gain nothing
+                cand_gain[c] = (sb - sa) - row_distance(ends, 0, ends, 1, dof)
+        done = bool(False)
+        while not done:
+            best = int(-1)
+            for c in range(candidates):
+                if cand_gain[c] > MIN_GAIN and (best < 0 or cand_gain[c] > cand_gain[best]):
+                    best = c
+            if best < 0:
+                done = True
+            else:
+                cand_gain[best] = -1.0
+                ia = point_on_path(path_out, cum, n, cand_s[best, 0], dof, ends, 0)
+                ib = point_on_path(path_out, cum, n, cand_s[best, 1], dof, ends, 1)
+                if visible(robot, env, lever, max_motion, ends, 0, ends, 1, q_scratch, link_pose, sphere_world,
+                           checks_out):
+                    # path[:ia + 1] + [qa, qb] + path[ib + 1:]; the tail moves by ia + 2 - ib <= 1 rows.
+                    shift = ia + 2 - ib
+                    tail = n - (ib + 1)
+                    if shift > 0:
+                        for t in range(tail):
+                            r = ib + tail - t
+                            for j in range(dof):
+                                path_out[r + shift, j] = path_out[r, j]
+                    elif shift < 0:
+                        for t in range(tail):
+                            r = ib + 1 + t
+                            for j in range(dof):
+                                path_out[r + shift, j] = path_out[r, j]
+                    for j in range(dof):
+                        path_out[ia + 1, j] = ends[0, j]
+                        path_out[ia + 2, j] = ends[1, j]
+                    n += shift
+                    done = True
+    waypoints_out[0] = n
