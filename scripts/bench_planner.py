@@ -3,11 +3,12 @@
     python scripts/bench_planner.py [--sets bookshelf_small,...] [--count 20] [--time-limit 10]
 
 Per set and planner: solved (exact and densely re-validated), median and 90th-percentile planning
-time (failures at the limit), microseconds per iteration, and the ratio OMPL / rrtc. Both planners
-use the same range (OMPL's default unless --range) and edge resolution (1/32 rad). OMPL's
-iterations are not exposed to Python; its motion-validator calls stand in for them (at least one
-per iteration, so its us/iteration is an underestimate). `rrtc-dd` is the VAMP-style setting
-(dynamic domain, balanced trees, range 1.0), for scale.
+time (failures at the limit), microseconds per iteration, and the ratio OMPL / this. All planners
+use the same range (OMPL's default unless --range) and edge resolution (1/32 rad). `rrtc` is what
+`firewarp plan --planner rrtc` runs (VAMP's dynamic domain and balanced trees), `rrtc-plain` the
+paper's plain RRT-Connect (OMPL's algorithm). OMPL's iterations are not exposed to Python; its
+motion-validator calls stand in for them (at least one per iteration, so its us/iteration is an
+underestimate). Times include shortcutting (OMPL: its PathSimplifier) and firewarp's dense re-check.
 """
 
 from __future__ import annotations
@@ -55,8 +56,8 @@ def main(root: Path, sets: str, count: int, time_limit: float, range_, ompl: boo
                 chosen.append((p, c))
             if len(chosen) == count:
                 break
-        runs = {"rrtc": KernelPlannerConfig(range=range_),
-                "rrtc-dd": KernelPlannerConfig(range=1.0, dynamic_domain=True, balance=True)}
+        runs = {"rrtc": KernelPlannerConfig(range=range_, dynamic_domain=True, balance=True),
+                "rrtc-plain": KernelPlannerConfig(range=range_)}
         if ompl:
             runs["ompl:RRTConnect"] = None
         for name, config in runs.items():
