@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .device import init_warp, resolve_device
+from .device import RecordedLaunch, init_warp, resolve_device
 from .robot import JOINT_FIXED, RobotModel
 from .scene import OccupancyGrid, Scene, VoxelGrid, workspace_bounds
 
@@ -127,70 +127,6 @@ def upload_environments(wp, collide, scenes, fields, grid, backend, voxel_margin
     return e
 
 
-class _RecordedLaunch:
-    """A recorded kernel launch and its preallocated input/output arrays (host views on the CPU).
-
-    On the CPU the kernel is called through its compiled entry point with arguments packed once:
-    Warp re-packs every argument of a recorded launch on each `launch()` (~100 µs for the robot and
-    scene tables), which would dominate small queries.
-    """
-
-    def __init__(self, launch, io: dict, capacity: int, device: str, dim: int):
-        self.launch_cmd, self.io, self.capacity, self.device = launch, io, capacity, device
-        self.views = {k: a.numpy() for k, a in io.items()} if device == "cpu" else None
-        self.dim = dim
-        self._direct = self._bind_cpu_entry() if self.views is not None else None
-
-    def _bind_cpu_entry(self):
-        """A callable running the kernel with the arguments packed now; None where Warp's internals
-        differ from what this expects (other versions), so that `launch_cmd.launch()` is used."""
-        import ctypes
-
-        cmd = self.launch_cmd
-        try:
-            if cmd.block_dim > 1 or cmd.adjoint:
-                return None
-            cmd.launch()  # fills Warp's argument-struct cache for these parameter types
-            struct_type, fields = cmd.kernel._invoke_cache[(tuple(type(p) for p in cmd.params[1:]), False)]
-            args = struct_type()
-            for i, field in enumerate(fields):
-                setattr(args, field[0], cmd.params[1 + i])
-            forward, packed = cmd.hooks.forward, ctypes.byref(args)
-        except (AttributeError, KeyError, TypeError, ValueError):
-            return None
-        keep = (args, cmd.params[1:])  # the packed struct points into these
-
-        def call(keep=keep):
-            forward(ctypes.byref(cmd.params[0]), packed)  # params[0]: the launch bounds (set_dim)
-
-        return call
-
-    def resize(self, batch: int) -> None:
-        if batch != self.dim:
-            self.launch_cmd.set_dim(batch)
-            self.dim = batch
-
-    def put(self, key: str, values: np.ndarray) -> None:
-        if self.views is not None:
-            self.views[key][: len(values)] = values  # zero-copy view of host memory
-        else:
-            import warp as wp
-
-            arr = self.io[key]
-            wp.copy(arr, wp.array(values, dtype=arr.dtype, device=self.device), count=int(np.size(values)))
-
-    def launch(self) -> None:
-        if self._direct is not None:
-            self._direct()
-        else:
-            self.launch_cmd.launch()
-
-    def get(self, key: str, n: int) -> np.ndarray:
-        if self.views is not None:
-            return self.views[key][:n]
-        return self.io[key].numpy()[:n]
-
-
 class Checker:
     """Validity of states and edges for one robot in one scene, on one device."""
 
@@ -303,7 +239,7 @@ class Checker:
         queries (OMPL's one state or one edge at a time) re-launch a recorded command instead.
         `params(io, capacity)` lists the kernel's arguments; `threads(batch)` the launch size (default
         one thread per row). Other modules add their kernels over this checker's tables this way
-        (the path shortcutter). Returns the `_RecordedLaunch` (put, launch, get).
+        (the path shortcutter). Returns the `RecordedLaunch` (put, launch, get).
         """
         threads = threads or (lambda n: n)
         cached = self._scratch.get(("launch", name))
@@ -313,12 +249,12 @@ class Checker:
                   for key, (shape, dtype) in columns.items()}
             launch = self.wp.launch(kernel, dim=threads(capacity), inputs=params(io, capacity), device=self.device,
                                     record_cmd=True)
-            cached = self._scratch[("launch", name)] = _RecordedLaunch(launch, io, capacity, self.device,
+            cached = self._scratch[("launch", name)] = RecordedLaunch(launch, io, capacity, self.device,
                                                                        threads(capacity))
         cached.resize(threads(batch))
         return cached
 
-    def _states_run(self, batch: int, name: str = "states") -> _RecordedLaunch:
+    def _states_run(self, batch: int, name: str = "states") -> RecordedLaunch:
         columns = {"q": ((self.robot.dof,), float), "out": ((), self.wp.int32)}
         if self.simd:
             # One thread per block of 8 rows; rows past the batch in the last block are never read.
@@ -330,7 +266,7 @@ class Checker:
             lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], self._link_pose_scratch(n),
                            self._sphere_scratch(n), io["out"]])
 
-    def _edges_run(self, batch: int, name: str = "edges") -> _RecordedLaunch:
+    def _edges_run(self, batch: int, name: str = "edges") -> RecordedLaunch:
         wp, dof = self.wp, self.robot.dof
         return self.recorded_launch(
             name, self._collide.valid_edges_kernel, batch,

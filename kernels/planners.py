@@ -1,7 +1,7 @@
 """Whole planning loops inside Warp kernels: RRT-Connect and bidirectional EST.
 
 One thread runs one planner instance (instance b plans in environment `env_in[b]`). A launch runs
-up to `iterations` iterations and returns, so the host can honour a termination condition; trees,
+up to `iterations_in[0]` iterations and returns, so the host can honour a termination condition; trees,
 random state and statistics live in arrays that persist between launches.
 
 Trees: instance b owns two trees (0 rooted at the start, 1 at the goal) of up to N nodes each;
@@ -326,7 +326,7 @@ def rrt_connect_kernel(
     params: PlannerParams,
     # In
     env_in: wp.array(dtype=wp.int32),
-    iterations: int,
+    iterations_in: wp.array(dtype=wp.int32),  # iterations of this launch (an array: launches are recorded)
     # In/Out (persist between launches)
     trees: TreeArrays,
     rng_state: wp.array(dtype=wp.uint32),
@@ -343,7 +343,7 @@ def rrt_connect_kernel(
     sample_row = 3 * b
     cand_row = 3 * b + 1
     edge_row = 3 * b + 2
-    for _ in range(iterations):
+    for _ in range(iterations_in[0]):
         it = stats[b, STAT_ITERATIONS]
         stats[b, STAT_ITERATIONS] = it + 1
         ta = it % 2
@@ -450,7 +450,7 @@ def biest_kernel(
     params: PlannerParams,
     # In
     env_in: wp.array(dtype=wp.int32),
-    iterations: int,
+    iterations_in: wp.array(dtype=wp.int32),  # iterations of this launch (an array: launches are recorded)
     # In/Out (persist between launches)
     trees: TreeArrays,
     rng_state: wp.array(dtype=wp.uint32),
@@ -468,7 +468,7 @@ def biest_kernel(
     sample_row = 3 * b
     cand_row = 3 * b + 1
     edge_row = 3 * b + 2
-    for _ in range(iterations):
+    for _ in range(iterations_in[0]):
         it = stats[b, STAT_ITERATIONS]
         stats[b, STAT_ITERATIONS] = it + 1
         ta = it % 2

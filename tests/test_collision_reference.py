@@ -527,10 +527,10 @@ def test_simd_path_matches_warp_path(fw, fw_case, set_name, backend):
 
 def test_recorded_launches_without_the_packed_entry_point(fw, fw_case, monkeypatch):
     """Where Warp's internals differ (no packed CPU entry point), launches fall back to Warp's own."""
-    import firewarp.collision as collision
+    import firewarp.device as device
 
     fc = fw_case("cage", "primitives")
-    monkeypatch.setattr(collision._RecordedLaunch, "_bind_cpu_entry", lambda self: None)
+    monkeypatch.setattr(device.RecordedLaunch, "_bind_cpu_entry", lambda self: None)
     checker = fw.Checker(fw.robot, fc.scene, backend="primitives")
     q = fc.case.q[:3000].astype(np.float32)
     np.testing.assert_array_equal(checker.valid_states(q), fc.valid[:3000])

@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 
 from ..collision import Checker, upload_environments
+from ..device import RecordedLaunch
 from ..robot import JointLimitError, RobotModel
 from .samplers import Sampler, upload_samplers
 from .shortcut import PathShortcutter
@@ -73,7 +74,7 @@ class _Engine:
         import warp as wp
 
         self.wp, self.planners, self.config, self.device = wp, planners, config, device
-        self.robot_arrays, self.env_arrays, self.sampler_arrays = robot_arrays, env_arrays, sampler_arrays
+        self.robot_arrays, self.env_arrays, self._sampler_arrays = robot_arrays, env_arrays, sampler_arrays
         self.problems, dof = problems, robot.dof
         self.batch = b = problems * config.instances
         rows = 2 * b * config.max_nodes
@@ -106,23 +107,49 @@ class _Engine:
                                   dtype=wp.int32, device=device)
         self.chunk = 32
         wp.load_module(planners, device=device)
+        # Recorded launches (packing the tables' arguments costs ~0.1 ms a launch): set-up, not planning.
+        root = 1.0e30 if config.algorithm is Algorithm.RRT_CONNECT else 0.0
+        io = {"start": zeros((b, dof)), "goal": zeros((b, dof)), "seed": zeros(b, wp.int32)}
+        self._reset_launch = self._recorded(planners.reset_trees_kernel, io,
+                                            [p, io["start"], io["goal"], io["seed"], root],
+                                            [t, self.rng, self.status, self.stats, self.checks])
+        self._run_launch = self._record_run()
+
+    @property
+    def sampler_arrays(self):
+        return self._sampler_arrays
+
+    @sampler_arrays.setter
+    def sampler_arrays(self, arrays) -> None:
+        self._sampler_arrays = arrays
+        self._run_launch = self._record_run()  # the recorded launch holds the old ones
+
+    def _recorded(self, kernel, io: dict, inputs: list, outputs: list) -> RecordedLaunch:
+        launch = self.wp.launch(kernel, dim=self.batch, inputs=inputs, outputs=outputs, device=self.device,
+                                record_cmd=True)
+        return RecordedLaunch(launch, io, self.batch, self.device, self.batch)
+
+    def _record_run(self) -> RecordedLaunch:
+        P = self.planners
+        kernel = P.rrt_connect_kernel if self.config.algorithm is Algorithm.RRT_CONNECT else P.biest_kernel
+        io = {"iterations": self.wp.zeros(1, dtype=self.wp.int32, device=self.device)}
+        return self._recorded(kernel, io, [self.robot_arrays, self.env_arrays, self.sampler_arrays, self.params,
+                                           self.env_index, io["iterations"], self.trees, self.rng, self.status,
+                                           self.connection, self.stats, self.checks], [])
 
     def reset(self, starts: np.ndarray, goals: np.ndarray, seeds: np.ndarray) -> None:
-        wp, n = self.wp, self.config.instances
-        root = 1.0e30 if self.config.algorithm is Algorithm.RRT_CONNECT else 0.0
-        arr = lambda x, dtype=float: wp.array(np.repeat(x, n, axis=0), dtype=dtype, device=self.device)  # noqa: E731
-        wp.launch(self.planners.reset_trees_kernel, dim=self.batch,
-                  inputs=[self.params, arr(starts.astype(np.float32)), arr(goals.astype(np.float32)),
-                          wp.array(seeds.astype(np.int32), dtype=wp.int32, device=self.device), root],
-                  outputs=[self.trees, self.rng, self.status, self.stats, self.checks], device=self.device)
+        n, run = self.config.instances, self._reset_launch
+        run.put("start", np.repeat(starts, n, axis=0).astype(np.float32))
+        run.put("goal", np.repeat(goals, n, axis=0).astype(np.float32))
+        run.put("seed", seeds.astype(np.int32))
+        run.launch()
 
     def run(self, stop: Callable[[], bool], active: np.ndarray) -> np.ndarray:
         """Launch chunks until every active problem has a solved instance, trees fill, or stop().
 
         Returns, per problem, the index of its solving instance or -1.
         """
-        wp, cfg, P = self.wp, self.config, self.planners
-        kernel = P.rrt_connect_kernel if cfg.algorithm is Algorithm.RRT_CONNECT else P.biest_kernel
+        cfg, P, run_chunk = self.config, self.planners, self._run_launch
         winner = np.full(self.problems, -1)
         status = self.status.numpy()
         stopped = np.repeat(~active, cfg.instances)
@@ -130,10 +157,8 @@ class _Engine:
         self.status.assign(status)
         while not stop():
             t_launch = time.perf_counter()
-            wp.launch(kernel, dim=self.batch,
-                      inputs=[self.robot_arrays, self.env_arrays, self.sampler_arrays, self.params, self.env_index,
-                              int(self.chunk), self.trees, self.rng, self.status, self.connection, self.stats,
-                              self.checks], device=self.device)
+            run_chunk.put("iterations", np.array([self.chunk], np.int32))
+            run_chunk.launch()
             status = self.status.numpy()  # synchronises
             elapsed = time.perf_counter() - t_launch
             # Adapt the chunk so that one launch takes about chunk_seconds.
