@@ -63,6 +63,16 @@ def fk_links(
 
 
 @wp.func
+def dist_rows(a: wp.array2d(dtype=float), ra: int, b: wp.array2d(dtype=float), rb: int, dof: int) -> float:
+    """Euclidean distance between rows a[ra] and b[rb] (first dof columns)."""
+    d = float(0.0)
+    for j in range(dof):
+        x = a[ra, j] - b[rb, j]
+        d += x * x
+    return wp.sqrt(d)
+
+
+@wp.func
 def interpolate_rows(
     # In
     a_in: wp.array2d(dtype=float),

@@ -11,7 +11,7 @@ node i of tree t sits in row `(2 b + t) N + i` of `nodes`.
 import warp as wp
 
 from .collide import EnvArrays, segment_free
-from .fk import RobotArrays
+from .fk import RobotArrays, dist_rows
 from .sampling import SamplerArrays, sample_near, sample_state, uniform01
 from .simd_scan import column_scan
 
@@ -70,15 +70,6 @@ class TreeArrays:
 @wp.func
 def tree_row(params: PlannerParams, b: int, t: int, i: int) -> int:
     return (2 * b + t) * params.max_nodes + i
-
-
-@wp.func
-def dist_rows(a: wp.array2d(dtype=float), ra: int, b: wp.array2d(dtype=float), rb: int, dof: int) -> float:
-    d = float(0.0)
-    for j in range(dof):
-        x = a[ra, j] - b[rb, j]
-        d += x * x
-    return wp.sqrt(d)
 
 
 @wp.func

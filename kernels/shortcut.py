@@ -10,7 +10,7 @@ by the robot's lever-arm bound), so a shortcut never adds a contact that the fin
 import warp as wp
 
 from .collide import EnvArrays, segment_free
-from .fk import RobotArrays
+from .fk import RobotArrays, dist_rows
 
 wp.set_module_options({"enable_backward": False})
 
@@ -56,16 +56,6 @@ def point_on_path(path: wp.array2d(dtype=float), cum: wp.array(dtype=float), n: 
     for j in range(dof):
         q_out[out_row, j] = path[k, j] + t * (path[k + 1, j] - path[k, j])
     return k
-
-
-@wp.func
-def row_distance(a_in: wp.array2d(dtype=float), a_row: int, b_in: wp.array2d(dtype=float), b_row: int,
-                 dof: int) -> float:
-    d = float(0.0)
-    for j in range(dof):
-        x = a_in[a_row, j] - b_in[b_row, j]
-        d += x * x
-    return wp.sqrt(d)
 
 
 @wp.kernel
@@ -124,7 +114,7 @@ def shortcut_kernel(
             break
         cum[0] = 0.0
         for k in range(n - 1):
-            cum[k + 1] = cum[k] + row_distance(path_out, k, path_out, k + 1, dof)
+            cum[k + 1] = cum[k] + dist_rows(path_out, k, path_out, k + 1, dof)
         total = cum[n - 1]
         if total <= 0.0:
             break
@@ -139,7 +129,7 @@ def shortcut_kernel(
             ib = point_on_path(path_out, cum, n, sb, dof, ends, 1)
             cand_gain[c] = -1.0
             if ib > ia:  # points on the same segment gain nothing
-                cand_gain[c] = (sb - sa) - row_distance(ends, 0, ends, 1, dof)
+                cand_gain[c] = (sb - sa) - dist_rows(ends, 0, ends, 1, dof)
         done = bool(False)
         while not done:
             best = int(-1)
