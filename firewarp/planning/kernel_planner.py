@@ -2,9 +2,9 @@
 
 The planning loop runs inside one kernel launch per chunk of iterations; between chunks the host
 checks the termination condition, so time limits hold to within one chunk (a few ms at most).
-A found path is shortcut in one kernel launch (`planning.shortcut`) and then re-validated densely (no sphere moves
-more than 1 cm between checked configurations) before it is reported; a path that fails the dense
-check is discarded and the search restarts within the remaining time.
+A found path is shortcut in one kernel launch (`planning.shortcut`) and then re-validated densely
+(no sphere moves more than 1 cm between checked configurations) before it is reported; a path that
+fails the dense check is discarded and the search restarts within the remaining time.
 """
 
 from __future__ import annotations
@@ -221,6 +221,10 @@ def _endpoint_failure(robot: RobotModel, checker: Checker, start, goal):
     return None, [], prepared[0], prepared[1]
 
 
+def _derived_seed(*keys: int) -> int:
+    return int(np.random.default_rng(list(keys)).integers(2**31 - 1))
+
+
 def finish_path(checker: Checker, path: np.ndarray, start, goal, shortcutter: PathShortcutter | None, seed: int):
     """Shortcut (unless `shortcutter` is None) and densely re-validate a raw tree path; None if it
     fails the dense check."""
@@ -308,7 +312,7 @@ class KernelPlanner:
                 stats["full_restarts"] = stats.get("full_restarts", 0) + 1
                 continue
             path, failure = finish_path(self.checker, engine.path(0, winner), start, goal, self._shortcutter,
-                                        self.config.seed * 7919 + self._attempt)
+                                        _derived_seed(self.config.seed, self._attempt))
             if path is not None:
                 stats["waypoints"] = len(path)
                 return result(PlanStatus.EXACT_SOLUTION, path)
@@ -365,7 +369,7 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
         for i in np.flatnonzero(active & (winner >= 0)):
             shortcutter = PathShortcutter(checkers[i], config.shortcut_rounds) if config.simplify else None
             path, failure = finish_path(checkers[i], engine.path(i, winner[i]), prepared_s[i], prepared_g[i],
-                                        shortcutter, config.seed * 7919 + i)
+                                        shortcutter, _derived_seed(config.seed, i))
             if path is None:
                 continue  # a sub-resolution contact: planned again in the next round
             active[i] = False
