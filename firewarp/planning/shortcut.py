@@ -12,7 +12,9 @@ class PathShortcutter:
     """Greedy vertex shortcutting plus `rounds` random partial shortcuts, for one checker's scene.
 
     New edges are checked so that no sphere centre moves more than `max_motion` (the dense
-    validation's spacing) between checked configurations.
+    validation's spacing) between checked configurations. The loop is sequential (one thread): on a
+    CUDA checker it runs on one GPU thread, slower than a CPU core, which is why `plan_batch` callers
+    finish paths on CPU checkers (scripts/bench_batch.py).
     """
 
     def __init__(self, checker: Checker, rounds: int = 10, candidates: int = 16,
