@@ -13,7 +13,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .device import RecordedLaunch, init_warp, resolve_device
-from .robot import JOINT_FIXED, RobotModel
+from .robot import RobotModel
 from .scene import OccupancyGrid, Scene, VoxelGrid, workspace_bounds
 
 BACKENDS = ("primitives", "voxels")
