@@ -250,7 +250,7 @@ class Checker:
             launch = self.wp.launch(kernel, dim=threads(capacity), inputs=params(io, capacity), device=self.device,
                                     record_cmd=True)
             cached = self._scratch[("launch", name)] = RecordedLaunch(launch, io, capacity, self.device,
-                                                                       threads(capacity))
+                                                                      threads(capacity))
         cached.resize(threads(batch))
         return cached
 
@@ -259,8 +259,8 @@ class Checker:
         if self.simd:
             # One thread per block of 8 rows; rows past the batch in the last block are never read.
             return self.recorded_launch(name + "-simd", self._collide.valid_states_simd_kernel, batch, columns,
-                                  lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], io["out"]],
-                                  threads=lambda n: (n + 7) // 8)
+                                        lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], io["out"]],
+                                        threads=lambda n: (n + 7) // 8)
         return self.recorded_launch(
             name, self._collide.valid_states_kernel, batch, columns,
             lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], self._link_pose_scratch(n),

@@ -127,10 +127,10 @@ def link_spheres(robot: RobotArrays, link_pose: wp.array2d(dtype=wp.transform), 
 _SIMD_CORE = (f"const int SIMD_MAX_LINKS = {SIMD_MAX_LINKS};\nconst int SIMD_MAX_SPHERES = {SIMD_MAX_SPHERES};\n"
               f"const int SIMD_MAX_DOF = {SIMD_MAX_DOF};\n" + Path(__file__).with_name("simd_collide.inc").read_text())
 # CUDA modules compile these functions too, but never call them (EnvArrays.native is 0 there).
-_CUDA_GUARD = "#if defined(__CUDA_ARCH__)\n{cuda}\n#else\n{cpu}\n#endif\n"
+CUDA_GUARD = "#if defined(__CUDA_ARCH__)\n{cuda}\n#else\n{cpu}\n#endif\n"
 
 
-@wp.func_native(_CUDA_GUARD.format(cuda="return false;", cpu=_SIMD_CORE + r"""
+@wp.func_native(CUDA_GUARD.format(cuda="return false;", cpu=_SIMD_CORE + r"""
 float qa[SIMD_MAX_DOF], dq[SIMD_MAX_DOF];
 for (int j = 0; j < robot.dof; ++j) {
     qa[j] = wp::index(a_in, a_row, j);
@@ -178,7 +178,7 @@ def simd_segment_free(robot: RobotArrays, env: EnvArrays, e: int, a_in: wp.array
     ...
 
 
-@wp.func_native(_CUDA_GUARD.format(cuda="", cpu=_SIMD_CORE + r"""
+@wp.func_native(CUDA_GUARD.format(cuda="", cpu=_SIMD_CORE + r"""
 const int n = q_in.shape[0] - row0 < 8 ? q_in.shape[0] - row0 : 8;
 vf q[SIMD_MAX_DOF];
 for (int j = 0; j < robot.dof; ++j)

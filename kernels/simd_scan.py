@@ -6,7 +6,7 @@ scan's native function takes `columns`, `column_row`, `work`, `target_row` (the 
 `work`) and `dof`; its body loops over blocks starting at `i` and uses `{distance}`.
 """
 
-from .collide import SIMD_MAX_DOF
+from .collide import CUDA_GUARD, SIMD_MAX_DOF
 
 _HEAD = f"const int SIMD_MAX_DOF = {SIMD_MAX_DOF};\n" + r"""
 typedef float vf __attribute__((ext_vector_type(8)));
@@ -33,5 +33,4 @@ SCAN_DISTANCE = r"""
 
 def column_scan(cuda_return: str, body: str) -> str:
     """A scan snippet for the CPU; CUDA modules compile it too but never call it (their simd flags are 0)."""
-    cpu = _HEAD + body.replace("{distance}", SCAN_DISTANCE)
-    return f"#if defined(__CUDA_ARCH__)\nreturn {cuda_return};\n#else\n{cpu}\n#endif\n"
+    return CUDA_GUARD.format(cuda=f"return {cuda_return};", cpu=_HEAD + body.replace("{distance}", SCAN_DISTANCE))
