@@ -3,8 +3,8 @@
     python scripts/bench_batch.py --problems DIR [--count 100] [--device cuda] [--instances 4,32]
 
 Problems beyond those in DIR are repeated with other seeds (say so in reports). Prints total wall time,
-problems per second, and the per-problem median of the sequential CPU run. The batch searches on
-`--device`; found paths are shortcut and densely re-validated on the CPU (SIMD path), where those
+solved problems per second of wall time, and the per-problem median of the sequential CPU run. The
+batch searches on `--device`; found paths are shortcut and densely re-validated on the CPU (SIMD path), where those
 short, launch-bound jobs are fastest. More tree pairs per problem cut the batch's tail: a problem is
 done when its first instance succeeds.
 """
@@ -57,7 +57,7 @@ def main(problems: Path, count: int, device: str, instances: str, time_limit: fl
             solved += r.status is PlanStatus.EXACT_SOLUTION
             times.append(r.time_s)
         wall = time.perf_counter() - t0
-        rows.append(("cpu, one at a time", wall, count / wall, float(np.median(times)), solved))
+        rows.append(("cpu, one at a time", wall, solved / wall, float(np.median(times)), solved))
 
     timings = []
     for n in (int(v) for v in instances.split(",")):
@@ -69,10 +69,10 @@ def main(problems: Path, count: int, device: str, instances: str, time_limit: fl
                                      config=config, time_limit=time_limit, device=device)
         wall = time.perf_counter() - t0
         solved = sum(r.status is PlanStatus.EXACT_SOLUTION for r in results)
-        rows.append((f"{device}, batch of {count} x {n}", wall, count / wall, float("nan"), solved))
+        rows.append((f"{device}, batch of {count} x {n}", wall, solved / wall, float("nan"), solved))
         timings.append((n, timing))
 
-    click.echo(f"{'mode':32} {'wall s':>8} {'problems/s':>11} {'median s':>9} {'solved':>7}")
+    click.echo(f"{'mode':32} {'wall s':>8} {'solved/s':>11} {'median s':>9} {'solved':>7}")
     for mode, w, rate, med, ok in rows:
         click.echo(f"{mode:32} {w:8.2f} {rate:11.2f} {med:9.4f} {ok:4d}/{count}")
     for n, timing in timings:
