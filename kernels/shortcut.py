@@ -5,6 +5,9 @@ candidate edge; here the loop runs where the edges are checked, so it can stop a
 waypoint and test random shortcuts in order of decreasing gain. New edges are checked at the dense
 validation spacing (no sphere centre moves more than `max_motion` between checked configurations,
 by the robot's lever-arm bound), so a shortcut never adds a contact that the final re-check finds.
+With verification on, the kernel then checks the remaining edges (the planner's, checked only at its
+coarser resolution, and the pieces of split edges) at the same spacing, so every edge of the returned
+path has been checked densely: the planner's dense re-validation costs no second pass over the path.
 """
 
 import warp as wp
@@ -19,6 +22,7 @@ META_WAYPOINTS = wp.constant(0)
 META_ROUNDS = wp.constant(1)
 META_CANDIDATES = wp.constant(2)
 META_SEED = wp.constant(3)
+META_VERIFY = wp.constant(4)
 MIN_GAIN = wp.constant(1.0e-6)
 
 
@@ -35,10 +39,10 @@ def dense_steps(lever: wp.array(dtype=float), a_in: wp.array2d(dtype=float), a_r
 @wp.func
 def visible(robot: RobotArrays, env: EnvArrays, lever: wp.array(dtype=float), max_motion: float,
             a_in: wp.array2d(dtype=float), a_row: int, b_in: wp.array2d(dtype=float), b_row: int,
-            q_scratch: wp.array2d(dtype=float), link_pose: wp.array2d(dtype=wp.transform),
+            check_a: bool, q_scratch: wp.array2d(dtype=float), link_pose: wp.array2d(dtype=wp.transform),
             sphere_world: wp.array2d(dtype=wp.vec3), checks_out: wp.array(dtype=wp.int32)) -> bool:
     steps = dense_steps(lever, a_in, a_row, b_in, b_row, max_motion, robot.dof)
-    return segment_free(robot, env, 0, a_in, a_row, b_in, b_row, steps, True,
+    return segment_free(robot, env, 0, a_in, a_row, b_in, b_row, steps, check_a,
                         q_scratch, 0, link_pose, sphere_world, 0, checks_out, 0)
 
 
@@ -67,7 +71,7 @@ def shortcut_kernel(
     max_motion: float,
     # In
     path_in: wp.array2d(dtype=float),
-    meta_in: wp.array(dtype=wp.int32),  # waypoints, random rounds, candidates per round, seed
+    meta_in: wp.array(dtype=wp.int32),  # waypoints, random rounds, candidates per round, seed, verify
     # Scratch
     cum: wp.array(dtype=float),  # arc length at each waypoint
     cand_s: wp.array2d(dtype=float),  # per candidate: arc lengths of its two ends
@@ -78,14 +82,17 @@ def shortcut_kernel(
     sphere_world: wp.array2d(dtype=wp.vec3),
     # Out
     path_out: wp.array2d(dtype=float),  # room for waypoints + rounds rows
+    dense_out: wp.array(dtype=wp.int32),  # per row k: edge k -> k+1 checked at the dense spacing
     waypoints_out: wp.array(dtype=wp.int32),
+    verified_out: wp.array(dtype=wp.int32),  # 1: every edge checked densely and free
     checks_out: wp.array(dtype=wp.int32),
 ):
     """Greedy vertex shortcutting, then OMPL-style partial shortcuts between random path points.
 
     Greedy: from each kept waypoint jump to the farthest waypoint it sees. Each random round draws
     `candidates` pairs of arc lengths and splices in the visible one of largest gain (the same choice
-    as testing them all, usually after one or two edge checks).
+    as testing them all, usually after one or two edge checks). Waypoints are valid configurations,
+    so only the far end of a greedy edge is checked again.
     """
     dof = robot.dof
     n_in = meta_in[META_WAYPOINTS]
@@ -97,11 +104,12 @@ def shortcut_kernel(
         nxt = i + 1
         far = n_in - 1
         while far > i + 1:
-            if visible(robot, env, lever, max_motion, path_in, i, path_in, far, q_scratch, link_pose,
+            if visible(robot, env, lever, max_motion, path_in, i, path_in, far, False, q_scratch, link_pose,
                        sphere_world, checks_out):
                 nxt = far
                 far = i
             far -= 1
+        dense_out[n - 1] = int(nxt > i + 1)
         for j in range(dof):
             path_out[n, j] = path_in[nxt, j]
         n += 1
@@ -142,24 +150,38 @@ def shortcut_kernel(
                 cand_gain[best] = -1.0
                 ia = point_on_path(path_out, cum, n, cand_s[best, 0], dof, ends, 0)
                 ib = point_on_path(path_out, cum, n, cand_s[best, 1], dof, ends, 1)
-                if visible(robot, env, lever, max_motion, ends, 0, ends, 1, q_scratch, link_pose, sphere_world,
-                           checks_out):
+                if visible(robot, env, lever, max_motion, ends, 0, ends, 1, True, q_scratch, link_pose,
+                           sphere_world, checks_out):
                     # path[:ia + 1] + [qa, qb] + path[ib + 1:]; the tail moves by ia + 2 - ib <= 1 rows.
                     shift = ia + 2 - ib
                     tail = n - (ib + 1)
                     if shift > 0:
                         for t in range(tail):
                             r = ib + tail - t
+                            dense_out[r + shift] = dense_out[r]
                             for j in range(dof):
                                 path_out[r + shift, j] = path_out[r, j]
                     elif shift < 0:
                         for t in range(tail):
                             r = ib + 1 + t
+                            dense_out[r + shift] = dense_out[r]
                             for j in range(dof):
                                 path_out[r + shift, j] = path_out[r, j]
                     for j in range(dof):
                         path_out[ia + 1, j] = ends[0, j]
                         path_out[ia + 2, j] = ends[1, j]
+                    # The split edges' pieces are re-checked at their own spacing in verification.
+                    dense_out[ia] = 0
+                    dense_out[ia + 1] = 1
+                    dense_out[ia + 2] = 0
                     n += shift
                     done = True
+    verified = int(meta_in[META_VERIFY])
+    k = int(0)
+    while verified == 1 and k < n - 1:
+        if dense_out[k] == 0 and not visible(robot, env, lever, max_motion, path_out, k, path_out, k + 1, False,
+                                             q_scratch, link_pose, sphere_world, checks_out):
+            verified = 0
+        k += 1
     waypoints_out[0] = n
+    verified_out[0] = verified

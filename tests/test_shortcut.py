@@ -67,7 +67,9 @@ def test_random_shortcuts_keep_the_path_valid_and_never_lengthen_it(toy):
     for seed in range(5):
         path = _wiggly_path_through_gap(rng)
         greedy = PathShortcutter(checker, rounds=0)(path, seed)
-        shortened = PathShortcutter(checker, rounds=20)(path, seed)
+        shortcutter = PathShortcutter(checker, rounds=20)
+        shortened = shortcutter(path, seed)
+        assert shortcutter.verified
         assert validate_path(shortened, path[0], path[-1], checker, toy).valid
         np.testing.assert_array_equal(shortened[[0, -1]], path[[0, -1]])
         assert length(shortened) < length(greedy) - 1e-3  # the corner at the gap gets cut
@@ -78,6 +80,23 @@ def test_free_space_path_collapses_to_one_edge(toy):
     path = np.c_[np.linspace(0.2, 0.9, 30), np.linspace(-0.9, 0.9, 30) ** 3]
     shortened = PathShortcutter(checker)(path, seed=0)
     np.testing.assert_array_equal(shortened, path[[0, -1]])
+
+
+def test_verification_flags_a_kept_edge_that_crosses_the_wall(toy):
+    """A planner edge the greedy pass cannot replace is checked densely before the path is trusted."""
+    checker = Checker(toy, wall_with_gap(0.1))
+    through_wall = np.array([[-0.5, -0.5], [0.5, -0.5]])  # the wall spans x = 0 away from the gap
+    assert not validate_path(through_wall, through_wall[0], through_wall[-1], checker, toy).valid
+    verifying = PathShortcutter(checker, rounds=0)
+    np.testing.assert_array_equal(verifying(through_wall, seed=0), through_wall)
+    assert not verifying.verified
+    around = _wiggly_path_through_gap(np.random.default_rng(2))
+    assert validate_path(around, around[0], around[-1], checker, toy).valid
+    verifying(around, seed=0)
+    assert verifying.verified
+    unverified = PathShortcutter(checker, rounds=0, verify=False)
+    unverified(around, seed=0)
+    assert not unverified.verified  # nothing was checked, so nothing is claimed
 
 
 def test_bad_path_shape_is_rejected(toy):
@@ -96,6 +115,7 @@ def test_fetch_greedy_matches_reference_and_rounds_stay_valid(shared_data):
     raw = result.path
     np.testing.assert_allclose(PathShortcutter(checker, rounds=0)(raw, seed=0), greedy_reference(checker, raw),
                                atol=1e-5)
-    shortened = PathShortcutter(checker)(raw, seed=3)
-    assert validate_path(shortened, problem.start, problem.goal, checker, robot).valid
+    shortcutter = PathShortcutter(checker)
+    shortened = shortcutter(raw, seed=3)
+    assert shortcutter.verified == validate_path(shortened, problem.start, problem.goal, checker, robot).valid
     assert length(shortened) < length(raw)

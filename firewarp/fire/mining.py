@@ -72,7 +72,7 @@ def process_experience(checker, start, goal, path, cfg: MiningConfig, rng: np.ra
     if path.ndim != 2 or path.shape[1] != checker.robot.dof or len(path) < 2:
         raise ValueError(f"a training path must be (N >= 2, {checker.robot.dof}), got {path.shape}")
     seed = int(rng.integers(2**31 - 1)) if cfg.shortcut_rounds else 0  # greedy alone draws nothing
-    samples = PathShortcutter(checker, cfg.shortcut_rounds)(path, seed)
+    samples = PathShortcutter(checker, cfg.shortcut_rounds, verify=False)(path, seed)
     target, is_goal = choose_target(checker, np.asarray(start, np.float64), np.asarray(goal, np.float64), cfg, rng)
     grids = decompose(checker.occupancy, cfg.side_voxels)
     projector = projector or Projector(checker)

@@ -227,10 +227,16 @@ def _derived_seed(*keys: int) -> int:
 
 def finish_path(checker: Checker, path: np.ndarray, start, goal, shortcutter: PathShortcutter | None, seed: int):
     """Shortcut (unless `shortcutter` is None) and densely re-validate a raw tree path; None if it
-    fails the dense check."""
+    fails the dense check.
+
+    A verifying shortcutter has already checked every edge at the dense spacing inside its launch;
+    `validate_path` runs only without one, or to explain a failure.
+    """
     path[0], path[-1] = start, goal
     if shortcutter is not None:
         path = shortcutter(path, seed)
+        if shortcutter.verified:
+            return path, None
     check = validate_path(path, start, goal, checker, checker.robot)
     return (path, None) if check.valid else (None, check.describe())
 

@@ -7,26 +7,33 @@ import numpy as np
 from ..collision import Checker
 from .validate import DEFAULT_MAX_STEP
 
+TYPICAL_WAYPOINTS = 48  # raw tree paths on the MBM sets have 5-40 waypoints
+
 
 class PathShortcutter:
     """Greedy vertex shortcutting plus `rounds` random partial shortcuts, for one checker's scene.
 
     New edges are checked so that no sphere centre moves more than `max_motion` (the dense
-    validation's spacing) between checked configurations. The loop is sequential (one thread): on a
+    validation's spacing) between checked configurations; with `verify`, so are the edges left over
+    from the input, and `verified` says whether the last returned path passed (a planner then needs
+    no separate dense re-validation). The loop is sequential (one thread): on a
     CUDA checker it runs on one GPU thread, slower than a CPU core, which is why `plan_batch` callers
     finish paths on CPU checkers (scripts/bench_batch.py).
     """
 
     def __init__(self, checker: Checker, rounds: int = 10, candidates: int = 16,
-                 max_motion: float = DEFAULT_MAX_STEP):
+                 max_motion: float = DEFAULT_MAX_STEP, verify: bool = True):
         from ..kernels import shortcut
 
         self.checker, self._kernels = checker, shortcut
         self.rounds, self.candidates, self.max_motion = int(rounds), int(candidates), float(max_motion)
+        self.verify = bool(verify)
         wp = checker.wp
         self._lever = wp.array(checker.robot.lever_arms().astype(np.float32), dtype=float, device=checker.device)
         wp.load_module(shortcut, device=checker.device)
+        self._run(TYPICAL_WAYPOINTS)  # record the launch now: set-up, not planning time
         self.checks = 0  # configurations checked by the last call
+        self.verified = False  # the last call's path has every edge checked densely and free
 
     def __call__(self, path: np.ndarray, seed: int) -> np.ndarray:
         path = np.asarray(path, np.float64)
@@ -34,27 +41,31 @@ class PathShortcutter:
             raise ValueError(f"a path must be (N >= 2, {self.checker.robot.dof}), got {path.shape}")
         run = self._run(len(path))
         run.put("path_in", path.astype(np.float32))
-        run.put("meta", np.array([len(path), self.rounds, self.candidates, seed % (2**31 - 1)], np.int32))
+        run.put("meta", np.array([len(path), self.rounds, self.candidates, seed % (2**31 - 1), self.verify],
+                                 np.int32))
         run.put("checks", np.zeros(1, np.int32))
         run.launch()
         n = int(run.get("waypoints", 1)[0])
         self.checks = int(run.get("checks", 1)[0])
+        self.verified = self.verify and bool(run.get("verified", 1)[0])
         out = run.get("path_out", n).astype(np.float64)
         out[0], out[-1] = path[0], path[-1]  # exact endpoints, not their float32 copies
         return out
 
     def _run(self, waypoints: int):
         wp, c, dof = self.checker.wp, self.checker, self.checker.robot.dof
-        rows = max(waypoints + self.rounds + 1, self.candidates, 4)
+        rows = max(waypoints + self.rounds + 1, self.candidates, 5)  # meta has 5 entries
         links, spheres = len(c.robot.link_names), c.robot.num_spheres
         columns = {"path_in": ((dof,), float), "meta": ((), wp.int32), "cum": ((), float),
                    "cand_s": ((2,), float), "cand_gain": ((), float), "ends": ((dof,), float),
                    "q": ((dof,), float), "link_pose": ((links,), wp.transform),
                    "sphere_world": ((spheres + links,), wp.vec3), "path_out": ((dof,), float),
-                   "waypoints": ((), wp.int32), "checks": ((), wp.int32)}
+                   "dense": ((), wp.int32), "waypoints": ((), wp.int32), "verified": ((), wp.int32),
+                   "checks": ((), wp.int32)}
         return c.recorded_launch(
             f"shortcut-{self.max_motion}", self._kernels.shortcut_kernel, rows, columns,
             lambda io, n: [c.robot_arrays, c.env_arrays, self._lever, self.max_motion, io["path_in"], io["meta"],
                            io["cum"], io["cand_s"], io["cand_gain"], io["ends"], io["q"], io["link_pose"],
-                           io["sphere_world"], io["path_out"], io["waypoints"], io["checks"]],
+                           io["sphere_world"], io["path_out"], io["dense"], io["waypoints"], io["verified"],
+                           io["checks"]],
             threads=lambda n: 1)
