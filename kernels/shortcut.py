@@ -8,6 +8,8 @@ by the robot's lever-arm bound), so a shortcut never adds a contact that the fin
 With verification on, the kernel then checks the remaining edges (the planner's, checked only at its
 coarser resolution, and the pieces of split edges) at the same spacing, so every edge of the returned
 path has been checked densely: the planner's dense re-validation costs no second pass over the path.
+In coarse mode shortcuts are tried at a stride of the dense configurations and accepted edges are
+verified densely at the end (a failed verification means: run again without coarse mode).
 """
 
 import warp as wp
@@ -23,25 +25,31 @@ META_ROUNDS = wp.constant(1)
 META_CANDIDATES = wp.constant(2)
 META_SEED = wp.constant(3)
 META_VERIFY = wp.constant(4)
+META_COARSE = wp.constant(5)  # 1: try shortcuts at COARSE_STRIDE x the dense spacing first
+# Dense checks use a multiple of COARSE_STRIDE intervals, so a coarse check's configurations are a
+# subset of the dense check's: whatever the coarse pass rejects, the dense one would have too.
+COARSE_STRIDE = wp.constant(4)
 MIN_GAIN = wp.constant(1.0e-6)
 
 
 @wp.func
-def dense_steps(lever: wp.array(dtype=float), a_in: wp.array2d(dtype=float), a_row: int,
-                b_in: wp.array2d(dtype=float), b_row: int, max_motion: float, dof: int) -> int:
-    """Intervals such that no sphere centre moves more than max_motion between checks."""
+def coarse_steps(lever: wp.array(dtype=float), a_in: wp.array2d(dtype=float), a_row: int,
+                 b_in: wp.array2d(dtype=float), b_row: int, max_motion: float, dof: int) -> int:
+    """Intervals such that no sphere centre moves more than COARSE_STRIDE * max_motion between checks."""
     motion = float(0.0)
     for j in range(dof):
         motion += lever[j] * wp.abs(b_in[b_row, j] - a_in[a_row, j])
-    return wp.max(1, int(wp.ceil(motion / max_motion)))
+    return wp.max(1, int(wp.ceil(motion / (float(COARSE_STRIDE) * max_motion))))
 
 
 @wp.func
-def visible(robot: RobotArrays, env: EnvArrays, lever: wp.array(dtype=float), max_motion: float,
+def visible(robot: RobotArrays, env: EnvArrays, lever: wp.array(dtype=float), max_motion: float, coarse: bool,
             a_in: wp.array2d(dtype=float), a_row: int, b_in: wp.array2d(dtype=float), b_row: int,
             check_a: bool, q_scratch: wp.array2d(dtype=float), link_pose: wp.array2d(dtype=wp.transform),
             sphere_world: wp.array2d(dtype=wp.vec3), checks_out: wp.array(dtype=wp.int32)) -> bool:
-    steps = dense_steps(lever, a_in, a_row, b_in, b_row, max_motion, robot.dof)
+    steps = coarse_steps(lever, a_in, a_row, b_in, b_row, max_motion, robot.dof)
+    if not coarse:
+        steps *= COARSE_STRIDE
     return segment_free(robot, env, 0, a_in, a_row, b_in, b_row, steps, check_a,
                         q_scratch, 0, link_pose, sphere_world, 0, checks_out, 0)
 
@@ -68,10 +76,10 @@ def shortcut_kernel(
     robot: RobotArrays,
     env: EnvArrays,
     lever: wp.array(dtype=float),  # per joint: bound on any sphere's motion per unit of that joint
-    max_motion: float,
+    max_motion: float,  # the dense spacing (m) every returned edge is verified at
     # In
     path_in: wp.array2d(dtype=float),
-    meta_in: wp.array(dtype=wp.int32),  # waypoints, random rounds, candidates per round, seed, verify
+    meta_in: wp.array(dtype=wp.int32),  # waypoints, rounds, candidates per round, seed, verify, search factor
     # Scratch
     cum: wp.array(dtype=float),  # arc length at each waypoint
     cand_s: wp.array2d(dtype=float),  # per candidate: arc lengths of its two ends
@@ -92,9 +100,11 @@ def shortcut_kernel(
     Greedy: from each kept waypoint jump to the farthest waypoint it sees. Each random round draws
     `candidates` pairs of arc lengths and splices in the visible one of largest gain (the same choice
     as testing them all, usually after one or two edge checks). Waypoints are valid configurations,
-    so only the far end of a greedy edge is checked again.
+    so only the far end of a greedy edge is checked again. Shortcuts tried at a coarser spacing than
+    `max_motion` are accepted only provisionally: verification re-checks them densely.
     """
     dof = robot.dof
+    coarse = meta_in[META_COARSE] != 0
     n_in = meta_in[META_WAYPOINTS]
     for j in range(dof):
         path_out[0, j] = path_in[0, j]
@@ -104,12 +114,12 @@ def shortcut_kernel(
         nxt = i + 1
         far = n_in - 1
         while far > i + 1:
-            if visible(robot, env, lever, max_motion, path_in, i, path_in, far, False, q_scratch, link_pose,
+            if visible(robot, env, lever, max_motion, coarse, path_in, i, path_in, far, False, q_scratch, link_pose,
                        sphere_world, checks_out):
                 nxt = far
                 far = i
             far -= 1
-        dense_out[n - 1] = int(nxt > i + 1)
+        dense_out[n - 1] = int(nxt > i + 1 and not coarse)
         for j in range(dof):
             path_out[n, j] = path_in[nxt, j]
         n += 1
@@ -150,7 +160,7 @@ def shortcut_kernel(
                 cand_gain[best] = -1.0
                 ia = point_on_path(path_out, cum, n, cand_s[best, 0], dof, ends, 0)
                 ib = point_on_path(path_out, cum, n, cand_s[best, 1], dof, ends, 1)
-                if visible(robot, env, lever, max_motion, ends, 0, ends, 1, True, q_scratch, link_pose,
+                if visible(robot, env, lever, max_motion, coarse, ends, 0, ends, 1, True, q_scratch, link_pose,
                            sphere_world, checks_out):
                     # path[:ia + 1] + [qa, qb] + path[ib + 1:]; the tail moves by ia + 2 - ib <= 1 rows.
                     shift = ia + 2 - ib
@@ -172,15 +182,15 @@ def shortcut_kernel(
                         path_out[ia + 2, j] = ends[1, j]
                     # The split edges' pieces are re-checked at their own spacing in verification.
                     dense_out[ia] = 0
-                    dense_out[ia + 1] = 1
+                    dense_out[ia + 1] = int(not coarse)
                     dense_out[ia + 2] = 0
                     n += shift
                     done = True
     verified = int(meta_in[META_VERIFY])
     k = int(0)
     while verified == 1 and k < n - 1:
-        if dense_out[k] == 0 and not visible(robot, env, lever, max_motion, path_out, k, path_out, k + 1, False,
-                                             q_scratch, link_pose, sphere_world, checks_out):
+        if dense_out[k] == 0 and not visible(robot, env, lever, max_motion, False, path_out, k, path_out, k + 1,
+                                             False, q_scratch, link_pose, sphere_world, checks_out):
             verified = 0
         k += 1
     waypoints_out[0] = n

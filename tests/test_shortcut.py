@@ -17,12 +17,13 @@ from toy import toy_robot, wall_with_gap
 
 
 def greedy_reference(checker: Checker, path: np.ndarray) -> np.ndarray:
-    """From each kept waypoint, jump to the farthest waypoint visible at the dense spacing."""
+    """From each kept waypoint, jump to the farthest waypoint visible at the dense spacing (a multiple
+    of 4 intervals, so that the kernel's coarse pass checks a subset of them)."""
     kept, i = [path[0]], 0
     while i < len(path) - 1:
         nxt = i + 1
         for j in range(len(path) - 1, i + 1, -1):
-            steps = checker.workspace_steps(path[i], path[j], DEFAULT_MAX_STEP)
+            steps = 4 * checker.workspace_steps(path[i], path[j], 4 * DEFAULT_MAX_STEP)
             if checker.valid_edges(path[i], path[j], steps=np.atleast_1d(steps))[0]:
                 nxt = j
                 break
@@ -118,4 +119,7 @@ def test_fetch_greedy_matches_reference_and_rounds_stay_valid(shared_data):
     shortcutter = PathShortcutter(checker)
     shortened = shortcutter(raw, seed=3)
     assert shortcutter.verified == validate_path(shortened, problem.start, problem.goal, checker, robot).valid
+    # Trying shortcuts coarsely first changes the cost, never the choice: any coarse acceptance that
+    # the dense spacing would reject fails verification and the path is shortened again densely.
+    np.testing.assert_array_equal(shortened, PathShortcutter(checker, verify=False)(raw, seed=3))
     assert length(shortened) < length(raw)
