@@ -526,6 +526,7 @@ def reset_trees_kernel(
     goal_in: wp.array2d(dtype=float),
     seed_in: wp.array(dtype=wp.int32),
     root_value: float,
+    lanes: int,  # threads per instance: each keeps its own copy of the instance's random stream
     # Out
     trees: TreeArrays,
     rng_state: wp.array(dtype=wp.uint32),
@@ -552,7 +553,8 @@ def reset_trees_kernel(
         trees.node_value[row] = root_value
         trees.count[b, t] = 1
         trees.weight_sum[b, t] = 1.0
-    rng_state[b] = wp.rand_init(seed_in[b])
+    for lane in range(lanes):
+        rng_state[b * lanes + lane] = wp.rand_init(seed_in[b])
     status[b] = STATUS_RUNNING
     for k in range(stats.shape[1]):
         stats[b, k] = 0

@@ -1,10 +1,13 @@
 """Batched planning: P problems in one launch per chunk vs one problem at a time, same run.
 
     python scripts/bench_batch.py --problems DIR [--count 100] [--device cuda] [--instances 4,32]
+                                  [--kernels warp,thread]
 
 Problems beyond those in DIR are repeated with other seeds (say so in reports). Prints total wall time,
-solved problems per second of wall time, and the per-problem median of the sequential CPU run. The
-batch searches on `--device`; found paths are shortcut and densely re-validated on the CPU (SIMD path), where those
+solved problems per second of wall time and the per-problem median time (sequential: planning time;
+batch: search time until the problem's chunk returned solved; unsolved count at the limit). `warp`
+is the RRT-Connect kernel with a warp of 32 threads per tree pair (CUDA's default), `thread` the one
+with one thread per tree pair. The batch searches on `--device`; found paths are shortcut and densely re-validated on the CPU (SIMD path), where those
 short, launch-bound jobs are fastest. More tree pairs per problem cut the batch's tail: a problem is
 done when its first instance succeeds.
 """
@@ -31,8 +34,11 @@ from firewarp.robot import RobotModel
 @click.option("--instances", default="4", show_default=True,
               help="tree pairs per problem in the batch; a comma list runs one batch per value")
 @click.option("--time-limit", default=30.0, show_default=True)
+@click.option("--kernels", default="warp,thread", show_default=True,
+              help="batch kernels: warp (32 threads per tree pair), thread (one)")
 @click.option("--sequential/--no-sequential", default=True, help="also plan one at a time on the CPU")
-def main(problems: Path, count: int, device: str, instances: str, time_limit: float, sequential: bool) -> None:
+def main(problems: Path, count: int, device: str, instances: str, kernels: str, time_limit: float,
+         sequential: bool) -> None:
     robot = RobotModel.fetch()
     files = list_problems(problems)
     loaded = [load_problem(f, robot) for f in files]
@@ -60,23 +66,28 @@ def main(problems: Path, count: int, device: str, instances: str, time_limit: fl
         rows.append(("cpu, one at a time", wall, solved / wall, float(np.median(times)), solved))
 
     timings = []
-    for n in (int(v) for v in instances.split(",")):
-        config = KernelPlannerConfig(instances=n, **base)
-        plan_batch(robot, checkers[:2], [p.start for p in chosen[:2]], [p.goal for p in chosen[:2]], config=config,
-                   time_limit=time_limit, device=device)  # compile and warm up
-        t0 = time.perf_counter()
-        results, timing = plan_batch(robot, checkers, [p.start for p in chosen], [p.goal for p in chosen],
-                                     config=config, time_limit=time_limit, device=device)
-        wall = time.perf_counter() - t0
-        solved = sum(r.status is PlanStatus.EXACT_SOLUTION for r in results)
-        rows.append((f"{device}, batch of {count} x {n}", wall, solved / wall, float("nan"), solved))
-        timings.append((n, timing))
+    for kernel in kernels.split(","):
+        if kernel not in ("warp", "thread"):
+            raise click.BadParameter(f"unknown kernel {kernel!r} (warp, thread)", param_hint="--kernels")
+        for n in (int(v) for v in instances.split(",")):
+            config = KernelPlannerConfig(instances=n, cooperative=kernel == "warp", **base)
+            plan_batch(robot, checkers[:2], [p.start for p in chosen[:2]], [p.goal for p in chosen[:2]],
+                       config=config, time_limit=time_limit, device=device)  # compile and warm up
+            t0 = time.perf_counter()
+            results, timing = plan_batch(robot, checkers, [p.start for p in chosen], [p.goal for p in chosen],
+                                         config=config, time_limit=time_limit, device=device)
+            wall = time.perf_counter() - t0
+            solved = sum(r.status is PlanStatus.EXACT_SOLUTION for r in results)
+            times = [r.time_s if r.status is PlanStatus.EXACT_SOLUTION else time_limit for r in results]
+            label = f"{device}, {count} x {n}, {kernel}"
+            rows.append((label, wall, solved / wall, float(np.median(times)), solved))
+            timings.append((label, timing))
 
     click.echo(f"{'mode':32} {'wall s':>8} {'solved/s':>11} {'median s':>9} {'solved':>7}")
     for mode, w, rate, med, ok in rows:
         click.echo(f"{mode:32} {w:8.2f} {rate:11.2f} {med:9.4f} {ok:4d}/{count}")
-    for n, timing in timings:
-        click.echo(f"batch x {n}: search {timing['search_s']:.2f} s of {timing['total_s']:.2f} s (rest: set-up, "
+    for label, timing in timings:
+        click.echo(f"{label}: search {timing['search_s']:.2f} s of {timing['total_s']:.2f} s (rest: set-up, "
                    "paths, shortcutting and dense validation)")
 
 

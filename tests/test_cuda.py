@@ -29,11 +29,12 @@ def test_cuda_states_and_edges_match_cpu(shared_data, backend):
         np.testing.assert_array_equal(cpu.valid_edges(a, b), gpu.valid_edges(a, b))
 
 
-def test_cuda_planner_solves_and_revalidates(shared_data):
+@pytest.mark.parametrize("cooperative", [True, False], ids=["warp-per-tree-pair", "thread-per-tree-pair"])
+def test_cuda_planner_solves_and_revalidates(shared_data, cooperative):
     from firewarp.datasets.mbm import list_problems, load_problem
 
     robot = RobotModel.fetch()
-    config = KernelPlannerConfig(range=1.0, dynamic_domain=True, balance=True, instances=8)
+    config = KernelPlannerConfig(range=1.0, dynamic_domain=True, balance=True, instances=8, cooperative=cooperative)
     for f in list_problems(shared_data / "mbm" / "problems" / "table_under_pick")[:3]:
         problem = load_problem(f, robot)
         checker = Checker(robot, problem.scene, device="cuda")

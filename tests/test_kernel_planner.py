@@ -204,6 +204,45 @@ def test_batched_planning_solves_every_problem(toy):
         assert validate_path(result.path, s, g, checker, toy).valid
 
 
+def _raw_plan(checker, start, goal, **config):
+    config = KernelPlannerConfig(simplify=False, **config)
+    result = KernelPlanner(checker, config=config).solve(start, goal, time_limit=20)
+    assert result.status is PlanStatus.EXACT_SOLUTION
+    return result
+
+
+@pytest.mark.parametrize("dynamic_domain", [False, True], ids=["plain", "dynamic-domain"])
+def test_cooperative_kernel_with_one_lane_takes_the_same_steps(toy, dynamic_domain):
+    """The warp-per-tree-pair kernel, run on the CPU with one lane, makes the thread kernel's choices:
+    same random stream, nearest neighbours, edge-check order and tree growth."""
+    checker = Checker(toy, wall_with_gap(0.1))
+    for seed in range(3):
+        settings = dict(seed=seed, dynamic_domain=dynamic_domain, balance=dynamic_domain)
+        thread = _raw_plan(checker, [-0.8, -0.8], [0.8, -0.8], **settings)
+        lanes = _raw_plan(checker, [-0.8, -0.8], [0.8, -0.8], cooperative=True, **settings)
+        np.testing.assert_array_equal(lanes.path, thread.path)
+        # (collision-check counts differ: the CPU SIMD path checks an edge 8 configurations at a time)
+        for key in ("iterations", "tree_sizes", "uniform_samples"):
+            assert lanes.stats[key] == thread.stats[key], key
+
+
+def test_cooperative_kernel_matches_on_a_fetch_problem(shared_data):
+    robot = RobotModel.fetch()
+    problem = load_problem(list_problems(shared_data / "mbm" / "problems" / "table_under_pick")[0], robot)
+    checker = Checker(robot, problem.scene)
+    settings = dict(range=1.0, dynamic_domain=True, balance=True)
+    thread = _raw_plan(checker, problem.start, problem.goal, **settings)
+    lanes = _raw_plan(checker, problem.start, problem.goal, cooperative=True, **settings)
+    np.testing.assert_allclose(lanes.path, thread.path)
+    assert lanes.stats["iterations"] == thread.stats["iterations"]
+
+
+def test_cooperative_kernel_is_rrt_connect_only(toy):
+    with pytest.raises(ValueError, match="RRT-Connect only"):
+        KernelPlanner(Checker(toy, wall_with_gap()), config=KernelPlannerConfig(
+            algorithm=Algorithm.BIEST, cooperative=True)).setup()
+
+
 def test_kernel_planner_runs_as_an_ompl_planner(toy):
     from ompl import geometric as og
 

@@ -50,6 +50,9 @@ class KernelPlannerConfig:
     dd_min_radius: float = 1.0
     neighbor_fraction: float = 0.5  # BiEST: neighbourhood = 0.5 x range (OMPL)
     chunk_seconds: float = 0.002  # target duration of one launch
+    # RRT-Connect with a warp of threads per tree pair (kernels/planners_lanes.py); None: on CUDA.
+    # On the CPU it runs with one lane (no SIMD scan, no kd-tree): for tests, not speed.
+    cooperative: bool | None = None
     simplify: bool = True
     shortcut_rounds: int = 10
     seed: int = 0
@@ -73,10 +76,18 @@ class _Engine:
                  robot_arrays, env_arrays, sampler_arrays, problems: int, device: str):
         import warp as wp
 
+        from ..kernels import planners_lanes
+
         self.wp, self.planners, self.config, self.device = wp, planners, config, device
         self.robot_arrays, self.env_arrays, self._sampler_arrays = robot_arrays, env_arrays, sampler_arrays
         self.problems, dof = problems, robot.dof
         self.batch = b = problems * config.instances
+        self.planners_lanes, cuda = planners_lanes, str(device).startswith("cuda")
+        if config.cooperative and config.algorithm is not Algorithm.RRT_CONNECT:
+            raise ValueError("the cooperative kernel runs RRT-Connect only")
+        self.cooperative = config.algorithm is Algorithm.RRT_CONNECT and (
+            cuda if config.cooperative is None else config.cooperative)
+        self.lanes = lanes = planners_lanes.LANES if self.cooperative and cuda else 1
         rows = 2 * b * config.max_nodes
         self.params = p = planners.PlannerParams()
         p.range, p.resolution, p.max_nodes = range_, config.resolution, config.max_nodes
@@ -90,28 +101,31 @@ class _Engine:
         # Column copy for the CPU's SIMD nearest-neighbour scan (read 8 nodes past the last one).
         from ..kernels.collide import SIMD_MAX_DOF
 
-        p.simd_scan = int(str(device) == "cpu" and bool(env_arrays.native) and dof <= SIMD_MAX_DOF)
+        p.simd_scan = int(str(device) == "cpu" and bool(env_arrays.native) and dof <= SIMD_MAX_DOF
+                          and not self.cooperative)
         columns = -(-config.max_nodes // 8) * 8 if p.simd_scan else 1
         t.node_columns = zeros((2 * b * dof, columns))
         t.count, t.weight_sum = zeros((b, 2), wp.int32), zeros((b, 2))
-        t.work = zeros((3 * b, dof))
+        t.work = zeros((3 * b * lanes, dof))  # per lane: sample, candidate, edge interpolation
         t.kd_left, t.kd_right, t.kd_dim = zeros(rows, wp.int32), zeros(rows, wp.int32), zeros(rows, wp.int32)
         t.kd_stack, t.kd_bound = zeros((b, KD_STACK), wp.int32), zeros((b, KD_STACK))
         t.kd_offset = zeros((b, KD_STACK, robot.dof))
-        t.link_pose = zeros((b, len(robot.link_names)), wp.transform)
-        t.sphere_world = zeros((b, robot.num_spheres + len(robot.link_names)), wp.vec3)
-        self.rng, self.status = zeros(b, wp.uint32), zeros(b, wp.int32)
+        t.link_pose = zeros((b * lanes, len(robot.link_names)), wp.transform)
+        t.sphere_world = zeros((b * lanes, robot.num_spheres + len(robot.link_names)), wp.vec3)
+        self.rng, self.status = zeros(b * lanes, wp.uint32), zeros(b, wp.int32)
         self.connection = zeros((b, 2), wp.int32)
         self.stats, self.checks = zeros((b, planners.NUM_STATS), wp.int32), zeros(b, wp.int32)
         self.env_index = wp.array(np.repeat(np.arange(problems), config.instances).astype(np.int32),
                                   dtype=wp.int32, device=device)
         self.chunk = 32
-        wp.load_module(planners, device=device)
+        wp.load_module(planners_lanes if self.cooperative else planners, device=device)
+        if self.cooperative:
+            wp.load_module(planners, device=device)  # its reset kernel
         # Recorded launches (packing the tables' arguments costs ~0.1 ms a launch): set-up, not planning.
         root = 1.0e30 if config.algorithm is Algorithm.RRT_CONNECT else 0.0
         io = {"start": zeros((b, dof)), "goal": zeros((b, dof)), "seed": zeros(b, wp.int32)}
         self._reset_launch = self._recorded(planners.reset_trees_kernel, io,
-                                            [p, io["start"], io["goal"], io["seed"], root],
+                                            [p, io["start"], io["goal"], io["seed"], root, lanes],
                                             [t, self.rng, self.status, self.stats, self.checks])
         self._run_launch = self._record_run()
 
@@ -124,18 +138,23 @@ class _Engine:
         self._sampler_arrays = arrays
         self._run_launch = self._record_run()  # the recorded launch holds the old ones
 
-    def _recorded(self, kernel, io: dict, inputs: list, outputs: list) -> RecordedLaunch:
-        launch = self.wp.launch(kernel, dim=self.batch, inputs=inputs, outputs=outputs, device=self.device,
-                                record_cmd=True)
-        return RecordedLaunch(launch, io, self.batch, self.device, self.batch)
+    def _recorded(self, kernel, io: dict, inputs: list, outputs: list, lanes: int = 1) -> RecordedLaunch:
+        dim = self.batch * lanes
+        launch = self.wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=self.device,
+                                record_cmd=True, **({"block_dim": lanes} if lanes > 1 else {}))
+        return RecordedLaunch(launch, io, dim, self.device, dim)
 
     def _record_run(self) -> RecordedLaunch:
         P = self.planners
-        kernel = P.rrt_connect_kernel if self.config.algorithm is Algorithm.RRT_CONNECT else P.biest_kernel
         io = {"iterations": self.wp.zeros(1, dtype=self.wp.int32, device=self.device)}
-        return self._recorded(kernel, io, [self.robot_arrays, self.env_arrays, self.sampler_arrays, self.params,
-                                           self.env_index, io["iterations"], self.trees, self.rng, self.status,
-                                           self.connection, self.stats, self.checks], [])
+        models = [self.robot_arrays, self.env_arrays, self.sampler_arrays, self.params, self.env_index,
+                  io["iterations"]]
+        state = [self.trees, self.rng, self.status, self.connection, self.stats, self.checks]
+        if self.cooperative:
+            return self._recorded(self.planners_lanes.rrt_connect_lanes_kernel, io, models + [self.lanes] + state,
+                                  [], self.lanes)
+        kernel = P.rrt_connect_kernel if self.config.algorithm is Algorithm.RRT_CONNECT else P.biest_kernel
+        return self._recorded(kernel, io, models + state, [])
 
     def reset(self, starts: np.ndarray, goals: np.ndarray, seeds: np.ndarray) -> None:
         n, run = self.config.instances, self._reset_launch
@@ -147,10 +166,13 @@ class _Engine:
     def run(self, stop: Callable[[], bool], active: np.ndarray) -> np.ndarray:
         """Launch chunks until every active problem has a solved instance, trees fill, or stop().
 
-        Returns, per problem, the index of its solving instance or -1.
+        Returns, per problem, the index of its solving instance or -1; `found_s` holds, per problem,
+        the seconds into this call at which the chunk that solved it returned.
         """
         cfg, P, run_chunk = self.config, self.planners, self._run_launch
+        t_run = time.perf_counter()
         winner = np.full(self.problems, -1)
+        self.found_s = np.full(self.problems, np.nan)
         status = self.status.numpy()
         stopped = np.repeat(~active, cfg.instances)
         status[stopped] = P.STATUS_STOPPED
@@ -167,6 +189,7 @@ class _Engine:
             newly = (winner < 0) & active & (per_problem == P.STATUS_SOLVED).any(axis=1)
             if newly.any():
                 winner[newly] = np.argmax(per_problem[newly] == P.STATUS_SOLVED, axis=1)
+                self.found_s[newly] = time.perf_counter() - t_run
                 per_problem[newly] = np.where(per_problem[newly] == P.STATUS_RUNNING, P.STATUS_STOPPED,
                                               per_problem[newly])
                 self.status.assign(per_problem.reshape(-1))
@@ -369,7 +392,7 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
     while active.any() and time.perf_counter() < deadline:
         seeds = np.random.default_rng([config.seed, attempt]).integers(1, 2**31 - 1, engine.batch)
         engine.reset(prepared_s, prepared_g, seeds)
-        t_search = time.perf_counter()
+        searched_before, t_search = search_s, time.perf_counter()
         winner = engine.run(lambda: time.perf_counter() >= deadline, active)
         search_s += time.perf_counter() - t_search
         for i in np.flatnonzero(active & (winner >= 0)):
@@ -379,7 +402,8 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
             if path is None:
                 continue  # a sub-resolution contact: planned again in the next round
             active[i] = False
-            results[i] = PlanResult(problem=i, status=PlanStatus.EXACT_SOLUTION, time_s=search_s,
+            results[i] = PlanResult(problem=i, status=PlanStatus.EXACT_SOLUTION,
+                                    time_s=searched_before + float(engine.found_s[i]),  # search time until found
                                     joint_names=robot.joint_names, path=path, planner=f"{config.algorithm.value}:batch",
                                     seed=config.seed, stats=engine.problem_stats(i))
         attempt += 1  # unsolved problems (full trees or sub-resolution contacts) start over

@@ -1,0 +1,268 @@
+"""RRT-Connect with a warp of threads per tree pair, for CUDA.
+
+One GPU thread per tree pair (`planners.rrt_connect_kernel`) checks an edge's configurations one
+after another and scans the tree alone: tens of times slower per iteration than a CPU core, so a
+batch of problems is bound by its slowest search. Here LANES threads (one CUDA warp) share a tree
+pair, as in pRRTC: the nearest-neighbour scan strides over the tree's nodes and an edge's
+configurations are checked LANES at a time, coarse to fine, stopping after the first round that
+finds a collision.
+
+Every lane runs the same loop on the same values (each lane has its own copy of the instance's
+random stream, seeded alike), so the lanes take the same decisions without communicating; only the
+two reductions (`lanes_any`, `lanes_argmin`) exchange values. Writes to the shared trees are made by
+lane 0 between warp barriers; the tree sizes, iteration count and statistics are kept in registers
+during a launch and stored at its end. On the CPU the intrinsics reduce to a single lane, which is
+how the tests run this kernel.
+"""
+
+import warp as wp
+
+from .collide import CUDA_GUARD, EnvArrays, bit_reverse, config_valid
+from .fk import RobotArrays, interpolate_rows
+from .planners import (STAT_ITERATIONS, STAT_MIXTURE, STAT_UNIFORM, STATUS_FULL, STATUS_RUNNING, STATUS_SOLVED,
+                       PlannerParams, TreeArrays, dist2_row_work, edge_steps, steer, tree_row)
+from .sampling import SamplerArrays, sample_state
+
+wp.set_module_options({"enable_backward": False})
+
+LANES = 32  # CUDA: one warp per tree pair (the intrinsics below assume a full warp)
+NO_DOMAIN = wp.constant(1.0e30)  # a node's dynamic-domain radius before its first failed extension
+
+
+@wp.func_native(CUDA_GUARD.format(cuda="__syncwarp();", cpu=""))
+def lane_sync():
+    """Barrier and memory fence for the lanes of a warp (the CPU runs one lane)."""
+    ...
+
+
+@wp.func_native(CUDA_GUARD.format(cuda="return __any_sync(0xffffffffu, hit) != 0;", cpu="return hit;"))
+def lanes_any(hit: bool) -> bool:
+    """Whether any lane's `hit` is true, on every lane."""
+    ...
+
+
+@wp.func_native(CUDA_GUARD.format(cuda=r"""
+float d = dist;
+int i = index;
+for (int offset = 16; offset > 0; offset >>= 1) {
+    const float other_d = __shfl_xor_sync(0xffffffffu, d, offset);
+    const int other_i = __shfl_xor_sync(0xffffffffu, i, offset);
+    if (other_d < d || (other_d == d && other_i < i)) { d = other_d; i = other_i; }
+}
+return i;""", cpu="return index;"))
+def lanes_argmin(dist: float, index: int) -> int:
+    """The `index` of the smallest `dist` over the lanes (ties: the smaller index), on every lane."""
+    ...
+
+
+@wp.func
+def store_float(values: wp.array(dtype=float), i: int, value: float, lane: int):
+    """values[i] = value, once every lane has read the old value."""
+    lane_sync()
+    if lane == 0:
+        values[i] = value
+    lane_sync()
+
+
+@wp.func
+def lanes_nearest(params: PlannerParams, trees: TreeArrays, b: int, t: int, n: int, target_row: int, lane: int,
+                  lanes: int, dof: int) -> int:
+    """Row of tree t's node nearest to work[target_row]: each lane scans every lanes-th node."""
+    base = tree_row(params, b, t, 0)
+    best = float(1.0e30)
+    best_i = int(-1)
+    i = lane
+    while i < n:
+        d = dist2_row_work(trees, base + i, target_row, dof)
+        if d < best:
+            best = d
+            best_i = i
+        i += lanes
+    return base + lanes_argmin(best, best_i)
+
+
+@wp.func
+def lanes_segment_free(
+    # Model
+    robot: RobotArrays,
+    env: EnvArrays,
+    # In
+    e: int,
+    a_in: wp.array2d(dtype=float),
+    a_row: int,
+    b_in: wp.array2d(dtype=float),
+    b_row: int,
+    steps: int,
+    lane: int,
+    lanes: int,
+    # Scratch (this lane's rows)
+    q_scratch: wp.array2d(dtype=float),
+    q_row: int,
+    link_pose: wp.array2d(dtype=wp.transform),
+    sphere_world: wp.array2d(dtype=wp.vec3),
+    slot: int,
+    # Out
+    checks_out: wp.array(dtype=wp.int32),
+    checks_row: int,
+) -> bool:
+    """Are the configurations at t = k / steps, k = 1 .. steps, all valid (a is not checked)?
+
+    Position p of the coarse-to-fine order is k = bit_reverse(p) (k = 0 standing for the far end,
+    which comes first); round r checks positions r * lanes .. r * lanes + lanes - 1 at once.
+    """
+    bits = int(0)
+    while (int(1) << bits) < steps:
+        bits += 1
+    positions = int(1) << bits
+    checked = int(0)
+    free = bool(True)
+    first = int(0)
+    while first < positions:
+        p = first + lane
+        hit = bool(False)
+        if p < positions:
+            k = bit_reverse(p, bits)
+            if k < steps:
+                t = float(1.0)
+                if k > 0:
+                    t = float(k) / float(steps)
+                interpolate_rows(a_in, a_row, b_in, b_row, t, robot.dof, q_scratch, q_row)
+                checked += 1
+                hit = not config_valid(robot, env, e, q_scratch, q_row, slot, link_pose, sphere_world)
+        if lanes_any(hit):
+            free = False
+            break
+        first += lanes
+    wp.atomic_add(checks_out, checks_row, checked)
+    return free
+
+
+@wp.func
+def lanes_add_node(params: PlannerParams, trees: TreeArrays, b: int, t: int, n: int, src_row: int, parent_row: int,
+                   lane: int, dof: int) -> int:
+    """Append work[src_row] as tree t's node n (lane 0 writes); returns its row, -1 when full."""
+    if n >= params.max_nodes:
+        return -1
+    row = tree_row(params, b, t, n)
+    if lane == 0:
+        for j in range(dof):
+            trees.nodes[row, j] = trees.work[src_row, j]
+        trees.parent[row] = parent_row
+        trees.node_value[row] = NO_DOMAIN
+    lane_sync()
+    return row
+
+
+@wp.kernel
+def rrt_connect_lanes_kernel(
+    # Model
+    robot: RobotArrays,
+    env: EnvArrays,
+    sampler: SamplerArrays,
+    params: PlannerParams,
+    # In
+    env_in: wp.array(dtype=wp.int32),
+    iterations_in: wp.array(dtype=wp.int32),  # iterations of this launch (an array: launches are recorded)
+    lanes: int,  # threads per instance: LANES on CUDA (launched with block_dim = LANES), 1 on the CPU
+    # In/Out (persist between launches); rng_state and the scratch rows have one row per lane
+    trees: TreeArrays,
+    rng_state: wp.array(dtype=wp.uint32),
+    status: wp.array(dtype=wp.int32),
+    connection: wp.array2d(dtype=wp.int32),
+    stats: wp.array2d(dtype=wp.int32),
+    checks: wp.array(dtype=wp.int32),
+):
+    """`planners.rrt_connect_kernel` (same algorithm, dynamic domain and balance switches) run by
+    `lanes` threads per instance; nearest neighbours by a strided linear scan instead of the kd-tree."""
+    tid = wp.tid()
+    b = tid // lanes
+    lane = tid - b * lanes
+    if status[b] != STATUS_RUNNING:
+        return
+    e = env_in[b]
+    dof = robot.dof
+    sample_row = 3 * tid
+    cand_row = 3 * tid + 1
+    edge_row = 3 * tid + 2
+    it = stats[b, STAT_ITERATIONS]
+    count0 = trees.count[b, 0]
+    count1 = trees.count[b, 1]
+    mixture = int(0)
+    uniform = int(0)
+    result = STATUS_RUNNING
+    lane_sync()  # every lane has read the shared counters before lane 0 may store them
+    for _ in range(iterations_in[0]):
+        ta = it % 2
+        it += 1
+        if params.balance != 0:
+            ta = wp.where(count0 > count1, 1, 0)
+        tb = 1 - ta
+        n_a = wp.where(ta == 0, count0, count1)
+        n_b = wp.where(ta == 0, count1, count0)
+        # Sample, then grow tree ta one step towards the sample.
+        if sample_state(sampler, robot, e, rng_state, tid, trees.work, sample_row):
+            mixture += 1
+        else:
+            uniform += 1
+        near = lanes_nearest(params, trees, b, ta, n_a, sample_row, lane, lanes, dof)
+        d = steer(trees, near, sample_row, cand_row, params.range, dof)
+        radius = trees.node_value[near]
+        if params.dynamic_domain != 0 and d > radius:
+            continue
+        if not lanes_segment_free(robot, env, e, trees.nodes, near, trees.work, cand_row,
+                                  edge_steps(wp.min(d, params.range), params.resolution), lane, lanes,
+                                  trees.work, edge_row, trees.link_pose, trees.sphere_world, tid, checks, b):
+            if params.dynamic_domain != 0:
+                if radius >= NO_DOMAIN:
+                    store_float(trees.node_value, near, params.dd_radius, lane)
+                else:
+                    store_float(trees.node_value, near, wp.max(radius * (1.0 - params.dd_alpha), params.dd_min_radius),
+                                lane)
+            continue
+        if params.dynamic_domain != 0 and radius < NO_DOMAIN:
+            store_float(trees.node_value, near, radius * (1.0 + params.dd_alpha), lane)
+        new_row = lanes_add_node(params, trees, b, ta, n_a, cand_row, near, lane, dof)
+        if new_row < 0:
+            result = STATUS_FULL
+            break
+        n_a += 1
+        if ta == 0:
+            count0 = n_a
+        else:
+            count1 = n_a
+        # Connect: grow tree tb towards the new node until it is reached or blocked.
+        for j in range(dof):
+            trees.work[sample_row, j] = trees.work[cand_row, j]
+        other = lanes_nearest(params, trees, b, tb, n_b, sample_row, lane, lanes, dof)
+        while True:
+            d = steer(trees, other, sample_row, cand_row, params.range, dof)
+            if not lanes_segment_free(robot, env, e, trees.nodes, other, trees.work, cand_row,
+                                      edge_steps(wp.min(d, params.range), params.resolution), lane, lanes,
+                                      trees.work, edge_row, trees.link_pose, trees.sphere_world, tid, checks, b):
+                break
+            if d <= params.range:
+                result = STATUS_SOLVED
+                if lane == 0:
+                    connection[b, ta] = new_row
+                    connection[b, tb] = other
+                break
+            grown = lanes_add_node(params, trees, b, tb, n_b, cand_row, other, lane, dof)
+            if grown < 0:
+                result = STATUS_FULL
+                break
+            n_b += 1
+            if tb == 0:
+                count0 = n_b
+            else:
+                count1 = n_b
+            other = grown
+        if result != STATUS_RUNNING:
+            break
+    if lane == 0:
+        stats[b, STAT_ITERATIONS] = it
+        stats[b, STAT_MIXTURE] = stats[b, STAT_MIXTURE] + mixture
+        stats[b, STAT_UNIFORM] = stats[b, STAT_UNIFORM] + uniform
+        trees.count[b, 0] = count0
+        trees.count[b, 1] = count1
+        if result != STATUS_RUNNING:
+            status[b] = result
