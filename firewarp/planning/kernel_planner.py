@@ -118,6 +118,8 @@ class _Engine:
         self.env_index = wp.array(np.repeat(np.arange(problems), config.instances).astype(np.int32),
                                   dtype=wp.int32, device=device)
         self.chunk = 32
+        self._cpu = str(device) == "cpu"
+        self._views: dict[int, np.ndarray] = {}  # CPU: host views of the arrays above, by id
         wp.load_module(planners_lanes if self.cooperative else planners, device=device)
         if self.cooperative:
             wp.load_module(planners, device=device)  # its reset kernel
@@ -173,15 +175,15 @@ class _Engine:
         t_run = time.perf_counter()
         winner = np.full(self.problems, -1)
         self.found_s = np.full(self.problems, np.nan)
-        status = self.status.numpy()
+        status = self._numpy(self.status).copy()
         stopped = np.repeat(~active, cfg.instances)
         status[stopped] = P.STATUS_STOPPED
-        self.status.assign(status)
+        self._assign(self.status, status)
         while not stop():
             t_launch = time.perf_counter()
             run_chunk.put("iterations", np.array([self.chunk], np.int32))
             run_chunk.launch()
-            status = self.status.numpy()  # synchronises
+            status = self._numpy(self.status).copy()  # synchronises
             elapsed = time.perf_counter() - t_launch
             # Adapt the chunk so that one launch takes about chunk_seconds.
             self.chunk = int(np.clip(self.chunk * cfg.chunk_seconds / max(elapsed, 1e-6), 4, 1 << 16))
@@ -192,7 +194,7 @@ class _Engine:
                 self.found_s[newly] = time.perf_counter() - t_run
                 per_problem[newly] = np.where(per_problem[newly] == P.STATUS_RUNNING, P.STATUS_STOPPED,
                                               per_problem[newly])
-                self.status.assign(per_problem.reshape(-1))
+                self._assign(self.status, per_problem.reshape(-1))
             if not (per_problem == P.STATUS_RUNNING).any():
                 break
         return winner
@@ -201,9 +203,13 @@ class _Engine:
         b, n = problem * self.config.instances + instance, self.config.max_nodes
         # Copy only this instance's two trees: on CUDA the whole batch's trees are gigabytes.
         base = int(2 * b * n)
-        nodes = self.trees.nodes[base:base + 2 * n].numpy()
-        parent = self.trees.parent[base:base + 2 * n].numpy()
-        ends = self.connection.numpy()[b]
+        if self._cpu:
+            nodes = self._numpy(self.trees.nodes)[base:base + 2 * n]
+            parent = self._numpy(self.trees.parent)[base:base + 2 * n]
+        else:
+            nodes = self.trees.nodes[base:base + 2 * n].numpy()
+            parent = self.trees.parent[base:base + 2 * n].numpy()
+        ends = self._numpy(self.connection)[b]
         assert base <= ends[0] < base + n, "connection row outside the instance's start tree"
         halves = []
         for tree in (0, 1):
@@ -216,10 +222,25 @@ class _Engine:
 
     def problem_stats(self, problem: int) -> dict:
         rows = slice(problem * self.config.instances, (problem + 1) * self.config.instances)
-        s, P = self.stats.numpy()[rows].sum(0), self.planners
+        s, P = self._numpy(self.stats)[rows].sum(0), self.planners
         return {"iterations": int(s[P.STAT_ITERATIONS]), "mixture_samples": int(s[P.STAT_MIXTURE]),
-                "uniform_samples": int(s[P.STAT_UNIFORM]), "checks": int(self.checks.numpy()[rows].sum()),
-                "tree_sizes": self.trees.count.numpy()[rows].sum(0).tolist()}
+                "uniform_samples": int(s[P.STAT_UNIFORM]), "checks": int(self._numpy(self.checks)[rows].sum()),
+                "tree_sizes": self._numpy(self.trees.count)[rows].sum(0).tolist()}
+
+    def _numpy(self, array):
+        """Host values of `array`: on the CPU a cached zero-copy view (creating one costs ~10 us), else a copy."""
+        if not self._cpu:
+            return array.numpy()
+        view = self._views.get(id(array))
+        if view is None:
+            view = self._views[id(array)] = array.numpy()
+        return view
+
+    def _assign(self, array, values: np.ndarray) -> None:
+        if self._cpu:
+            self._numpy(array)[...] = values
+        else:
+            array.assign(values)
 
 
 def _accumulate(stats: dict, new: dict) -> None:
