@@ -1,6 +1,6 @@
 """Batched planning: P problems in one launch per chunk vs one problem at a time, same run.
 
-    python scripts/bench_batch.py --problems DIR [--count 100] [--device cuda] [--instances 4,32]
+    python scripts/bench_batch.py --problems DIR [--count 100] [--device cuda] [--instances 128,256]
                                   [--kernels warp,thread]
 
 Problems beyond those in DIR are repeated with other seeds (say so in reports). Prints total wall time,
@@ -31,7 +31,7 @@ from firewarp.robot import RobotModel
 @click.option("--problems", type=click.Path(exists=True, file_okay=False, path_type=Path), required=True)
 @click.option("--count", default=100, show_default=True)
 @click.option("--device", default="cuda", show_default=True)
-@click.option("--instances", default="4", show_default=True,
+@click.option("--instances", default="128", show_default=True,
               help="tree pairs per problem in the batch; a comma list runs one batch per value")
 @click.option("--time-limit", default=30.0, show_default=True)
 @click.option("--kernels", default="warp,thread", show_default=True,
