@@ -229,8 +229,8 @@ class RobotModel:
         if q.shape[-1] != self.dof:
             raise ValueError(f"state has {q.shape[-1]} values, the group has {self.dof} joints")
         low, high = q < self.lower - LIMIT_TOLERANCE, q > self.upper + LIMIT_TOLERANCE
-        bad = np.flatnonzero(np.any((low | high).reshape(-1, self.dof), axis=0))
-        if bad.size:
+        if (low | high).any():
+            bad = np.flatnonzero(np.any((low | high).reshape(-1, self.dof), axis=0))
             j = bad[0]
             value = q.reshape(-1, self.dof)[:, j]
             raise JointLimitError(f"joint {self.joint_names[j]} = {value[(low | high).reshape(-1, self.dof)[:, j]][0]:.6f} "

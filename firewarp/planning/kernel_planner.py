@@ -265,8 +265,9 @@ def _endpoint_failure(robot: RobotModel, checker: Checker, start, goal):
     return None, [], prepared[0], prepared[1]
 
 
-def _derived_seed(*keys: int) -> int:
-    return int(np.random.default_rng(list(keys)).integers(2**31 - 1))
+def _derived_seeds(keys: list[int], n: int = 1) -> np.ndarray:
+    """n seeds in [1, 2^31 - 1) from `keys` (SeedSequence: a third of a Generator's set-up cost)."""
+    return np.random.SeedSequence(keys).generate_state(n).astype(np.int64) % (2**31 - 2) + 1
 
 
 def finish_path(checker: Checker, path: np.ndarray, start, goal, shortcutter: PathShortcutter | None, seed: int):
@@ -350,7 +351,7 @@ class KernelPlanner:
             return result(bad, reason=reasons)
         while not stop():
             self._attempt += 1
-            seeds = np.random.default_rng([self.config.seed, self._attempt]).integers(1, 2**31 - 1, engine.batch)
+            seeds = _derived_seeds([self.config.seed, self._attempt], engine.batch)
             engine.reset(start[None], goal[None], seeds)
             winner = engine.run(stop, np.ones(1, bool))[0]
             _accumulate(stats, engine.problem_stats(0))
@@ -362,7 +363,7 @@ class KernelPlanner:
                 stats["full_restarts"] = stats.get("full_restarts", 0) + 1
                 continue
             path, failure = finish_path(self.checker, engine.path(0, winner), start, goal, self._shortcutter,
-                                        _derived_seed(self.config.seed, self._attempt))
+                                        int(_derived_seeds([self.config.seed, self._attempt, 1])[0]))
             if path is not None:
                 stats["waypoints"] = len(path)
                 return result(PlanStatus.EXACT_SOLUTION, path)
@@ -411,7 +412,7 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
     active = np.array([r is None for r in results])
     search_s, attempt = 0.0, 0
     while active.any() and time.perf_counter() < deadline:
-        seeds = np.random.default_rng([config.seed, attempt]).integers(1, 2**31 - 1, engine.batch)
+        seeds = _derived_seeds([config.seed, attempt], engine.batch)
         engine.reset(prepared_s, prepared_g, seeds)
         searched_before, t_search = search_s, time.perf_counter()
         winner = engine.run(lambda: time.perf_counter() >= deadline, active)
@@ -419,7 +420,7 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
         for i in np.flatnonzero(active & (winner >= 0)):
             shortcutter = PathShortcutter(checkers[i], config.shortcut_rounds) if config.simplify else None
             path, failure = finish_path(checkers[i], engine.path(i, winner[i]), prepared_s[i], prepared_g[i],
-                                        shortcutter, _derived_seed(config.seed, i))
+                                        shortcutter, int(_derived_seeds([config.seed, i, 1])[0]))
             if path is None:
                 continue  # a sub-resolution contact: planned again in the next round
             active[i] = False
