@@ -138,6 +138,16 @@ def lanes_segment_free(
 
 
 @wp.func
+def lanes_step_free(robot: RobotArrays, env: EnvArrays, params: PlannerParams, trees: TreeArrays, e: int,
+                    from_row: int, cand_row: int, d: float, lane: int, lanes: int, tid: int,
+                    checks: wp.array(dtype=wp.int32), b: int) -> bool:
+    """Is the edge from node `from_row` to this lane's work[cand_row] (d away, at most range) free?"""
+    return lanes_segment_free(robot, env, e, trees.nodes, from_row, trees.work, cand_row,
+                              edge_steps(wp.min(d, params.range), params.resolution), lane, lanes,
+                              trees.work, 3 * tid + 2, trees.link_pose, trees.sphere_world, tid, checks, b)
+
+
+@wp.func
 def lanes_add_node(params: PlannerParams, trees: TreeArrays, b: int, t: int, n: int, src_row: int, parent_row: int,
                    lane: int, dof: int) -> int:
     """Append work[src_row] as tree t's node n (lane 0 writes); returns its row, -1 when full."""
@@ -181,12 +191,10 @@ def rrt_connect_lanes_kernel(
         return
     e = env_in[b]
     dof = robot.dof
-    sample_row = 3 * tid
+    sample_row = 3 * tid  # this lane's work rows: sample, candidate, edge interpolation (3 tid + 2)
     cand_row = 3 * tid + 1
-    edge_row = 3 * tid + 2
     it = stats[b, STAT_ITERATIONS]
-    count0 = trees.count[b, 0]
-    count1 = trees.count[b, 1]
+    counts = wp.vec2i(trees.count[b, 0], trees.count[b, 1])  # tree sizes, stored at the end
     mixture = int(0)
     uniform = int(0)
     result = STATUS_RUNNING
@@ -195,23 +203,19 @@ def rrt_connect_lanes_kernel(
         ta = it % 2
         it += 1
         if params.balance != 0:
-            ta = wp.where(count0 > count1, 1, 0)
+            ta = wp.where(counts[0] > counts[1], 1, 0)
         tb = 1 - ta
-        n_a = wp.where(ta == 0, count0, count1)
-        n_b = wp.where(ta == 0, count1, count0)
         # Sample, then grow tree ta one step towards the sample.
         if sample_state(sampler, robot, e, rng_state, tid, trees.work, sample_row):
             mixture += 1
         else:
             uniform += 1
-        near = lanes_nearest(params, trees, b, ta, n_a, sample_row, lane, lanes, dof)
+        near = lanes_nearest(params, trees, b, ta, counts[ta], sample_row, lane, lanes, dof)
         d = steer(trees, near, sample_row, cand_row, params.range, dof)
         radius = trees.node_value[near]
         if params.dynamic_domain != 0 and d > radius:
             continue
-        if not lanes_segment_free(robot, env, e, trees.nodes, near, trees.work, cand_row,
-                                  edge_steps(wp.min(d, params.range), params.resolution), lane, lanes,
-                                  trees.work, edge_row, trees.link_pose, trees.sphere_world, tid, checks, b):
+        if not lanes_step_free(robot, env, params, trees, e, near, cand_row, d, lane, lanes, tid, checks, b):
             if params.dynamic_domain != 0:
                 if radius >= NO_DOMAIN:
                     store_float(trees.node_value, near, params.dd_radius, lane)
@@ -221,24 +225,18 @@ def rrt_connect_lanes_kernel(
             continue
         if params.dynamic_domain != 0 and radius < NO_DOMAIN:
             store_float(trees.node_value, near, radius * (1.0 + params.dd_alpha), lane)
-        new_row = lanes_add_node(params, trees, b, ta, n_a, cand_row, near, lane, dof)
+        new_row = lanes_add_node(params, trees, b, ta, counts[ta], cand_row, near, lane, dof)
         if new_row < 0:
             result = STATUS_FULL
             break
-        n_a += 1
-        if ta == 0:
-            count0 = n_a
-        else:
-            count1 = n_a
+        counts[ta] = counts[ta] + 1
         # Connect: grow tree tb towards the new node until it is reached or blocked.
         for j in range(dof):
             trees.work[sample_row, j] = trees.work[cand_row, j]
-        other = lanes_nearest(params, trees, b, tb, n_b, sample_row, lane, lanes, dof)
+        other = lanes_nearest(params, trees, b, tb, counts[tb], sample_row, lane, lanes, dof)
         while True:
             d = steer(trees, other, sample_row, cand_row, params.range, dof)
-            if not lanes_segment_free(robot, env, e, trees.nodes, other, trees.work, cand_row,
-                                      edge_steps(wp.min(d, params.range), params.resolution), lane, lanes,
-                                      trees.work, edge_row, trees.link_pose, trees.sphere_world, tid, checks, b):
+            if not lanes_step_free(robot, env, params, trees, e, other, cand_row, d, lane, lanes, tid, checks, b):
                 break
             if d <= params.range:
                 result = STATUS_SOLVED
@@ -246,15 +244,11 @@ def rrt_connect_lanes_kernel(
                     connection[b, ta] = new_row
                     connection[b, tb] = other
                 break
-            grown = lanes_add_node(params, trees, b, tb, n_b, cand_row, other, lane, dof)
+            grown = lanes_add_node(params, trees, b, tb, counts[tb], cand_row, other, lane, dof)
             if grown < 0:
                 result = STATUS_FULL
                 break
-            n_b += 1
-            if tb == 0:
-                count0 = n_b
-            else:
-                count1 = n_b
+            counts[tb] = counts[tb] + 1
             other = grown
         if result != STATUS_RUNNING:
             break
@@ -262,7 +256,7 @@ def rrt_connect_lanes_kernel(
         stats[b, STAT_ITERATIONS] = it
         stats[b, STAT_MIXTURE] = stats[b, STAT_MIXTURE] + mixture
         stats[b, STAT_UNIFORM] = stats[b, STAT_UNIFORM] + uniform
-        trees.count[b, 0] = count0
-        trees.count[b, 1] = count1
+        trees.count[b, 0] = counts[0]
+        trees.count[b, 1] = counts[1]
         if result != STATUS_RUNNING:
             status[b] = result
