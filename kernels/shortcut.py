@@ -4,12 +4,12 @@ Host-driven shortcutting needs a launch per greedy step and per random round, an
 candidate edge; here the loop runs where the edges are checked, so it can stop at the first visible
 waypoint and test random shortcuts in order of decreasing gain. New edges are checked at the dense
 validation spacing (no sphere centre moves more than `max_motion` between checked configurations,
-by the robot's lever-arm bound), so a shortcut never adds a contact that the final re-check finds.
-With verification on, the kernel then checks the remaining edges (the planner's, checked only at its
-coarser resolution, and the pieces of split edges) at the same spacing, so every edge of the returned
-path has been checked densely: the planner's dense re-validation costs no second pass over the path.
-In coarse mode shortcuts are tried at a stride of the dense configurations and accepted edges are
-verified densely at the end (a failed verification means: run again without coarse mode).
+by the robot's lever-arm bound). With verification on, the kernel then checks the remaining edges
+(the planner's, checked only at its coarser resolution, and the pieces of split edges) at the same
+spacing, so every edge of the returned path has been checked densely: the planner's dense
+re-validation costs no second pass over the path. In coarse mode shortcuts are tried at a stride of
+the dense configurations and the accepted ones are verified densely at the end too (a failed
+verification means: run again without coarse mode).
 """
 
 import warp as wp
@@ -79,7 +79,7 @@ def shortcut_kernel(
     max_motion: float,  # the dense spacing (m) every returned edge is verified at
     # In
     path_in: wp.array2d(dtype=float),
-    meta_in: wp.array(dtype=wp.int32),  # waypoints, rounds, candidates per round, seed, verify, search factor
+    meta_in: wp.array(dtype=wp.int32),  # waypoints, rounds, candidates per round, seed, verify, coarse
     # Scratch
     cum: wp.array(dtype=float),  # arc length at each waypoint
     cand_s: wp.array2d(dtype=float),  # per candidate: arc lengths of its two ends

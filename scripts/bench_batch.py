@@ -7,9 +7,9 @@ Problems beyond those in DIR are repeated with other seeds (say so in reports). 
 solved problems per second of wall time and the per-problem median time (sequential: planning time;
 batch: search time until the problem's chunk returned solved; unsolved count at the limit). `warp`
 is the RRT-Connect kernel with a warp of 32 threads per tree pair (CUDA's default), `thread` the one
-with one thread per tree pair. The batch searches on `--device`; found paths are shortcut and densely re-validated on the CPU (SIMD path), where those
-short, launch-bound jobs are fastest. More tree pairs per problem cut the batch's tail: a problem is
-done when its first instance succeeds.
+with one thread per tree pair. The batch searches on `--device`; found paths are shortcut and
+densely re-validated on the CPU (SIMD path), where those short, launch-bound jobs are fastest. More
+tree pairs per problem cut the batch's tail: a problem is done when its first instance succeeds.
 """
 
 from __future__ import annotations

@@ -2,9 +2,10 @@
 
 The planning loop runs inside one kernel launch per chunk of iterations; between chunks the host
 checks the termination condition, so time limits hold to within one chunk (a few ms at most).
-A found path is shortcut in one kernel launch (`planning.shortcut`) and then re-validated densely
-(no sphere moves more than 1 cm between checked configurations) before it is reported; a path that
-fails the dense check is discarded and the search restarts within the remaining time.
+A found path is shortcut in one kernel launch (`planning.shortcut`) that ends by checking every edge
+of the result densely (no sphere moves more than 1 cm between checked configurations) before it is
+reported; a path that fails the dense check is discarded and the search restarts within the
+remaining time. On CUDA, RRT-Connect runs a warp of threads per tree pair (`kernels/planners_lanes`).
 """
 
 from __future__ import annotations
