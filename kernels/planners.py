@@ -43,6 +43,7 @@ class PlannerParams:
     dd_min_radius: float
     neighbor_range: float  # BiEST: density neighbourhood and connection radius (OMPL: range / 2)
     simd_scan: int  # CPU: nearest neighbours by a SIMD scan of `node_columns` instead of the kd-tree
+    retreat: float  # RRT-Connect with dynamic domain: a blocked node whose radius < range retries this fraction
 
 
 @wp.struct
@@ -356,8 +357,19 @@ def rrt_connect_kernel(
                     trees.node_value[near] = params.dd_radius
                 else:
                     trees.node_value[near] = wp.max(r * (1.0 - params.dd_alpha), params.dd_min_radius)
-            continue
-        if params.dynamic_domain != 0 and trees.node_value[near] < 1.0e30:
+            # A node whose domain has shrunk below the range (thousands of blocked extensions: a
+            # goal deep in a shelf) retries with a shorter step, which escapes where long ones collide.
+            if (params.retreat <= 0.0 or trees.node_value[near] >= params.range
+                    or step * params.retreat < params.resolution):
+                continue
+            for j in range(dof):
+                trees.work[cand_row, j] = trees.nodes[near, j] + params.retreat * (trees.work[cand_row, j]
+                                                                                    - trees.nodes[near, j])
+            if not segment_free(robot, env, e, trees.nodes, near, trees.work, cand_row,
+                                edge_steps(step * params.retreat, params.resolution), False, trees.work, edge_row,
+                                trees.link_pose, trees.sphere_world, b, checks, b):
+                continue
+        elif params.dynamic_domain != 0 and trees.node_value[near] < 1.0e30:
             trees.node_value[near] = trees.node_value[near] * (1.0 + params.dd_alpha)
         new_row = add_node(params, trees, b, ta, cand_row, near, 1.0e30, dof)
         if new_row < 0:

@@ -215,15 +215,22 @@ def rrt_connect_lanes_kernel(
         radius = trees.node_value[near]
         if params.dynamic_domain != 0 and d > radius:
             continue
-        if not lanes_step_free(robot, env, params, trees, e, near, cand_row, d, lane, lanes, tid, checks, b):
+        step = wp.min(d, params.range)
+        if not lanes_step_free(robot, env, params, trees, e, near, cand_row, step, lane, lanes, tid, checks, b):
             if params.dynamic_domain != 0:
-                if radius >= NO_DOMAIN:
-                    store_float(trees.node_value, near, params.dd_radius, lane)
-                else:
-                    store_float(trees.node_value, near, wp.max(radius * (1.0 - params.dd_alpha), params.dd_min_radius),
-                                lane)
-            continue
-        if params.dynamic_domain != 0 and radius < NO_DOMAIN:
+                radius = wp.where(radius >= NO_DOMAIN, params.dd_radius,
+                                  wp.max(radius * (1.0 - params.dd_alpha), params.dd_min_radius))
+                store_float(trees.node_value, near, radius, lane)
+            # A node whose domain has shrunk below the range retries with a shorter step (planners.py).
+            if params.retreat <= 0.0 or radius >= params.range or step * params.retreat < params.resolution:
+                continue
+            for j in range(dof):
+                trees.work[cand_row, j] = trees.nodes[near, j] + params.retreat * (trees.work[cand_row, j]
+                                                                                    - trees.nodes[near, j])
+            if not lanes_step_free(robot, env, params, trees, e, near, cand_row, step * params.retreat, lane, lanes,
+                                   tid, checks, b):
+                continue
+        elif params.dynamic_domain != 0 and radius < NO_DOMAIN:
             store_float(trees.node_value, near, radius * (1.0 + params.dd_alpha), lane)
         new_row = lanes_add_node(params, trees, b, ta, counts[ta], cand_row, near, lane, dof)
         if new_row < 0:

@@ -226,15 +226,35 @@ def test_cooperative_kernel_with_one_lane_takes_the_same_steps(toy, dynamic_doma
             assert lanes.stats[key] == thread.stats[key], key
 
 
-def test_cooperative_kernel_matches_on_a_fetch_problem(shared_data):
+@pytest.mark.parametrize("set_name,problem_id,range_", [("table_under_pick", 1, 1.0), ("bookshelf_thin", 4, None)],
+                         ids=["table", "thin-with-retreats"])
+def test_cooperative_kernel_matches_on_a_fetch_problem(shared_data, set_name, problem_id, range_):
     robot = RobotModel.fetch()
-    problem = load_problem(list_problems(shared_data / "mbm" / "problems" / "table_under_pick")[0], robot)
+    files = {f.id: f for f in list_problems(shared_data / "mbm" / "problems" / set_name)}
+    problem = load_problem(files[problem_id], robot)
     checker = Checker(robot, problem.scene)
-    settings = dict(range=1.0, dynamic_domain=True, balance=True)
+    settings = dict(range=range_, dynamic_domain=True, balance=True)
     thread = _raw_plan(checker, problem.start, problem.goal, **settings)
     lanes = _raw_plan(checker, problem.start, problem.goal, cooperative=True, **settings)
     np.testing.assert_allclose(lanes.path, thread.path)
     assert lanes.stats["iterations"] == thread.stats["iterations"]
+
+
+def test_retreat_frees_a_goal_tree_stalled_in_a_thin_shelf(shared_data):
+    """bookshelf_thin 4: every 2.65 rad (and, once the domain shrinks, 1 rad) step from the goal
+    collides; with balanced trees the one-node goal tree is grown forever. Shorter retries escape."""
+    robot = RobotModel.fetch()
+    files = {f.id: f for f in list_problems(shared_data / "mbm" / "problems" / "bookshelf_thin")}
+    problem = load_problem(files[4], robot)
+    checker = Checker(robot, problem.scene)
+    settings = dict(dynamic_domain=True, balance=True, seed=0, simplify=False)
+    stalled = KernelPlanner(checker, config=KernelPlannerConfig(retreat=0.0, **settings)).solve(
+        problem.start, problem.goal, time_limit=0.5)
+    assert stalled.status is PlanStatus.TIMEOUT and stalled.stats["tree_sizes"][1] == 1
+    freed = KernelPlanner(checker, config=KernelPlannerConfig(**settings)).solve(problem.start, problem.goal,
+                                                                                  time_limit=10)
+    assert freed.status is PlanStatus.EXACT_SOLUTION
+    assert validate_path(freed.path, problem.start, problem.goal, checker, robot).valid
 
 
 def test_cooperative_kernel_is_rrt_connect_only(toy):

@@ -49,6 +49,10 @@ class KernelPlannerConfig:
     dd_radius: float = 4.0
     dd_alpha: float = 1e-4
     dd_min_radius: float = 1.0
+    # Dynamic domain only: a node whose domain radius has shrunk below the range (thousands of blocked
+    # extensions, e.g. a goal deep in a thin shelf) retries a blocked extension at this fraction of
+    # the step. Without it such a goal tree can stall for the whole time limit.
+    retreat: float = 0.25
     neighbor_fraction: float = 0.5  # BiEST: neighbourhood = 0.5 x range (OMPL)
     chunk_seconds: float = 0.002  # target duration of one launch
     # RRT-Connect with a warp of threads per tree pair (kernels/planners_lanes.py); None: on CUDA.
@@ -95,6 +99,7 @@ class _Engine:
         p.dynamic_domain, p.balance = int(config.dynamic_domain), int(config.balance)
         p.dd_radius, p.dd_alpha, p.dd_min_radius = config.dd_radius, config.dd_alpha, config.dd_min_radius
         p.neighbor_range = config.neighbor_fraction * range_
+        p.retreat = config.retreat
         zeros = lambda shape, dtype=float: wp.zeros(shape, dtype=dtype, device=device)  # noqa: E731
         self.trees = t = planners.TreeArrays()
         t.nodes, t.parent = zeros((rows, dof)), zeros(rows, wp.int32)
