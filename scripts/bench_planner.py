@@ -8,7 +8,9 @@ use the same range (OMPL's default unless --range) and edge resolution (1/32 rad
 `firewarp plan --planner rrtc` runs (VAMP's dynamic domain and balanced trees), `rrtc-plain` the
 paper's plain RRT-Connect (OMPL's algorithm). OMPL's iterations are not exposed to Python; its
 motion-validator calls stand in for them (at least one per iteration, so its us/iteration is an
-underestimate). Times include shortcutting (OMPL: its PathSimplifier) and firewarp's dense re-check.
+underestimate). Times include shortcutting (OMPL: its PathSimplifier) and firewarp's dense re-check;
+firewarp's us/iteration is its search time (the kernel loop, as VAMP counts it) over its iterations,
+all runs of the set pooled; OMPL's is its whole time over its motion checks.
 """
 
 from __future__ import annotations
@@ -29,10 +31,10 @@ SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mbm" / "prob
 FIVE_SETS = "bookshelf_small,bookshelf_tall,bookshelf_thin,table_under_pick,cage"
 
 
-def _row(times, iterations, solved, limit):
+def _row(times, search_times, iterations, solved):
     t = np.array(times)
     return {"solved": solved, "n": len(t), "median": float(np.median(t)), "p90": float(np.percentile(t, 90)),
-            "us_per_it": 1e6 * float(np.sum(t)) / max(1, int(np.sum(iterations)))}
+            "us_per_it": 1e6 * float(np.sum(search_times)) / max(1, int(np.sum(iterations)))}
 
 
 @click.command()
@@ -61,7 +63,7 @@ def main(root: Path, sets: str, count: int, time_limit: float, range_, ompl: boo
         if ompl:
             runs["ompl:RRTConnect"] = None
         for name, config in runs.items():
-            times, iterations, solved = [], [], 0
+            times, search_times, iterations, solved = [], [], [], 0
             for i, (p, c) in enumerate(chosen):
                 if config is None:
                     # OMPL's RNG takes one seed per process: seeded once, it runs on across problems.
@@ -70,16 +72,19 @@ def main(root: Path, sets: str, count: int, time_limit: float, range_, ompl: boo
                     result = planner.solve(p.start, p.goal, time_limit=time_limit)
                     planner.close()
                     its = result.stats.get("motion_checks", 0)
+                    searched = result.time_s
                 else:
                     result = KernelPlanner(c, config=KernelPlannerConfig(**{**config.__dict__, "seed": i})).solve(
                         p.start, p.goal, time_limit=time_limit)
                     its = result.stats.get("iterations", 0)
+                    searched = result.stats.get("search_s", result.time_s)
                 ok = (result.status is PlanStatus.EXACT_SOLUTION
                       and validate_path(result.path, p.start, p.goal, c, robot).valid)
                 solved += ok
                 times.append(result.time_s if ok else time_limit)
                 iterations.append(its)
-            table.append((set_name, name, _row(times, iterations, solved, time_limit)))
+                search_times.append(searched)
+            table.append((set_name, name, _row(times, search_times, iterations, solved)))
             r = table[-1][2]
             click.echo(f"{set_name:17} {name:16} solved {r['solved']:3d}/{r['n']:<3d} median {r['median']:8.4f} s  "
                        f"p90 {r['p90']:8.4f} s  {r['us_per_it']:9.2f} us/it", err=True)

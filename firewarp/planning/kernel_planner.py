@@ -345,7 +345,7 @@ class KernelPlanner:
         t0 = time.perf_counter()
         deadline = t0 + time_limit
         stop = lambda: time.perf_counter() >= deadline or bool(terminate and terminate())  # noqa: E731
-        stats = {"restarts": 0, "range": self.range}
+        stats = {"restarts": 0, "range": self.range, "search_s": 0.0}
 
         def result(status, path=(), reason=()):
             return PlanResult(problem=problem, status=status, time_s=time.perf_counter() - t0,
@@ -359,7 +359,9 @@ class KernelPlanner:
             self._attempt += 1
             seeds = _derived_seeds([self.config.seed, self._attempt], engine.batch)
             engine.reset(start[None], goal[None], seeds)
+            t_search = time.perf_counter()
             winner = engine.run(stop, np.ones(1, bool))[0]
+            stats["search_s"] += time.perf_counter() - t_search  # the kernel loop, without shortcutting
             _accumulate(stats, engine.problem_stats(0))
             if winner < 0:
                 if stop():
