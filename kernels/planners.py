@@ -43,7 +43,7 @@ class PlannerParams:
     dd_min_radius: float
     neighbor_range: float  # BiEST: density neighbourhood and connection radius (OMPL: range / 2)
     simd_scan: int  # CPU: nearest neighbours by a SIMD scan of `node_columns` instead of the kd-tree
-    retreat: float  # RRT-Connect with dynamic domain: a blocked node whose radius < range retries this fraction
+    retreat: float  # RRT-Connect + dynamic domain: step fraction a stuck node retries (0: off)
 
 
 @wp.struct
@@ -357,10 +357,11 @@ def rrt_connect_kernel(
                     trees.node_value[near] = params.dd_radius
                 else:
                     trees.node_value[near] = wp.max(r * (1.0 - params.dd_alpha), params.dd_min_radius)
-            # A node whose domain has shrunk below the range (thousands of blocked extensions: a
-            # goal deep in a shelf) retries with a shorter step, which escapes where long ones collide.
-            if (params.retreat <= 0.0 or trees.node_value[near] >= params.range
-                    or step * params.retreat < params.resolution):
+            # A node whose domain has shrunk below the range or to its floor (thousands of blocked
+            # extensions: a goal deep in a shelf) retries with a shorter step, which escapes where
+            # long ones collide.
+            stuck = trees.node_value[near] < params.range or trees.node_value[near] <= params.dd_min_radius
+            if params.retreat <= 0.0 or not stuck or step * params.retreat < params.resolution:
                 continue
             for j in range(dof):
                 trees.work[cand_row, j] = trees.nodes[near, j] + params.retreat * (trees.work[cand_row, j]

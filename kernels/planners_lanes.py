@@ -222,7 +222,8 @@ def rrt_connect_lanes_kernel(
                                   wp.max(radius * (1.0 - params.dd_alpha), params.dd_min_radius))
                 store_float(trees.node_value, near, radius, lane)
             # A node whose domain has shrunk below the range retries with a shorter step (planners.py).
-            if params.retreat <= 0.0 or radius >= params.range or step * params.retreat < params.resolution:
+            stuck = radius < params.range or radius <= params.dd_min_radius
+            if params.retreat <= 0.0 or not stuck or step * params.retreat < params.resolution:
                 continue
             for j in range(dof):
                 trees.work[cand_row, j] = trees.nodes[near, j] + params.retreat * (trees.work[cand_row, j]

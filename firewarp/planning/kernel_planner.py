@@ -49,9 +49,9 @@ class KernelPlannerConfig:
     dd_radius: float = 4.0
     dd_alpha: float = 1e-4
     dd_min_radius: float = 1.0
-    # Dynamic domain only: a node whose domain radius has shrunk below the range (thousands of blocked
-    # extensions, e.g. a goal deep in a thin shelf) retries a blocked extension at this fraction of
-    # the step. Without it such a goal tree can stall for the whole time limit.
+    # Dynamic domain only: a node whose domain radius has shrunk below the range or to dd_min_radius
+    # (thousands of blocked extensions, e.g. a goal deep in a thin shelf) retries a blocked extension
+    # at this fraction of the step. Without it such a goal tree can stall for the whole time limit.
     retreat: float = 0.25
     neighbor_fraction: float = 0.5  # BiEST: neighbourhood = 0.5 x range (OMPL)
     chunk_seconds: float = 0.002  # target duration of one launch
