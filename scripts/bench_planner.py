@@ -1,6 +1,6 @@
 """Kernel RRT-Connect vs OMPL's RRTConnect (Warp checker), measured side by side in one run.
 
-    python scripts/bench_planner.py [--sets bookshelf_small,...] [--count 20] [--time-limit 10]
+    python scripts/bench_planner.py [--sets bookshelf_small,...] [--count 50] [--time-limit 10]
 
 Per set and planner: solved (exact and densely re-validated), median and 90th-percentile planning
 time (failures at the limit), microseconds per iteration, and the ratio OMPL / this. All planners
@@ -40,7 +40,7 @@ def _row(times, search_times, iterations, solved):
 @click.command()
 @click.option("--problems", "root", type=click.Path(path_type=Path), default=SHARED, show_default=True)
 @click.option("--sets", default=FIVE_SETS, show_default=True)
-@click.option("--count", default=20, show_default=True, help="valid problems per set")
+@click.option("--count", default=50, show_default=True, help="valid problems per set (50: all of 1-50)")
 @click.option("--time-limit", default=10.0, show_default=True)
 @click.option("--range", "range_", type=float, default=None, help="both planners (default: OMPL's)")
 @click.option("--ompl/--no-ompl", default=True)
