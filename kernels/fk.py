@@ -63,13 +63,19 @@ def fk_links(
 
 
 @wp.func
-def dist_rows(a: wp.array2d(dtype=float), ra: int, b: wp.array2d(dtype=float), rb: int, dof: int) -> float:
-    """Euclidean distance between rows a[ra] and b[rb] (first dof columns)."""
+def dist2_rows(a: wp.array2d(dtype=float), ra: int, b: wp.array2d(dtype=float), rb: int, dof: int) -> float:
+    """Squared Euclidean distance between rows a[ra] and b[rb] (first dof columns)."""
     d = float(0.0)
     for j in range(dof):
         x = a[ra, j] - b[rb, j]
         d += x * x
-    return wp.sqrt(d)
+    return d
+
+
+@wp.func
+def dist_rows(a: wp.array2d(dtype=float), ra: int, b: wp.array2d(dtype=float), rb: int, dof: int) -> float:
+    """Euclidean distance between rows a[ra] and b[rb] (first dof columns)."""
+    return wp.sqrt(dist2_rows(a, ra, b, rb, dof))
 
 
 @wp.func

@@ -11,7 +11,7 @@ node i of tree t sits in row `(2 b + t) N + i` of `nodes`.
 import warp as wp
 
 from .collide import EnvArrays, segment_free
-from .fk import RobotArrays, dist_rows
+from .fk import RobotArrays, dist2_rows, dist_rows, interpolate_rows
 from .sampling import SamplerArrays, sample_near, sample_state, uniform01
 from .simd_scan import column_scan
 
@@ -23,6 +23,8 @@ STATUS_FULL = wp.constant(2)
 STATUS_STOPPED = wp.constant(3)  # set by the host: another instance solved the same problem
 # Below this many nodes a linear scan beats the kd-tree (8 dimensions, cache-friendly rows).
 KD_MIN_NODES = wp.constant(192)
+
+NO_DOMAIN = wp.constant(1.0e30)  # RRT-Connect: a node's dynamic-domain radius before it is first blocked
 
 # Columns of the per-instance statistics table.
 STAT_ITERATIONS = wp.constant(0)
@@ -75,11 +77,27 @@ def tree_row(params: PlannerParams, b: int, t: int, i: int) -> int:
 
 @wp.func
 def dist2_row_work(trees: TreeArrays, row: int, target_row: int, dof: int) -> float:
-    d = float(0.0)
-    for j in range(dof):
-        x = trees.nodes[row, j] - trees.work[target_row, j]
-        d += x * x
-    return d
+    """Squared distance from node `row` to work[target_row]."""
+    return dist2_rows(trees.nodes, row, trees.work, target_row, dof)
+
+
+@wp.func
+def domain_after_block(params: PlannerParams, radius: float) -> float:
+    """Dynamic domain: a node's radius after a blocked extension (VAMP's rule)."""
+    if radius >= NO_DOMAIN:
+        return params.dd_radius
+    return wp.max(radius * (1.0 - params.dd_alpha), params.dd_min_radius)
+
+
+@wp.func
+def retreat_applies(params: PlannerParams, radius: float, step: float) -> bool:
+    """After a blocked extension of `step` from a node with this (updated) radius: retry shorter?
+
+    A node whose domain has shrunk below the range or to its floor has been blocked thousands of
+    times (a goal deep in a shelf); a shorter step escapes where the long ones collide.
+    """
+    stuck = radius < params.range or radius <= params.dd_min_radius
+    return params.retreat > 0.0 and stuck and step * params.retreat >= params.resolution
 
 
 # --------------------------------------------------------------------------- CPU SIMD scans
@@ -285,16 +303,11 @@ def add_node(params: PlannerParams, trees: TreeArrays, b: int, t: int, src_row: 
 @wp.func
 def steer(trees: TreeArrays, from_row: int, to_row: int, out_row: int, max_len: float, dof: int) -> float:
     """work[out_row] = the point at most max_len from nodes[from_row] towards work[to_row]."""
-    d = float(0.0)
-    for j in range(dof):
-        x = trees.work[to_row, j] - trees.nodes[from_row, j]
-        d += x * x
-    d = wp.sqrt(d)
+    d = dist_rows(trees.work, to_row, trees.nodes, from_row, dof)
     t = float(1.0)
     if d > max_len:
         t = max_len / d
-    for j in range(dof):
-        trees.work[out_row, j] = trees.nodes[from_row, j] + t * (trees.work[to_row, j] - trees.nodes[from_row, j])
+    interpolate_rows(trees.nodes, from_row, trees.work, to_row, t, dof, trees.work, out_row)
     return d
 
 
@@ -352,27 +365,17 @@ def rrt_connect_kernel(
         if not segment_free(robot, env, e, trees.nodes, near, trees.work, cand_row, edge_steps(step, params.resolution),
                             False, trees.work, edge_row, trees.link_pose, trees.sphere_world, b, checks, b):
             if params.dynamic_domain != 0:
-                r = trees.node_value[near]
-                if r >= 1.0e30:
-                    trees.node_value[near] = params.dd_radius
-                else:
-                    trees.node_value[near] = wp.max(r * (1.0 - params.dd_alpha), params.dd_min_radius)
-            # A node whose domain has shrunk below the range or to its floor (thousands of blocked
-            # extensions: a goal deep in a shelf) retries with a shorter step, which escapes where
-            # long ones collide.
-            stuck = trees.node_value[near] < params.range or trees.node_value[near] <= params.dd_min_radius
-            if params.retreat <= 0.0 or not stuck or step * params.retreat < params.resolution:
+                trees.node_value[near] = domain_after_block(params, trees.node_value[near])
+            if not retreat_applies(params, trees.node_value[near], step):
                 continue
-            for j in range(dof):
-                trees.work[cand_row, j] = trees.nodes[near, j] + params.retreat * (trees.work[cand_row, j]
-                                                                                    - trees.nodes[near, j])
+            interpolate_rows(trees.nodes, near, trees.work, cand_row, params.retreat, dof, trees.work, cand_row)
             if not segment_free(robot, env, e, trees.nodes, near, trees.work, cand_row,
                                 edge_steps(step * params.retreat, params.resolution), False, trees.work, edge_row,
                                 trees.link_pose, trees.sphere_world, b, checks, b):
                 continue
-        elif params.dynamic_domain != 0 and trees.node_value[near] < 1.0e30:
+        elif params.dynamic_domain != 0 and trees.node_value[near] < NO_DOMAIN:
             trees.node_value[near] = trees.node_value[near] * (1.0 + params.dd_alpha)
-        new_row = add_node(params, trees, b, ta, cand_row, near, 1.0e30, dof)
+        new_row = add_node(params, trees, b, ta, cand_row, near, NO_DOMAIN, dof)
         if new_row < 0:
             status[b] = STATUS_FULL
             break
@@ -392,7 +395,7 @@ def rrt_connect_kernel(
                 connection[b, ta] = new_row
                 connection[b, tb] = other
                 break
-            grown = add_node(params, trees, b, tb, cand_row, other, 1.0e30, dof)
+            grown = add_node(params, trees, b, tb, cand_row, other, NO_DOMAIN, dof)
             if grown < 0:
                 status[b] = STATUS_FULL
                 break

@@ -19,14 +19,14 @@ import warp as wp
 
 from .collide import CUDA_GUARD, EnvArrays, bit_reverse, config_valid
 from .fk import RobotArrays, interpolate_rows
-from .planners import (STAT_ITERATIONS, STAT_MIXTURE, STAT_UNIFORM, STATUS_FULL, STATUS_RUNNING, STATUS_SOLVED,
-                       PlannerParams, TreeArrays, dist2_row_work, edge_steps, steer, tree_row)
+from .planners import (NO_DOMAIN, STAT_ITERATIONS, STAT_MIXTURE, STAT_UNIFORM, STATUS_FULL, STATUS_RUNNING,
+                       STATUS_SOLVED, PlannerParams, TreeArrays, dist2_row_work, domain_after_block, edge_steps,
+                       retreat_applies, steer, tree_row)
 from .sampling import SamplerArrays, sample_state
 
 wp.set_module_options({"enable_backward": False})
 
 LANES = 32  # CUDA: one warp per tree pair (the intrinsics below assume a full warp)
-NO_DOMAIN = wp.constant(1.0e30)  # a node's dynamic-domain radius before its first failed extension
 
 
 @wp.func_native(CUDA_GUARD.format(cuda="__syncwarp();", cpu=""))
@@ -218,16 +218,11 @@ def rrt_connect_lanes_kernel(
         step = wp.min(d, params.range)
         if not lanes_step_free(robot, env, params, trees, e, near, cand_row, step, lane, lanes, tid, checks, b):
             if params.dynamic_domain != 0:
-                radius = wp.where(radius >= NO_DOMAIN, params.dd_radius,
-                                  wp.max(radius * (1.0 - params.dd_alpha), params.dd_min_radius))
+                radius = domain_after_block(params, radius)
                 store_float(trees.node_value, near, radius, lane)
-            # A node whose domain has shrunk below the range retries with a shorter step (planners.py).
-            stuck = radius < params.range or radius <= params.dd_min_radius
-            if params.retreat <= 0.0 or not stuck or step * params.retreat < params.resolution:
+            if not retreat_applies(params, radius, step):
                 continue
-            for j in range(dof):
-                trees.work[cand_row, j] = trees.nodes[near, j] + params.retreat * (trees.work[cand_row, j]
-                                                                                    - trees.nodes[near, j])
+            interpolate_rows(trees.nodes, near, trees.work, cand_row, params.retreat, dof, trees.work, cand_row)
             if not lanes_step_free(robot, env, params, trees, e, near, cand_row, step * params.retreat, lane, lanes,
                                    tid, checks, b):
                 continue

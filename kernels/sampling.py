@@ -7,7 +7,7 @@ clamped to the limits. An environment without centres samples uniformly.
 
 import warp as wp
 
-from .fk import RobotArrays
+from .fk import RobotArrays, dist2_rows
 from .simd_scan import column_scan
 
 wp.set_module_options({"enable_backward": False})
@@ -108,15 +108,6 @@ def simd_near_center(columns: wp.array2d(dtype=float), column_row: int, k0: int,
 
 
 @wp.func
-def center_dist2(sampler: SamplerArrays, k: int, work: wp.array2d(dtype=float), row: int, dof: int) -> float:
-    d = float(0.0)
-    for j in range(dof):
-        x = sampler.centers[k, j] - work[row, j]
-        d += x * x
-    return d
-
-
-@wp.func
 def near_center(sampler: SamplerArrays, k0: int, k1: int, work: wp.array2d(dtype=float), near_row: int,
                 r2: float, u: float, dof: int) -> int:
     """The floor(u * n)-th (in index order) of the n centres in [k0, k1) within squared distance r2
@@ -125,13 +116,13 @@ def near_center(sampler: SamplerArrays, k0: int, k1: int, work: wp.array2d(dtype
         return simd_near_center(sampler.center_columns, 0, k0, k1, work, near_row, r2, u, dof)
     count = int(0)
     for k in range(k0, k1):
-        if center_dist2(sampler, k, work, near_row, dof) <= r2:
+        if dist2_rows(sampler.centers, k, work, near_row, dof) <= r2:
             count += 1
     if count == 0:
         return -1
     target = wp.min(int(u * float(count)), count - 1)
     for k in range(k0, k1):
-        if center_dist2(sampler, k, work, near_row, dof) <= r2:
+        if dist2_rows(sampler.centers, k, work, near_row, dof) <= r2:
             if target == 0:
                 return k
             target -= 1

@@ -130,7 +130,7 @@ class _Engine:
         if self.cooperative:
             wp.load_module(planners, device=device)  # its reset kernel
         # Recorded launches (packing the tables' arguments costs ~0.1 ms a launch): set-up, not planning.
-        root = 1.0e30 if config.algorithm is Algorithm.RRT_CONNECT else 0.0
+        root = planners.NO_DOMAIN if config.algorithm is Algorithm.RRT_CONNECT else 0.0
         io = {"start": zeros((b, dof)), "goal": zeros((b, dof)), "seed": zeros(b, wp.int32)}
         self._reset_launch = self._recorded(planners.reset_trees_kernel, io,
                                             [p, io["start"], io["goal"], io["seed"], root, lanes],
