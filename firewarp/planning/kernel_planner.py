@@ -419,6 +419,7 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
     deadline = t0 + time_limit
     active = np.array([r is None for r in results])
     search_s, attempt = 0.0, 0
+    shortcutters: dict[int, PathShortcutter] = {}
     while active.any() and time.perf_counter() < deadline:
         seeds = _derived_seeds([config.seed, attempt], engine.batch)
         engine.reset(prepared_s, prepared_g, seeds)
@@ -426,7 +427,11 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
         winner = engine.run(lambda: time.perf_counter() >= deadline, active)
         search_s += time.perf_counter() - t_search
         for i in np.flatnonzero(active & (winner >= 0)):
-            shortcutter = PathShortcutter(checkers[i], config.shortcut_rounds) if config.simplify else None
+            shortcutter = None
+            if config.simplify:  # one per checker: batches repeat scenes (and retry unsolved problems)
+                if id(checkers[i]) not in shortcutters:
+                    shortcutters[id(checkers[i])] = PathShortcutter(checkers[i], config.shortcut_rounds)
+                shortcutter = shortcutters[id(checkers[i])]
             path, failure = finish_path(checkers[i], engine.path(i, winner[i]), prepared_s[i], prepared_g[i],
                                         shortcutter, int(_derived_seeds([config.seed, i, 1])[0]))
             if path is None:
