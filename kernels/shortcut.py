@@ -15,7 +15,7 @@ verification means: run again without coarse mode).
 import warp as wp
 
 from .collide import EnvArrays, segment_free
-from .fk import RobotArrays, dist_rows
+from .fk import RobotArrays, dist_rows, interpolate_rows
 
 wp.set_module_options({"enable_backward": False})
 
@@ -26,20 +26,21 @@ META_CANDIDATES = wp.constant(2)
 META_SEED = wp.constant(3)
 META_VERIFY = wp.constant(4)
 META_COARSE = wp.constant(5)  # 1: try shortcuts at COARSE_STRIDE x the dense spacing first
-# Dense checks use a multiple of COARSE_STRIDE intervals, so a coarse check's configurations are a
-# subset of the dense check's: whatever the coarse pass rejects, the dense one would have too.
+# Coarse checks test every COARSE_STRIDE-th dense configuration (and the far end): a subset of the
+# dense configurations, so whatever the coarse pass rejects, the dense one would have too.
 COARSE_STRIDE = wp.constant(4)
 MIN_GAIN = wp.constant(1.0e-6)
 
 
 @wp.func
-def coarse_steps(lever: wp.array(dtype=float), a_in: wp.array2d(dtype=float), a_row: int,
-                 b_in: wp.array2d(dtype=float), b_row: int, max_motion: float, dof: int) -> int:
-    """Intervals such that no sphere centre moves more than COARSE_STRIDE * max_motion between checks."""
+def dense_steps(lever: wp.array(dtype=float), a_in: wp.array2d(dtype=float), a_row: int,
+                b_in: wp.array2d(dtype=float), b_row: int, max_motion: float, dof: int) -> int:
+    """Intervals such that no sphere centre moves more than max_motion between checks: the rule of
+    `planning.validate.densify`, so a verified path passes `validate_path` at the same points."""
     motion = float(0.0)
     for j in range(dof):
         motion += lever[j] * wp.abs(b_in[b_row, j] - a_in[a_row, j])
-    return wp.max(1, int(wp.ceil(motion / (float(COARSE_STRIDE) * max_motion))))
+    return wp.max(1, int(wp.ceil(motion / max_motion)))
 
 
 @wp.func
@@ -47,10 +48,19 @@ def visible(robot: RobotArrays, env: EnvArrays, lever: wp.array(dtype=float), ma
             a_in: wp.array2d(dtype=float), a_row: int, b_in: wp.array2d(dtype=float), b_row: int,
             check_a: bool, q_scratch: wp.array2d(dtype=float), link_pose: wp.array2d(dtype=wp.transform),
             sphere_world: wp.array2d(dtype=wp.vec3), checks_out: wp.array(dtype=wp.int32)) -> bool:
-    steps = coarse_steps(lever, a_in, a_row, b_in, b_row, max_motion, robot.dof)
-    if not coarse:
-        steps *= COARSE_STRIDE
-    return segment_free(robot, env, 0, a_in, a_row, b_in, b_row, steps, check_a,
+    """Edge a -> b free at the dense points k / n (coarse: k = 0, S, 2S, ... and n; q_scratch row 1)."""
+    steps = dense_steps(lever, a_in, a_row, b_in, b_row, max_motion, robot.dof)
+    strided = steps // COARSE_STRIDE
+    if not coarse or strided == 0:
+        return segment_free(robot, env, 0, a_in, a_row, b_in, b_row, steps, check_a,
+                            q_scratch, 0, link_pose, sphere_world, 0, checks_out, 0)
+    if steps % COARSE_STRIDE != 0:  # the far end is not on the stride: check it on its own
+        if not segment_free(robot, env, 0, a_in, a_row, b_in, b_row, 1, False,
+                            q_scratch, 0, link_pose, sphere_world, 0, checks_out, 0):
+            return False
+    interpolate_rows(a_in, a_row, b_in, b_row, float(strided * COARSE_STRIDE) / float(steps), robot.dof,
+                     q_scratch, 1)
+    return segment_free(robot, env, 0, a_in, a_row, q_scratch, 1, strided, check_a,
                         q_scratch, 0, link_pose, sphere_world, 0, checks_out, 0)
 
 

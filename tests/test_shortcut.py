@@ -10,20 +10,19 @@ from firewarp.datasets.mbm import list_problems, load_problem
 from firewarp.planning.kernel_planner import KernelPlanner, KernelPlannerConfig
 from firewarp.planning.shortcut import PathShortcutter
 from firewarp.planning.status import PlanStatus
-from firewarp.planning.validate import DEFAULT_MAX_STEP, validate_path
+from firewarp.planning.validate import DEFAULT_MAX_STEP, densify, validate_path
 from firewarp.robot import RobotModel
 
 from toy import toy_robot, wall_with_gap
 
 
 def greedy_reference(checker: Checker, path: np.ndarray) -> np.ndarray:
-    """From each kept waypoint, jump to the farthest waypoint visible at the dense spacing (a multiple
-    of 4 intervals, so that the kernel's coarse pass checks a subset of them)."""
+    """From each kept waypoint, jump to the farthest waypoint visible at the dense spacing."""
     kept, i = [path[0]], 0
     while i < len(path) - 1:
         nxt = i + 1
         for j in range(len(path) - 1, i + 1, -1):
-            steps = 4 * checker.workspace_steps(path[i], path[j], 4 * DEFAULT_MAX_STEP)
+            steps = checker.workspace_steps(path[i], path[j], DEFAULT_MAX_STEP)
             if checker.valid_edges(path[i], path[j], steps=np.atleast_1d(steps))[0]:
                 nxt = j
                 break
@@ -98,6 +97,20 @@ def test_verification_flags_a_kept_edge_that_crosses_the_wall(toy):
     unverified = PathShortcutter(checker, rounds=0, verify=False)
     unverified(around, seed=0)
     assert not unverified.verified  # nothing was checked, so nothing is claimed
+
+
+def test_verification_checks_the_validators_configurations(toy):
+    """Verified means `validate_path` passes: the kernel checks the edge at densify's points, not at a
+    rounded-up count whose points can straddle a sub-centimetre collision the validator then finds."""
+    checker = Checker(toy, wall_with_gap(0.1))
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        edge = np.array([[0.2, -0.9], [0.2, -0.9]]) + np.c_[rng.uniform(0, 0.7, 2), rng.uniform(0, 1.8, 2)]
+        configs, _, _ = densify(edge, toy.lever_arms())
+        shortcutter = PathShortcutter(checker, rounds=0)
+        shortcutter(edge, seed=0)
+        assert shortcutter.verified
+        assert shortcutter.checks == len(configs) - 1  # every point but the (trusted) start
 
 
 def test_bad_path_shape_is_rejected(toy):
