@@ -66,7 +66,13 @@ def upload_robot(robot: RobotModel, device: str):
     arr = lambda values, dtype: wp.array(values, dtype=dtype, device=device)  # noqa: E731
     a = fk.RobotArrays()
     a.link_parent, a.link_joint_type = arr(r.link_parent, wp.int32), arr(r.link_joint_type, wp.int32)
-    a.link_origin, a.link_axis = arr(_transforms(r.link_origin), wp.transform), arr(r.link_axis, wp.vec3)
+    norm = np.linalg.norm(r.link_axis, axis=1, keepdims=True)
+    axis = np.divide(r.link_axis, norm, out=np.zeros_like(r.link_axis), where=norm > 0)
+    on_coordinate_axis = np.count_nonzero(axis, axis=1) == 1
+    a.link_origin, a.link_axis = arr(_transforms(r.link_origin), wp.transform), arr(axis, wp.vec3)
+    a.link_origin_rot = arr(r.link_origin[:, :3, :3].astype(np.float32), wp.mat33)
+    a.link_axis_index = arr(np.where(on_coordinate_axis, np.argmax(np.abs(axis), axis=1), -1).astype(np.int32),
+                            wp.int32)
     a.link_q_index, a.link_sphere_start = arr(r.link_q_index, wp.int32), arr(start, wp.int32)
     a.link_bound_center, a.link_bound_radius = arr(bound_c, wp.vec3), arr(bound_r, float)
     a.sphere_center, a.sphere_radius = arr(r.sphere_center, wp.vec3), arr(r.sphere_radius, float)

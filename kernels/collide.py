@@ -124,7 +124,9 @@ def link_spheres(robot: RobotArrays, link_pose: wp.array2d(dtype=wp.transform), 
 
 
 # --------------------------------------------------------------------------- CPU SIMD path
-_SIMD_CORE = (f"const int SIMD_MAX_LINKS = {SIMD_MAX_LINKS};\nconst int SIMD_MAX_SPHERES = {SIMD_MAX_SPHERES};\n"
+# Fused multiply-adds (the vector units have them; Warp's default flags do not contract).
+_SIMD_CORE = ("#pragma clang fp contract(fast)\n"
+              f"const int SIMD_MAX_LINKS = {SIMD_MAX_LINKS};\nconst int SIMD_MAX_SPHERES = {SIMD_MAX_SPHERES};\n"
               f"const int SIMD_MAX_DOF = {SIMD_MAX_DOF};\n" + Path(__file__).with_name("simd_collide.inc").read_text())
 # CUDA modules compile these functions too, but never call them (EnvArrays.native is 0 there).
 CUDA_GUARD = "#if defined(__CUDA_ARCH__)\n{cuda}\n#else\n{cpu}\n#endif\n"
@@ -153,16 +155,16 @@ while (edge_free) {
         }
         int k = -1;
         while (next_i < (1 << bits)) {
-            int i = next_i++, r = 0;
-            for (int bb = 0; bb < bits; ++bb) r = (r << 1) | ((i >> bb) & 1);
+            const int r = bits == 0 ? 0 : (int)(__builtin_bitreverse32((unsigned)next_i++) >> (32 - bits));
             if (r < steps) { k = r; break; }
         }
         if (k < 0) break;
         ks[n++] = k;
     }
     if (n == 0) break;
-    vf t;
-    for (int w = 0; w < 8; ++w) t[w] = (float)ks[w < n ? w : n - 1] / (float)steps;
+    vi kv;
+    for (int w = 0; w < 8; ++w) kv[w] = ks[w < n ? w : n - 1];
+    const vf t = __builtin_convertvector(kv, vf) / (float)steps;
     vf q[SIMD_MAX_DOF];
     for (int j = 0; j < robot.dof; ++j) q[j] = qa[j] + t * dq[j];
     checks += n;

@@ -15,7 +15,11 @@ class RobotArrays:
     link_parent: wp.array(dtype=wp.int32)
     link_origin: wp.array(dtype=wp.transform)
     link_joint_type: wp.array(dtype=wp.int32)
-    link_axis: wp.array(dtype=wp.vec3)
+    link_axis: wp.array(dtype=wp.vec3)  # unit joint axes
+    # For the CPU SIMD path: rotation of each joint origin, and which coordinate axis the joint axis
+    # lies along (0, 1, 2; -1: a general axis), so that a check does not derive them per call.
+    link_origin_rot: wp.array(dtype=wp.mat33)
+    link_axis_index: wp.array(dtype=wp.int32)
     link_q_index: wp.array(dtype=wp.int32)
     # Spheres are sorted by link: link l owns spheres [link_sphere_start[l], link_sphere_start[l+1]).
     link_sphere_start: wp.array(dtype=wp.int32)

@@ -109,11 +109,10 @@ for (int i = 0; i < n; i += 8) {
     best = better ? d : best;
     best_i = better ? idx : best_i;
 }
-int out = -1;
-float out_d = 1.0e30f;
-for (int w = 0; w < 8; ++w)
-    if (best_i[w] >= 0 && (best[w] < out_d || (best[w] == out_d && best_i[w] < out))) { out = best_i[w]; out_d = best[w]; }
-return out;
+// The nearest of the lanes' bests, the lowest index among equally near ones; -1 when no lane found one.
+const float nearest = __builtin_reduce_min(best);
+if (!(nearest < 1.0e30f)) return -1;
+return __builtin_reduce_min((best == nearest) ? best_i : 0x7fffffff);
 """))
 def simd_nearest_column(columns: wp.array2d(dtype=float), column_row: int, n: int, work: wp.array2d(dtype=float),
                         target_row: int, exclude_d2: float, dof: int) -> int:
@@ -348,19 +347,25 @@ def rrt_connect_kernel(
     sample_row = 3 * b
     cand_row = 3 * b + 1
     edge_row = 3 * b + 2
+    it = stats[b, STAT_ITERATIONS]  # counters kept locally, stored at the end of the launch
+    mixture = int(0)
+    uniform = int(0)
     for _ in range(iterations_in[0]):
-        it = stats[b, STAT_ITERATIONS]
-        stats[b, STAT_ITERATIONS] = it + 1
         ta = it % 2
+        it += 1
         if params.balance != 0:
             ta = wp.where(trees.count[b, 0] > trees.count[b, 1], 1, 0)
         tb = 1 - ta
         # Sample, then grow tree ta one step towards the sample.
-        count_sample(stats, b, sample_state(sampler, robot, e, rng_state, b, trees.work, sample_row))
+        if sample_state(sampler, robot, e, rng_state, b, trees.work, sample_row):
+            mixture += 1
+        else:
+            uniform += 1
         near = nearest_node(params, trees, b, ta, sample_row, dof)
-        d = steer(trees, near, sample_row, cand_row, params.range, dof)
-        if params.dynamic_domain != 0 and d > trees.node_value[near]:
+        # Most samples fall outside the nearest node's domain: reject them before steering.
+        if params.dynamic_domain != 0 and dist_rows(trees.work, sample_row, trees.nodes, near, dof) > trees.node_value[near]:
             continue
+        d = steer(trees, near, sample_row, cand_row, params.range, dof)
         step = wp.min(d, params.range)
         if not segment_free(robot, env, e, trees.nodes, near, trees.work, cand_row, edge_steps(step, params.resolution),
                             False, trees.work, edge_row, trees.link_pose, trees.sphere_world, b, checks, b):
@@ -402,6 +407,9 @@ def rrt_connect_kernel(
             other = grown
         if status[b] != STATUS_RUNNING:
             break
+    stats[b, STAT_ITERATIONS] = it
+    stats[b, STAT_MIXTURE] = stats[b, STAT_MIXTURE] + mixture
+    stats[b, STAT_UNIFORM] = stats[b, STAT_UNIFORM] + uniform
 
 
 @wp.func

@@ -18,7 +18,7 @@ how the tests run this kernel.
 import warp as wp
 
 from .collide import CUDA_GUARD, EnvArrays, bit_reverse, config_valid
-from .fk import RobotArrays, interpolate_rows
+from .fk import RobotArrays, dist_rows, interpolate_rows
 from .planners import (NO_DOMAIN, STAT_ITERATIONS, STAT_MIXTURE, STAT_UNIFORM, STATUS_FULL, STATUS_RUNNING,
                        STATUS_SOLVED, PlannerParams, TreeArrays, dist2_row_work, domain_after_block, edge_steps,
                        retreat_applies, steer, tree_row)
@@ -211,10 +211,10 @@ def rrt_connect_lanes_kernel(
         else:
             uniform += 1
         near = lanes_nearest(params, trees, b, ta, counts[ta], sample_row, lane, lanes, dof)
-        d = steer(trees, near, sample_row, cand_row, params.range, dof)
         radius = trees.node_value[near]
-        if params.dynamic_domain != 0 and d > radius:
+        if params.dynamic_domain != 0 and dist_rows(trees.work, sample_row, trees.nodes, near, dof) > radius:
             continue
+        d = steer(trees, near, sample_row, cand_row, params.range, dof)
         step = wp.min(d, params.range)
         if not lanes_step_free(robot, env, params, trees, e, near, cand_row, step, lane, lanes, tid, checks, b):
             if params.dynamic_domain != 0:

@@ -73,8 +73,10 @@ def sample_state(
         k = wp.min(k0 + int(uniform01(rng, b) * float(k1 - k0)), k1 - 1)
         perturb_center(sampler, robot, k, rng, b, out, row)
         return True
+    state = rng[b]  # one load and store of the stream per sample, not one per coordinate
     for j in range(robot.dof):
-        out[row, j] = robot.lower[j] + uniform01(rng, b) * (robot.upper[j] - robot.lower[j])
+        out[row, j] = robot.lower[j] + wp.randf(state) * (robot.upper[j] - robot.lower[j])
+    rng[b] = state
     return False
 
 

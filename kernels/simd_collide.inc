@@ -11,9 +11,13 @@
 typedef float vf __attribute__((ext_vector_type(8)));
 typedef int vi __attribute__((ext_vector_type(8)));
 // SIMD_MAX_LINKS, SIMD_MAX_SPHERES and SIMD_MAX_DOF are defined ahead of this text by collide.py.
+// Bitmask of the lanes set in m (all bits of a set lane are 1): one movemask instruction with AVX.
+#if defined(__AVX__)
+auto lanes = [](vi m) -> int { return __builtin_ia32_movmskps256((__attribute__((vector_size(32))) float)m); };
+#else
 const vi lane_bit = {1, 2, 4, 8, 16, 32, 64, 128};
-
 auto lanes = [&](vi m) -> int { return __builtin_reduce_or(m & lane_bit); };
+#endif
 
 auto vsincos = [](vf x, vf& s, vf& c) {
     // Cody-Waite reduction to [-pi/4, pi/4] and Cephes' single-precision polynomials (|err| < 1e-7).
@@ -77,21 +81,10 @@ auto field_at = [&](float px, float py, float pz) -> float {
     return wp::lerp(wp::lerp(c00, c10, fy), wp::lerp(c01, c11, fy), fz);
 };
 
-// Per-call tables: joint origin rotations (and whether they are the identity), unit joint axes and
-// which coordinate axis they lie along (-1: a general axis).
-float origin_rot[SIMD_MAX_LINKS][9];
-bool origin_identity[SIMD_MAX_LINKS];
-wp::vec3 joint_axis[SIMD_MAX_LINKS];
-int axis_index[SIMD_MAX_LINKS];
-for (int l = 0; l < robot.num_links; ++l) {
-    const wp::quat oq = robot.link_origin.data[l].q;
-    quat_matrix(oq, origin_rot[l]);
-    origin_identity[l] = oq.x == 0.0f && oq.y == 0.0f && oq.z == 0.0f;
-    joint_axis[l] = wp::normalize(robot.link_axis.data[l]);
-    axis_index[l] = -1;
-    for (int a = 0; a < 3; ++a)
-        if (joint_axis[l][(a + 1) % 3] == 0.0f && joint_axis[l][(a + 2) % 3] == 0.0f) axis_index[l] = a;
-}
+auto is_identity = [](const float* m) {
+    return m[0] == 1.0f && m[4] == 1.0f && m[8] == 1.0f && m[1] == 0.0f && m[2] == 0.0f && m[3] == 0.0f
+        && m[5] == 0.0f && m[6] == 0.0f && m[7] == 0.0f;
+};
 
 vf link_rot[SIMD_MAX_LINKS][9];
 vf link_pos[SIMD_MAX_LINKS][3];
@@ -120,13 +113,13 @@ auto collide_block = [&](const vf* q, bool stop_when_all) -> int {
     // rotations and joint axes along a coordinate axis (all of the Fetch's) take short paths.
     const int num_links = robot.num_links;
     for (int l = 0; l < num_links; ++l) {
-        const float* o = origin_rot[l];
+        const float* o = &robot.link_origin_rot.data[l].data[0][0];
         const wp::vec3 op = robot.link_origin.data[l].p;
         vf* rot = link_rot[l];
         int parent = robot.link_parent.data[l];
         if (parent >= 0) {
             const vf* pr = link_rot[parent];
-            if (origin_identity[l]) {
+            if (is_identity(o)) {
                 for (int i = 0; i < 9; ++i) rot[i] = pr[i];
             } else {
                 for (int r = 0; r < 3; ++r)
@@ -140,14 +133,14 @@ auto collide_block = [&](const vf* q, bool stop_when_all) -> int {
         }
         int qi = robot.link_q_index.data[l];
         if (qi >= 0) {
-            const wp::vec3 axis = joint_axis[l];
+            const wp::vec3 axis = robot.link_axis.data[l];  // unit (upload_robot)
             if (robot.link_joint_type.data[l] == 2) {  // prismatic: translate along the rotated axis
                 for (int r = 0; r < 3; ++r)
                     link_pos[l][r] += (rot[3 * r] * axis[0] + rot[3 * r + 1] * axis[1] + rot[3 * r + 2] * axis[2]) * q[qi];
             } else {
                 vf s, c;
                 vsincos(q[qi], s, c);
-                const int a = axis_index[l];
+                const int a = robot.link_axis_index.data[l];
                 if (a >= 0) {  // about +-e_a: columns b, c of the rotation turn, column a stays
                     if (axis[a] < 0.0f) s = -s;
                     const int cb = (a + 1) % 3, cc = (a + 2) % 3;

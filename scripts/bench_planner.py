@@ -29,6 +29,7 @@ from firewarp.robot import RobotModel
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mbm" / "problems"
 FIVE_SETS = "bookshelf_small,bookshelf_tall,bookshelf_thin,table_under_pick,cage"
+PLANNERS = ("rrtc", "rrtc-plain", "ompl:RRTConnect")
 
 
 def _row(times, search_times, iterations, solved):
@@ -43,8 +44,8 @@ def _row(times, search_times, iterations, solved):
 @click.option("--count", default=50, show_default=True, help="valid problems per set (50: all of 1-50)")
 @click.option("--time-limit", default=10.0, show_default=True)
 @click.option("--range", "range_", type=float, default=None, help="both planners (default: OMPL's)")
-@click.option("--ompl/--no-ompl", default=True)
-def main(root: Path, sets: str, count: int, time_limit: float, range_, ompl: bool) -> None:
+@click.option("--planners", type=click.Choice(PLANNERS), multiple=True, default=PLANNERS, show_default=True)
+def main(root: Path, sets: str, count: int, time_limit: float, range_, planners: tuple[str, ...]) -> None:
     from firewarp.planning.ompl_planners import OMPLPlanner
 
     robot = RobotModel.fetch()
@@ -58,10 +59,9 @@ def main(root: Path, sets: str, count: int, time_limit: float, range_, ompl: boo
                 chosen.append((p, c))
             if len(chosen) == count:
                 break
-        runs = {"rrtc": KernelPlannerConfig(range=range_, dynamic_domain=True, balance=True),
-                "rrtc-plain": KernelPlannerConfig(range=range_)}
-        if ompl:
-            runs["ompl:RRTConnect"] = None
+        known = {"rrtc": KernelPlannerConfig(range=range_, dynamic_domain=True, balance=True),
+                 "rrtc-plain": KernelPlannerConfig(range=range_), "ompl:RRTConnect": None}
+        runs = {name: known[name] for name in planners}
         for name, config in runs.items():
             times, search_times, iterations, solved = [], [], [], 0
             for i, (p, c) in enumerate(chosen):
