@@ -71,6 +71,11 @@ def upload_robot(robot: RobotModel, device: str):
     on_coordinate_axis = np.count_nonzero(axis, axis=1) == 1
     a.link_origin, a.link_axis = arr(_transforms(r.link_origin), wp.transform), arr(axis, wp.vec3)
     a.link_origin_rot = arr(r.link_origin[:, :3, :3].astype(np.float32), wp.mat33)
+    has_geometry = start[1:] > start[:-1]
+    for l in reversed(range(n)):  # children come after their parents
+        if has_geometry[l] and r.link_parent[l] >= 0:
+            has_geometry[r.link_parent[l]] = True
+    a.link_has_geometry = arr(has_geometry.astype(np.int32), wp.int32)
     a.link_axis_index = arr(np.where(on_coordinate_axis, np.argmax(np.abs(axis), axis=1), -1).astype(np.int32),
                             wp.int32)
     a.link_q_index, a.link_sphere_start = arr(r.link_q_index, wp.int32), arr(start, wp.int32)

@@ -20,6 +20,7 @@ class RobotArrays:
     # lies along (0, 1, 2; -1: a general axis), so that a check does not derive them per call.
     link_origin_rot: wp.array(dtype=wp.mat33)
     link_axis_index: wp.array(dtype=wp.int32)
+    link_has_geometry: wp.array(dtype=wp.int32)  # 1: the link or a descendant has spheres (else no FK needed)
     link_q_index: wp.array(dtype=wp.int32)
     # Spheres are sorted by link: link l owns spheres [link_sphere_start[l], link_sphere_start[l+1]).
     link_sphere_start: wp.array(dtype=wp.int32)
@@ -66,14 +67,18 @@ def fk_links(
         link_pose_out[slot, l] = local
 
 
-@wp.func
+@wp.func_native("""
+float d = 0.0f;
+for (int j = 0; j < dof; ++j) {
+    const float x = wp::index(a, ra, j) - wp::index(b, rb, j);
+    d = d + x * x;
+}
+return d;
+""")
 def dist2_rows(a: wp.array2d(dtype=float), ra: int, b: wp.array2d(dtype=float), rb: int, dof: int) -> float:
-    """Squared Euclidean distance between rows a[ra] and b[rb] (first dof columns)."""
-    d = float(0.0)
-    for j in range(dof):
-        x = a[ra, j] - b[rb, j]
-        d += x * x
-    return d
+    """Squared Euclidean distance between rows a[ra] and b[rb] (first dof columns). Native: Warp's
+    generated code for this hot loop (nearest-node checks, steering) costs ~2x."""
+    ...
 
 
 @wp.func
@@ -82,7 +87,12 @@ def dist_rows(a: wp.array2d(dtype=float), ra: int, b: wp.array2d(dtype=float), r
     return wp.sqrt(dist2_rows(a, ra, b, rb, dof))
 
 
-@wp.func
+@wp.func_native("""
+for (int j = 0; j < dof; ++j) {
+    const float a = wp::index(a_in, a_row, j);
+    wp::index(q_out, out_row, j) = a + t * (wp::index(b_in, b_row, j) - a);
+}
+""")
 def interpolate_rows(
     # In
     a_in: wp.array2d(dtype=float),
@@ -95,9 +105,8 @@ def interpolate_rows(
     q_out: wp.array2d(dtype=float),
     out_row: int,
 ):
-    """q_out[out_row] = a + t (b - a)."""
-    for j in range(dof):
-        q_out[out_row, j] = a_in[a_row, j] + t * (b_in[b_row, j] - a_in[a_row, j])
+    """q_out[out_row] = a + t (b - a) (native, as dist2_rows; out may be the row b)."""
+    ...
 
 
 @wp.kernel

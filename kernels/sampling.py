@@ -53,6 +53,19 @@ def perturb_center(sampler: SamplerArrays, robot: RobotArrays, k: int, rng: wp.a
         out[row, j] = clamp_to_limits(robot, j, sampler.centers[k, j] + sampler.sigma * normal01(rng, b))
 
 
+@wp.func_native("""
+wp::uint32 state = wp::index(rng, b);
+for (int j = 0; j < robot.dof; ++j) {
+    const float lower = robot.lower.data[j];
+    wp::index(out, row, j) = lower + wp::randf(state) * (robot.upper.data[j] - lower);
+}
+wp::index(rng, b) = state;
+""")
+def uniform_fill(robot: RobotArrays, rng: wp.array(dtype=wp.uint32), b: int, out: wp.array2d(dtype=float), row: int):
+    """out[row] = a uniform configuration (the stream's next dof numbers)."""
+    ...
+
+
 @wp.func
 def sample_state(
     # Model
@@ -73,10 +86,7 @@ def sample_state(
         k = wp.min(k0 + int(uniform01(rng, b) * float(k1 - k0)), k1 - 1)
         perturb_center(sampler, robot, k, rng, b, out, row)
         return True
-    state = rng[b]  # one load and store of the stream per sample, not one per coordinate
-    for j in range(robot.dof):
-        out[row, j] = robot.lower[j] + wp.randf(state) * (robot.upper[j] - robot.lower[j])
-    rng[b] = state
+    uniform_fill(robot, rng, b, out, row)
     return False
 
 

@@ -113,6 +113,7 @@ auto collide_block = [&](const vf* q, bool stop_when_all) -> int {
     // rotations and joint axes along a coordinate axis (all of the Fetch's) take short paths.
     const int num_links = robot.num_links;
     for (int l = 0; l < num_links; ++l) {
+        if (!robot.link_has_geometry.data[l]) continue;  // nothing below it is ever tested
         const float* o = &robot.link_origin_rot.data[l].data[0][0];
         const wp::vec3 op = robot.link_origin.data[l].p;
         vf* rot = link_rot[l];
