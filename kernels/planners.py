@@ -45,6 +45,7 @@ class PlannerParams:
     dd_min_radius: float
     neighbor_range: float  # BiEST: density neighbourhood and connection radius (OMPL: range / 2)
     simd_scan: int  # CPU: nearest neighbours by a SIMD scan of `node_columns` instead of the kd-tree
+    kd_tree: int  # 1: the kd-tree arrays are in use (thread kernels without the SIMD scan); else 1-row stubs
     retreat: float  # RRT-Connect + dynamic domain: step fraction a stuck node retries (0: off)
 
 
@@ -571,9 +572,10 @@ def reset_trees_kernel(
             if params.simd_scan != 0:
                 trees.node_columns[(2 * b + t) * dof + j, 0] = trees.nodes[row, j]
         trees.parent[row] = -1
-        trees.kd_left[row] = -1
-        trees.kd_right[row] = -1
-        trees.kd_dim[row] = 0
+        if params.kd_tree != 0:
+            trees.kd_left[row] = -1
+            trees.kd_right[row] = -1
+            trees.kd_dim[row] = 0
         trees.node_value[row] = root_value
         trees.count[b, t] = 1
         trees.weight_sum[b, t] = 1.0

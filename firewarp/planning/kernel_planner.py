@@ -113,9 +113,14 @@ class _Engine:
         t.node_columns = zeros((2 * b * dof, columns))
         t.count, t.weight_sum = zeros((b, 2), wp.int32), zeros((b, 2))
         t.work = zeros((3 * b * lanes, dof))  # per lane: sample, candidate, edge interpolation
-        t.kd_left, t.kd_right, t.kd_dim = zeros(rows, wp.int32), zeros(rows, wp.int32), zeros(rows, wp.int32)
-        t.kd_stack, t.kd_bound = zeros((b, KD_STACK), wp.int32), zeros((b, KD_STACK))
-        t.kd_offset = zeros((b, KD_STACK, robot.dof))
+        # The kd-tree serves only the thread kernels without the SIMD scan (the cooperative kernel scans
+        # with its lanes): otherwise its arrays are stubs (at 100 x 128 CUDA tree pairs they are ~2.5 GB).
+        p.kd_tree = int(not p.simd_scan and not self.cooperative)
+        kd_rows, kd_batch = (rows, b) if p.kd_tree else (1, 1)
+        t.kd_left, t.kd_right = zeros(kd_rows, wp.int32), zeros(kd_rows, wp.int32)
+        t.kd_dim = zeros(kd_rows, wp.int32)
+        t.kd_stack, t.kd_bound = zeros((kd_batch, KD_STACK), wp.int32), zeros((kd_batch, KD_STACK))
+        t.kd_offset = zeros((kd_batch, KD_STACK, robot.dof))
         t.link_pose = zeros((b * lanes, len(robot.link_names)), wp.transform)
         t.sphere_world = zeros((b * lanes, robot.num_spheres + len(robot.link_names)), wp.vec3)
         self.rng, self.status = zeros(b * lanes, wp.uint32), zeros(b, wp.int32)
