@@ -69,6 +69,7 @@ class TreeArrays:
     kd_offset: wp.array3d(dtype=float)  # per stack entry: the query's offset from the cell, per dimension
     link_pose: wp.array2d(dtype=wp.transform)
     sphere_world: wp.array2d(dtype=wp.vec3)
+    nearest_d2: wp.array(dtype=float)  # per instance: squared distance of the last nearest-node answer
 
 
 @wp.func
@@ -112,13 +113,16 @@ for (int i = 0; i < n; i += 8) {
 }
 // The nearest of the lanes' bests, the lowest index among equally near ones; -1 when no lane found one.
 const float nearest = __builtin_reduce_min(best);
+wp::index(d2_out, d2_row) = nearest;
 if (!(nearest < 1.0e30f)) return -1;
 return __builtin_reduce_min((best == nearest) ? best_i : 0x7fffffff);
 """))
 def simd_nearest_column(columns: wp.array2d(dtype=float), column_row: int, n: int, work: wp.array2d(dtype=float),
-                        target_row: int, exclude_d2: float, dof: int) -> int:
+                        target_row: int, exclude_d2: float, dof: int, d2_out: wp.array(dtype=float),
+                        d2_row: int) -> int:
     """Index (< n) of the node nearest to work[target_row] with squared distance > exclude_d2, -1 if none:
-    8 nodes per step over the column layout (the first of equally near nodes, as a linear scan)."""
+    8 nodes per step over the column layout (the first of equally near nodes, as a linear scan). Its
+    squared distance goes to d2_out[d2_row]."""
     ...
 
 
@@ -181,15 +185,17 @@ def simd_weighted_choice(node_value: wp.array(dtype=float), base_row: int, n: in
 def nearest_beyond(params: PlannerParams, trees: TreeArrays, b: int, t: int, target_row: int, exclude_d2: float,
                    dof: int) -> int:
     """Row of tree t's node nearest to work[target_row] among those with squared distance > exclude_d2
-    (-1 if none). Linear scan for small trees, else a kd-tree search that bounds each subtree by the
-    query's full distance to the subtree's cell (Arya & Mount's incremental distance), which prunes far
-    better in 8 dimensions than the distance to the last splitting plane alone."""
+    (-1 if none; the squared distance goes to trees.nearest_d2[b]). Linear scan for small trees, else a
+    kd-tree search that bounds each subtree by the query's full distance to the subtree's cell (Arya &
+    Mount's incremental distance), which prunes far better in 8 dimensions than the distance to the last
+    splitting plane alone."""
     best = float(1.0e30)
     best_row = int(-1)
     base = tree_row(params, b, t, 0)
     n = trees.count[b, t]
     if params.simd_scan != 0:
-        i = simd_nearest_column(trees.node_columns, (2 * b + t) * dof, n, trees.work, target_row, exclude_d2, dof)
+        i = simd_nearest_column(trees.node_columns, (2 * b + t) * dof, n, trees.work, target_row, exclude_d2, dof,
+                                trees.nearest_d2, b)
         return wp.where(i >= 0, base + i, -1)
     depth_limit = trees.kd_stack.shape[1] - 2
     sp = int(0)
@@ -250,6 +256,7 @@ def nearest_beyond(params: PlannerParams, trees: TreeArrays, b: int, t: int, tar
                 trees.kd_stack[b, sp] = near
                 trees.kd_bound[b, sp] = bound
                 sp += 1
+    trees.nearest_d2[b] = best
     return best_row
 
 
@@ -363,8 +370,9 @@ def rrt_connect_kernel(
         else:
             uniform += 1
         near = nearest_node(params, trees, b, ta, sample_row, dof)
-        # Most samples fall outside the nearest node's domain: reject them before steering.
-        if params.dynamic_domain != 0 and dist_rows(trees.work, sample_row, trees.nodes, near, dof) > trees.node_value[near]:
+        # Most samples fall outside the nearest node's domain: reject them before steering (by the
+        # distance the search found: the same sum as dist_rows).
+        if params.dynamic_domain != 0 and wp.sqrt(trees.nearest_d2[b]) > trees.node_value[near]:
             continue
         d = steer(trees, near, sample_row, cand_row, params.range, dof)
         step = wp.min(d, params.range)

@@ -41,6 +41,7 @@ def test_nearest_neighbour_and_steering_match_numpy():
     trees.nodes = wp.array(nodes, dtype=float)
     trees.work = wp.array(work, dtype=float)
     trees.count = wp.array(counts, dtype=wp.int32)
+    trees.nearest_d2 = wp.zeros(batch, dtype=float)
     nearest = wp.zeros(batch, dtype=wp.int32)
     dist = wp.zeros(batch, dtype=float)
     wp.launch(nearest_and_steer_kernel, dim=batch, inputs=[params, trees, max_len, nearest, dist])
@@ -50,6 +51,7 @@ def test_nearest_neighbour_and_steering_match_numpy():
         d = np.linalg.norm(nodes[rows] - work[3 * b], axis=1)
         expected = rows[np.argmin(d)]
         assert nearest.numpy()[b] == expected
+        assert trees.nearest_d2.numpy()[b] == pytest.approx(d.min() ** 2, rel=1e-5)
         assert dist.numpy()[b] == pytest.approx(d.min(), rel=1e-5)
         step = work[3 * b] - nodes[expected]
         target = nodes[expected] + step * min(1.0, max_len / np.linalg.norm(step))
@@ -92,6 +94,7 @@ def test_nearest_and_neighbour_counts_match_numpy(simd_scan):
     trees.node_columns = wp.zeros((2 * dof, -(-(n + 1) // 8) * 8), dtype=float)  # root column: zeros
     trees.count = wp.array(np.ones((1, 2), np.int32), dtype=wp.int32)  # the root (row 0) is all zeros
     trees.work = wp.zeros((3, dof), dtype=float)
+    trees.nearest_d2 = wp.zeros(1, dtype=float)
     points = rng.uniform(-1, 1, size=(n, dof)).astype(np.float32)
     queries = rng.uniform(-1.2, 1.2, size=(500, dof)).astype(np.float32)
     nearest = wp.zeros(len(queries), dtype=wp.int32)

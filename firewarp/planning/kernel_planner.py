@@ -121,6 +121,7 @@ class _Engine:
         t.kd_dim = zeros(kd_rows, wp.int32)
         t.kd_stack, t.kd_bound = zeros((kd_batch, KD_STACK), wp.int32), zeros((kd_batch, KD_STACK))
         t.kd_offset = zeros((kd_batch, KD_STACK, robot.dof))
+        t.nearest_d2 = zeros(b)
         t.link_pose = zeros((b * lanes, len(robot.link_names)), wp.transform)
         t.sphere_world = zeros((b * lanes, robot.num_spheres + len(robot.link_names)), wp.vec3)
         self.rng, self.status = zeros(b * lanes, wp.uint32), zeros(b, wp.int32)
