@@ -29,7 +29,7 @@ class CheckerConfig:
     # centre-sampled distance field (at most (sqrt(3)-1)/2 voxel near occupied corners).
     voxel_margin: float = 0.008
     # CPU only: check 8 configurations per SIMD block (kernels/simd_collide.inc) instead of one at a
-    # time in Warp's scalar code; same tests, same results (edges 5.4x, random states 2.3x faster).
+    # time in Warp's scalar code; same tests, same results (edges 6.2x, random states 2.9x faster).
     simd: bool = True
 
 

@@ -5,8 +5,8 @@
 // in collision (joint limits, environment primitives, self-collision) for the configurations q[j][lane].
 // The tests are those of `config_valid` in collide.py, in the same order, with the same culls:
 // Warp's code generator keeps scalar code scalar, while clang's vector types turn each test into one
-// AVX instruction over 8 configurations (scripts/bench_collision.py: 5.4x the edges per second of the
-// Warp path, 2.3x the random states, whose lanes diverge). Plain C++ with clang vector extensions:
+// AVX instruction over 8 configurations (scripts/bench_collision.py: 6.2x the edges per second of the
+// Warp path, 2.9x the random states, whose lanes diverge). Plain C++ with clang vector extensions:
 // the snippets guard it out of CUDA builds, and EnvArrays.native is 0 on CUDA devices.
 typedef float vf __attribute__((ext_vector_type(8)));
 typedef int vi __attribute__((ext_vector_type(8)));
