@@ -32,6 +32,8 @@ class Algorithm(enum.Enum):
 
 
 KD_STACK = 96  # kd-tree search depth before falling back to a linear scan
+FIRST_CHUNK = 256  # iterations of the first launch (at most ~1 ms even where an iteration costs µs)
+MAX_CHUNK_GROWTH = 4.0  # per launch
 
 # OMPL's SelfConfig: default range = 0.2 x the space's maximum extent (diagonal of the joint box).
 SELF_CONFIG_RANGE_FRACTION = 0.2
@@ -129,7 +131,7 @@ class _Engine:
         self.stats, self.checks = zeros((b, planners.NUM_STATS), wp.int32), zeros(b, wp.int32)
         self.env_index = wp.array(np.repeat(np.arange(problems), config.instances).astype(np.int32),
                                   dtype=wp.int32, device=device)
-        self.chunk = 32
+        self.chunk = FIRST_CHUNK
         self._cpu = str(device) == "cpu"
         self._views: dict[int, np.ndarray] = {}  # CPU: host views of the arrays above, by id
         wp.load_module(planners_lanes if self.cooperative else planners, device=device)
@@ -197,8 +199,11 @@ class _Engine:
             run_chunk.launch()
             status = self._numpy(self.status).copy()  # synchronises
             elapsed = time.perf_counter() - t_launch
-            # Adapt the chunk so that one launch takes about chunk_seconds.
-            self.chunk = int(np.clip(self.chunk * cfg.chunk_seconds / max(elapsed, 1e-6), 4, 1 << 16))
+            # Adapt the chunk so that one launch takes about chunk_seconds, growing at most 4x a launch:
+            # a chunk sized on small trees must not grow them so far (BiEST's neighbour counts scan the
+            # whole tree) that it overruns the time limit.
+            growth = min(MAX_CHUNK_GROWTH, cfg.chunk_seconds / max(elapsed, 1e-6))
+            self.chunk = int(np.clip(self.chunk * growth, 4, 1 << 16))
             per_problem = status.reshape(self.problems, cfg.instances)
             newly = (winner < 0) & active & (per_problem == P.STATUS_SOLVED).any(axis=1)
             if newly.any():
