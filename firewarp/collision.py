@@ -123,6 +123,8 @@ def upload_environments(wp, collide, scenes, fields, grid, backend, voxel_margin
     e.prim_type = wp.array(np.r_[codes, np.zeros(pad, np.int32)], dtype=wp.int32, device=device)
     e.prim_world_to_local = wp.array(_transforms(np.concatenate([mats, np.tile(np.eye(4), (pad, 1, 1))])),
                                      dtype=wp.transform, device=device)
+    e.prim_rot = wp.array(np.concatenate([mats[:, :3, :3], np.tile(np.eye(3), (pad, 1, 1))]).astype(np.float32),
+                          dtype=wp.mat33, device=device)
     e.prim_size = wp.array(np.r_[size, np.zeros((pad, 3))], dtype=wp.vec3, device=device)
     e.prim_bound_center = wp.array(np.r_[centers, np.zeros((pad, 3))], dtype=wp.vec3, device=device)
     e.prim_bound_radius = wp.array(np.r_[radii, np.zeros(pad)], dtype=float, device=device)

@@ -37,6 +37,7 @@ class EnvArrays:
     prim_start: wp.array(dtype=wp.int32)
     prim_type: wp.array(dtype=wp.int32)
     prim_world_to_local: wp.array(dtype=wp.transform)
+    prim_rot: wp.array(dtype=wp.mat33)  # rotation of prim_world_to_local (for the CPU SIMD path)
     # box: half extents; cylinder: (radius, half height, 0); sphere: (radius, 0, 0)
     prim_size: wp.array(dtype=wp.vec3)
     prim_bound_center: wp.array(dtype=wp.vec3)  # world bounding sphere of each primitive

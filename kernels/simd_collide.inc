@@ -36,13 +36,6 @@ auto vsincos = [](vf x, vf& s, vf& c) {
     c = (((quadrant + 1) & 2) != 0) ? -c0 : c0;
 };
 
-auto quat_matrix = [](const wp::quat& q, float* m) {
-    float x = q.x, y = q.y, z = q.z, w = q.w;
-    m[0] = 1.0f - 2.0f * (y * y + z * z); m[1] = 2.0f * (x * y - z * w); m[2] = 2.0f * (x * z + y * w);
-    m[3] = 2.0f * (x * y + z * w); m[4] = 1.0f - 2.0f * (x * x + z * z); m[5] = 2.0f * (y * z - x * w);
-    m[6] = 2.0f * (x * z - y * w); m[7] = 2.0f * (y * z + x * w); m[8] = 1.0f - 2.0f * (x * x + y * y);
-};
-
 // Signed distance of the lanes' points (local frame of the primitive) <= r, as in primitive_distance.
 auto prim_within = [](int kind, const wp::vec3& size, vf x, vf y, vf z, vf r) -> vi {
     const vf zero = 0.0f;
@@ -210,22 +203,21 @@ auto collide_block = [&](const vf* q, bool stop_when_all) -> int {
             vf dx = bw[0] - pc[0], dy = bw[1] - pc[1], dz = bw[2] - pc[2];
             vi near = dx * dx + dy * dy + dz * dz < reach * reach;
             if (!lanes(near)) continue;
-            wp::transform xf = env.prim_world_to_local.data[k];
-            float pm[9];
-            quat_matrix(xf.q, pm);
+            const wp::vec3 xp = env.prim_world_to_local.data[k].p;
+            const float* pm = &env.prim_rot.data[k].data[0][0];
             const int kind = env.prim_type.data[k];
             const wp::vec3 size = env.prim_size.data[k];
-            vf lx = pm[0] * bw[0] + pm[1] * bw[1] + pm[2] * bw[2] + xf.p[0];
-            vf ly = pm[3] * bw[0] + pm[4] * bw[1] + pm[5] * bw[2] + xf.p[1];
-            vf lz = pm[6] * bw[0] + pm[7] * bw[1] + pm[8] * bw[2] + xf.p[2];
+            vf lx = pm[0] * bw[0] + pm[1] * bw[1] + pm[2] * bw[2] + xp[0];
+            vf ly = pm[3] * bw[0] + pm[4] * bw[1] + pm[5] * bw[2] + xp[1];
+            vf lz = pm[6] * bw[0] + pm[7] * bw[1] + pm[8] * bw[2] + xp[2];
             near = near & prim_within(kind, size, lx, ly, lz, (vf)bound);
             if (!lanes(near)) continue;
             place_link(l);
             for (int s = start; s < end; ++s) {
                 const vf* p = sphere_world[s];
-                vf sx = pm[0] * p[0] + pm[1] * p[1] + pm[2] * p[2] + xf.p[0];
-                vf sy = pm[3] * p[0] + pm[4] * p[1] + pm[5] * p[2] + xf.p[1];
-                vf sz = pm[6] * p[0] + pm[7] * p[1] + pm[8] * p[2] + xf.p[2];
+                vf sx = pm[0] * p[0] + pm[1] * p[1] + pm[2] * p[2] + xp[0];
+                vf sy = pm[3] * p[0] + pm[4] * p[1] + pm[5] * p[2] + xp[1];
+                vf sz = pm[6] * p[0] + pm[7] * p[1] + pm[8] * p[2] + xp[2];
                 hit |= lanes(near & prim_within(kind, size, sx, sy, sz, (vf)robot.sphere_radius.data[s]));
                 if (stop(hit)) return hit;
             }
