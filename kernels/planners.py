@@ -319,14 +319,16 @@ def steer(trees: TreeArrays, from_row: int, to_row: int, out_row: int, max_len: 
 
 
 @wp.func
-def edge_steps(d: float, resolution: float) -> int:
-    return wp.max(int(wp.ceil(d / resolution)), 1)
+def store_counters(stats: wp.array2d(dtype=wp.int32), b: int, iterations: int, mixture: int, uniform: int):
+    """End of a launch: the iteration count and this launch's mixture / uniform samples."""
+    stats[b, STAT_ITERATIONS] = iterations
+    stats[b, STAT_MIXTURE] = stats[b, STAT_MIXTURE] + mixture
+    stats[b, STAT_UNIFORM] = stats[b, STAT_UNIFORM] + uniform
 
 
 @wp.func
-def count_sample(stats: wp.array2d(dtype=wp.int32), b: int, from_mixture: bool):
-    col = wp.where(from_mixture, STAT_MIXTURE, STAT_UNIFORM)
-    stats[b, col] = stats[b, col] + 1
+def edge_steps(d: float, resolution: float) -> int:
+    return wp.max(int(wp.ceil(d / resolution)), 1)
 
 
 @wp.kernel
@@ -416,9 +418,7 @@ def rrt_connect_kernel(
             other = grown
         if status[b] != STATUS_RUNNING:
             break
-    stats[b, STAT_ITERATIONS] = it
-    stats[b, STAT_MIXTURE] = stats[b, STAT_MIXTURE] + mixture
-    stats[b, STAT_UNIFORM] = stats[b, STAT_UNIFORM] + uniform
+    store_counters(stats, b, it, mixture, uniform)
 
 
 @wp.func
@@ -492,10 +492,12 @@ def biest_kernel(
     sample_row = 3 * b
     cand_row = 3 * b + 1
     edge_row = 3 * b + 2
+    it = stats[b, STAT_ITERATIONS]  # counters kept locally, stored at the end of the launch
+    mixture = int(0)
+    uniform = int(0)
     for _ in range(iterations_in[0]):
-        it = stats[b, STAT_ITERATIONS]
-        stats[b, STAT_ITERATIONS] = it + 1
         ta = it % 2
+        it += 1
         tb = 1 - ta
         # Choose a node with probability proportional to 1 / (1 + neighbours).
         u = uniform01(rng_state, b) * trees.weight_sum[b, ta]
@@ -513,8 +515,10 @@ def biest_kernel(
                     break
         for j in range(dof):
             trees.work[sample_row, j] = trees.nodes[chosen, j]
-        count_sample(stats, b, sample_near(sampler, robot, e, rng_state, b, trees.work, sample_row, params.range,
-                                           cand_row))
+        if sample_near(sampler, robot, e, rng_state, b, trees.work, sample_row, params.range, cand_row):
+            mixture += 1
+        else:
+            uniform += 1
         d = dist_rows(trees.nodes, chosen, trees.work, cand_row, dof)
         if not segment_free(robot, env, e, trees.nodes, chosen, trees.work, cand_row, edge_steps(d, params.resolution),
                             False, trees.work, edge_row, trees.link_pose, trees.sphere_world, b, checks, b):
@@ -535,7 +539,7 @@ def biest_kernel(
             best_row = nearest_beyond(params, trees, b, tb, sample_row, last, dof)
             if best_row < 0:
                 break
-            best = dist_rows(trees.nodes, best_row, trees.nodes, new_row, dof)
+            best = wp.sqrt(trees.nearest_d2[b])  # work[sample_row] holds the new node
             if best > params.neighbor_range:
                 break
             tried += 1
@@ -548,6 +552,7 @@ def biest_kernel(
                 connection[b, tb] = best_row
         if status[b] != STATUS_RUNNING:
             break
+    store_counters(stats, b, it, mixture, uniform)
 
 
 @wp.kernel

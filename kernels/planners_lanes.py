@@ -19,9 +19,9 @@ import warp as wp
 
 from .collide import CUDA_GUARD, EnvArrays, bit_reverse, config_valid
 from .fk import RobotArrays, dist_rows, interpolate_rows
-from .planners import (NO_DOMAIN, STAT_ITERATIONS, STAT_MIXTURE, STAT_UNIFORM, STATUS_FULL, STATUS_RUNNING,
-                       STATUS_SOLVED, PlannerParams, TreeArrays, dist2_row_work, domain_after_block, edge_steps,
-                       retreat_applies, steer, tree_row)
+from .planners import (NO_DOMAIN, STAT_ITERATIONS, STATUS_FULL, STATUS_RUNNING, STATUS_SOLVED, PlannerParams,
+                       TreeArrays, dist2_row_work, domain_after_block, edge_steps, retreat_applies, steer,
+                       store_counters, tree_row)
 from .sampling import SamplerArrays, sample_state
 
 wp.set_module_options({"enable_backward": False})
@@ -256,9 +256,7 @@ def rrt_connect_lanes_kernel(
         if result != STATUS_RUNNING:
             break
     if lane == 0:
-        stats[b, STAT_ITERATIONS] = it
-        stats[b, STAT_MIXTURE] = stats[b, STAT_MIXTURE] + mixture
-        stats[b, STAT_UNIFORM] = stats[b, STAT_UNIFORM] + uniform
+        store_counters(stats, b, it, mixture, uniform)
         trees.count[b, 0] = counts[0]
         trees.count[b, 1] = counts[1]
         if result != STATUS_RUNNING:
