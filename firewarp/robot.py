@@ -228,14 +228,17 @@ class RobotModel:
         q = np.asarray(q, np.float64)
         if q.shape[-1] != self.dof:
             raise ValueError(f"state has {q.shape[-1]} values, the group has {self.dof} joints")
-        low, high = q < self.lower - LIMIT_TOLERANCE, q > self.upper + LIMIT_TOLERANCE
-        if (low | high).any():
-            bad = np.flatnonzero(np.any((low | high).reshape(-1, self.dof), axis=0))
-            j = bad[0]
-            value = q.reshape(-1, self.dof)[:, j]
-            raise JointLimitError(f"joint {self.joint_names[j]} = {value[(low | high).reshape(-1, self.dof)[:, j]][0]:.6f} "
-                                  f"is outside its limits [{self.lower[j]:.5f}, {self.upper[j]:.5f}]")
-        return np.clip(q, self.lower, self.upper)
+        clamped = np.minimum(np.maximum(q, self.lower), self.upper)
+        if (np.abs(clamped - q) <= LIMIT_TOLERANCE).all():  # false for NaN too
+            return clamped
+        rows = q.reshape(-1, self.dof)
+        if not np.isfinite(rows).all():
+            j = int(np.flatnonzero(~np.isfinite(rows).all(axis=0))[0])
+            raise JointLimitError(f"joint {self.joint_names[j]} has a non-finite value")
+        outside = (rows < self.lower - LIMIT_TOLERANCE) | (rows > self.upper + LIMIT_TOLERANCE)
+        j = int(np.flatnonzero(outside.any(axis=0))[0])
+        raise JointLimitError(f"joint {self.joint_names[j]} = {rows[outside[:, j], j][0]:.6f} "
+                              f"is outside its limits [{self.lower[j]:.5f}, {self.upper[j]:.5f}]")
 
     def sample_uniform(self, n: int, rng: np.random.Generator) -> np.ndarray:
         return rng.uniform(self.lower, self.upper, size=(n, self.dof))

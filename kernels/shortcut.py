@@ -8,13 +8,15 @@ by the robot's lever-arm bound). With verification on, the kernel then checks th
 (the planner's, checked only at its coarser resolution, and the pieces of split edges) at the same
 spacing, so every edge of the returned path has been checked densely: the planner's dense
 re-validation costs no second pass over the path. In coarse mode shortcuts are tried at a stride of
-the dense configurations and the accepted ones are verified densely at the end too (a failed
-verification means: run again without coarse mode).
+the dense configurations and the accepted ones are verified at the other dense configurations at
+the end (a failed verification means: run again without coarse mode). Before edges are checked one
+by one, one point of each candidate edge is tested, all of them in one batch: on the CPU a batch
+fills SIMD blocks that single edge checks, most of which fail early, leave mostly idle.
 """
 
 import warp as wp
 
-from .collide import EnvArrays, segment_free
+from .collide import EnvArrays, config_valid, segment_free, simd_fits, simd_states_valid
 from .fk import RobotArrays, dist_rows, interpolate_rows
 
 wp.set_module_options({"enable_backward": False})
@@ -30,6 +32,11 @@ META_COARSE = wp.constant(5)  # 1: try shortcuts at COARSE_STRIDE x the dense sp
 # dense configurations, so whatever the coarse pass rejects, the dense one would have too.
 COARSE_STRIDE = wp.constant(4)
 MIN_GAIN = wp.constant(1.0e-6)
+# `dense_out` per path row k: how edge k -> k+1 has been checked so far.
+EDGE_UNCHECKED = wp.constant(0)  # not at the dense spacing (the planner's edges, pieces of split edges)
+EDGE_DENSE = wp.constant(1)  # at every dense configuration
+EDGE_STRIDED = wp.constant(2)  # at every COARSE_STRIDE-th dense configuration and the far end
+VERIFY_BATCH = wp.constant(64)  # configurations verification tests at once (probe rows)
 
 
 @wp.func
@@ -65,6 +72,73 @@ def visible(robot: RobotArrays, env: EnvArrays, lever: wp.array(dtype=float), ma
 
 
 @wp.func
+def probe_fraction(steps: int, coarse: bool) -> float:
+    """A point that `visible` checks on an edge of `steps` dense intervals: the middle one of its set."""
+    k = steps // 2
+    if coarse and steps // COARSE_STRIDE > 0:
+        k = COARSE_STRIDE * (steps // COARSE_STRIDE // 2)
+    return float(k) / float(steps)
+
+
+@wp.func
+def rows_valid(robot: RobotArrays, env: EnvArrays, q_in: wp.array2d(dtype=float), count: int,
+               link_pose: wp.array2d(dtype=wp.transform), sphere_world: wp.array2d(dtype=wp.vec3),
+               valid_out: wp.array(dtype=wp.int32), checks_out: wp.array(dtype=wp.int32)):
+    """valid_out[r] for rows 0 .. count - 1 of q_in (SIMD blocks of 8 on the CPU)."""
+    if simd_fits(robot, env):
+        for r0 in range(0, count, 8):
+            simd_states_valid(robot, env, 0, q_in, r0, valid_out)
+    else:
+        for r in range(count):
+            valid_out[r] = wp.where(config_valid(robot, env, 0, q_in, r, 0, link_pose, sphere_world), 1, 0)
+    checks_out[0] = checks_out[0] + count
+
+
+@wp.func
+def verify_edges(robot: RobotArrays, env: EnvArrays, lever: wp.array(dtype=float), max_motion: float,
+                 path: wp.array2d(dtype=float), n: int, dense: wp.array(dtype=wp.int32),
+                 probe: wp.array2d(dtype=float), probe_valid: wp.array(dtype=wp.int32),
+                 link_pose: wp.array2d(dtype=wp.transform), sphere_world: wp.array2d(dtype=wp.vec3),
+                 checks_out: wp.array(dtype=wp.int32)) -> bool:
+    """Check the dense configurations of every edge not yet checked at them, VERIFY_BATCH at a time
+    across edges (no part-filled SIMD block per edge); a strided edge skips the points it was checked at.
+
+    Waypoints are checked as the far ends of their edges (the first one is the start).
+    """
+    free = bool(True)
+    count = int(0)
+    k = int(0)
+    while free and k < n - 1:
+        if dense[k] != EDGE_DENSE:
+            steps = dense_steps(lever, path, k, path, k + 1, max_motion, robot.dof)
+            strided = dense[k] == EDGE_STRIDED and steps >= COARSE_STRIDE
+            i = int(1)
+            while free and i <= steps:
+                if not (strided and (i % COARSE_STRIDE == 0 or i == steps)):
+                    interpolate_rows(path, k, path, k + 1, float(i) / float(steps), robot.dof, probe, count)
+                    count += 1
+                    if count == VERIFY_BATCH:
+                        free = batch_free(robot, env, probe, count, link_pose, sphere_world, probe_valid, checks_out)
+                        count = 0
+                i += 1
+        k += 1
+    if free and count > 0:
+        free = batch_free(robot, env, probe, count, link_pose, sphere_world, probe_valid, checks_out)
+    return free
+
+
+@wp.func
+def batch_free(robot: RobotArrays, env: EnvArrays, q_in: wp.array2d(dtype=float), count: int,
+               link_pose: wp.array2d(dtype=wp.transform), sphere_world: wp.array2d(dtype=wp.vec3),
+               valid_out: wp.array(dtype=wp.int32), checks_out: wp.array(dtype=wp.int32)) -> bool:
+    rows_valid(robot, env, q_in, count, link_pose, sphere_world, valid_out, checks_out)
+    for r in range(count):
+        if valid_out[r] == 0:
+            return False
+    return True
+
+
+@wp.func
 def point_on_path(path: wp.array2d(dtype=float), cum: wp.array(dtype=float), n: int, s: float, dof: int,
                   q_out: wp.array2d(dtype=float), out_row: int) -> int:
     """q_out[out_row] = the point at arc length s; returns its segment (last one at the end)."""
@@ -94,13 +168,16 @@ def shortcut_kernel(
     cum: wp.array(dtype=float),  # arc length at each waypoint
     cand_s: wp.array2d(dtype=float),  # per candidate: arc lengths of its two ends
     cand_gain: wp.array(dtype=float),
+    probe: wp.array2d(dtype=float),  # configurations tested in one batch (rows >= candidates, VERIFY_BATCH)
+    probe_cand: wp.array(dtype=wp.int32),
+    probe_valid: wp.array(dtype=wp.int32),
     ends: wp.array2d(dtype=float),  # the tested shortcut's two end configurations
     q_scratch: wp.array2d(dtype=float),
     link_pose: wp.array2d(dtype=wp.transform),
     sphere_world: wp.array2d(dtype=wp.vec3),
     # Out
     path_out: wp.array2d(dtype=float),  # room for waypoints + rounds rows
-    dense_out: wp.array(dtype=wp.int32),  # per row k: edge k -> k+1 checked at the dense spacing
+    dense_out: wp.array(dtype=wp.int32),  # per row k: EDGE_UNCHECKED, EDGE_DENSE or EDGE_STRIDED
     waypoints_out: wp.array(dtype=wp.int32),
     verified_out: wp.array(dtype=wp.int32),  # 1: every edge checked densely and free
     checks_out: wp.array(dtype=wp.int32),
@@ -109,7 +186,9 @@ def shortcut_kernel(
 
     Greedy: from each kept waypoint jump to the farthest waypoint it sees. Each random round draws
     `candidates` pairs of arc lengths and splices in the visible one of largest gain (the same choice
-    as testing them all, usually after one or two edge checks). Waypoints are valid configurations,
+    as testing them all). One point of each candidate's check set is tested first, all of them in one
+    batch (SIMD blocks of 8 on the CPU): most high-gain candidates cut through an obstacle, and a
+    whole edge check costs at least a block each. Waypoints are valid configurations,
     so only the far end of a greedy edge is checked again. Shortcuts tried at a coarser spacing than
     `max_motion` are accepted only provisionally: verification re-checks them densely.
     """
@@ -122,14 +201,20 @@ def shortcut_kernel(
     i = int(0)
     while i < n_in - 1:
         nxt = i + 1
+        for far in range(i + 2, n_in):  # probe row far - i - 2
+            steps = dense_steps(lever, path_in, i, path_in, far, max_motion, dof)
+            interpolate_rows(path_in, i, path_in, far, probe_fraction(steps, coarse), dof, probe, far - i - 2)
+        rows_valid(robot, env, probe, n_in - i - 2, link_pose, sphere_world, probe_valid, checks_out)
         far = n_in - 1
         while far > i + 1:
-            if visible(robot, env, lever, max_motion, coarse, path_in, i, path_in, far, False, q_scratch, link_pose,
-                       sphere_world, checks_out):
+            if probe_valid[far - i - 2] != 0 and visible(robot, env, lever, max_motion, coarse, path_in, i, path_in,
+                                                          far, False, q_scratch, link_pose, sphere_world, checks_out):
                 nxt = far
                 far = i
             far -= 1
-        dense_out[n - 1] = int(nxt > i + 1 and not coarse)
+        dense_out[n - 1] = EDGE_UNCHECKED
+        if nxt > i + 1:
+            dense_out[n - 1] = wp.where(coarse, EDGE_STRIDED, EDGE_DENSE)
         for j in range(dof):
             path_out[n, j] = path_in[nxt, j]
         n += 1
@@ -146,6 +231,7 @@ def shortcut_kernel(
         total = cum[n - 1]
         if total <= 0.0:
             break
+        probes = int(0)
         for c in range(candidates):
             u = wp.randf(state) * total
             v = wp.randf(state) * total
@@ -158,6 +244,15 @@ def shortcut_kernel(
             cand_gain[c] = -1.0
             if ib > ia:  # points on the same segment gain nothing
                 cand_gain[c] = (sb - sa) - dist_rows(ends, 0, ends, 1, dof)
+            if cand_gain[c] > MIN_GAIN:
+                steps = dense_steps(lever, ends, 0, ends, 1, max_motion, dof)
+                interpolate_rows(ends, 0, ends, 1, probe_fraction(steps, coarse), dof, probe, probes)
+                probe_cand[probes] = c
+                probes += 1
+        rows_valid(robot, env, probe, probes, link_pose, sphere_world, probe_valid, checks_out)
+        for r in range(probes):
+            if probe_valid[r] == 0:
+                cand_gain[probe_cand[r]] = -1.0  # visible() would find this point in collision
         done = bool(False)
         while not done:
             best = int(-1)
@@ -191,17 +286,14 @@ def shortcut_kernel(
                         path_out[ia + 1, j] = ends[0, j]
                         path_out[ia + 2, j] = ends[1, j]
                     # The split edges' pieces are re-checked at their own spacing in verification.
-                    dense_out[ia] = 0
-                    dense_out[ia + 1] = int(not coarse)
-                    dense_out[ia + 2] = 0
+                    dense_out[ia] = EDGE_UNCHECKED
+                    dense_out[ia + 1] = wp.where(coarse, EDGE_STRIDED, EDGE_DENSE)
+                    dense_out[ia + 2] = EDGE_UNCHECKED
                     n += shift
                     done = True
     verified = int(meta_in[META_VERIFY])
-    k = int(0)
-    while verified == 1 and k < n - 1:
-        if dense_out[k] == 0 and not visible(robot, env, lever, max_motion, False, path_out, k, path_out, k + 1,
-                                             False, q_scratch, link_pose, sphere_world, checks_out):
-            verified = 0
-        k += 1
+    if verified == 1:
+        verified = int(verify_edges(robot, env, lever, max_motion, path_out, n, dense_out, probe, probe_valid,
+                                    link_pose, sphere_world, checks_out))
     waypoints_out[0] = n
     verified_out[0] = verified

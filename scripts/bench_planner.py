@@ -1,6 +1,6 @@
 """Kernel RRT-Connect vs OMPL's RRTConnect (Warp checker), measured side by side in one run.
 
-    python scripts/bench_planner.py [--sets bookshelf_small,...] [--count 50] [--time-limit 10]
+    python scripts/bench_planner.py [--sets bookshelf_small,...] [--count 50] [--seeds 1] [--time-limit 10]
 
 Per set and planner: solved (exact and densely re-validated), median and 90th-percentile planning
 time (failures at the limit), microseconds per iteration, and the ratio OMPL / this. All planners
@@ -10,7 +10,10 @@ paper's plain RRT-Connect (OMPL's algorithm). OMPL's iterations are not exposed 
 motion-validator calls stand in for them (at least one per iteration, so its us/iteration is an
 underestimate). Times include shortcutting (OMPL: its PathSimplifier) and firewarp's dense re-check;
 firewarp's us/iteration is its search time (the kernel loop, as VAMP counts it) over its iterations,
-all runs of the set pooled; OMPL's is its whole time over its motion checks.
+all runs of the set pooled; OMPL's is its whole time over its motion checks. With --seeds N every
+problem is solved N times by each planner (firewarp: seed s n + i for run s of problem i of n; OMPL: its one
+process-wide random stream runs on), and the medians are over all count x N runs: a single run per
+problem leaves OMPL's median depending on where its stream stands when the set begins.
 """
 
 from __future__ import annotations
@@ -42,10 +45,12 @@ def _row(times, search_times, iterations, solved):
 @click.option("--problems", "root", type=click.Path(path_type=Path), default=SHARED, show_default=True)
 @click.option("--sets", default=FIVE_SETS, show_default=True)
 @click.option("--count", default=50, show_default=True, help="valid problems per set (50: all of 1-50)")
+@click.option("--seeds", default=1, show_default=True, help="runs per problem and planner")
 @click.option("--time-limit", default=10.0, show_default=True)
 @click.option("--range", "range_", type=float, default=None, help="both planners (default: OMPL's)")
 @click.option("--planners", type=click.Choice(PLANNERS), multiple=True, default=PLANNERS, show_default=True)
-def main(root: Path, sets: str, count: int, time_limit: float, range_, planners: tuple[str, ...]) -> None:
+def main(root: Path, sets: str, count: int, seeds: int, time_limit: float, range_,
+         planners: tuple[str, ...]) -> None:
     from firewarp.planning.ompl_planners import OMPLPlanner
 
     robot = RobotModel.fetch()
@@ -64,7 +69,7 @@ def main(root: Path, sets: str, count: int, time_limit: float, range_, planners:
         runs = {name: known[name] for name in planners}
         for name, config in runs.items():
             times, search_times, iterations, solved = [], [], [], 0
-            for i, (p, c) in enumerate(chosen):
+            for run, (p, c) in enumerate(chosen * seeds):
                 if config is None:
                     # OMPL's RNG takes one seed per process: seeded once, it runs on across problems.
                     planner = OMPLPlanner(robot, c, "ompl:RRTConnect", range=range_, seed=1,
@@ -74,7 +79,7 @@ def main(root: Path, sets: str, count: int, time_limit: float, range_, planners:
                     its = result.stats.get("motion_checks", 0)
                     searched = result.time_s
                 else:
-                    result = KernelPlanner(c, config=KernelPlannerConfig(**{**config.__dict__, "seed": i})).solve(
+                    result = KernelPlanner(c, config=KernelPlannerConfig(**{**config.__dict__, "seed": run})).solve(
                         p.start, p.goal, time_limit=time_limit)
                     its = result.stats.get("iterations", 0)
                     searched = result.stats.get("search_s", result.time_s)

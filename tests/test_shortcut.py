@@ -113,6 +113,21 @@ def test_verification_checks_the_validators_configurations(toy):
         assert shortcutter.checks == len(configs) - 1  # every point but the (trusted) start
 
 
+def test_coarse_shortcut_is_verified_at_the_points_it_skipped(toy):
+    """A shortcut tried coarsely (every 4th dense configuration and the far end) is verified at the
+    others: each dense configuration is checked once, plus the one probe point tested before the edge."""
+    checker = Checker(toy, wall_with_gap(0.1))
+    rng = np.random.default_rng(4)
+    for _ in range(5):  # free space right of the wall (random ends: no motion an exact multiple of 1 cm)
+        path = np.array([[0.2, -0.9], [0.8, -0.2], [rng.uniform(0.3, 0.9), rng.uniform(0.2, 0.9)]])
+        configs, _, _ = densify(path[[0, 2]], toy.lever_arms())
+        assert len(configs) - 1 >= 8  # long enough to be tried at the coarse stride
+        shortcutter = PathShortcutter(checker, rounds=0)
+        np.testing.assert_array_equal(shortcutter(path, seed=0), path[[0, 2]])
+        assert shortcutter.verified
+        assert shortcutter.checks == (len(configs) - 1) + 1
+
+
 def test_bad_path_shape_is_rejected(toy):
     with pytest.raises(ValueError, match="path must be"):
         PathShortcutter(Checker(toy, wall_with_gap()))(np.zeros((1, 2)), seed=0)

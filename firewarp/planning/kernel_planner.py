@@ -282,9 +282,25 @@ def _endpoint_failure(robot: RobotModel, checker: Checker, start, goal):
     return None, [], prepared[0], prepared[1]
 
 
+_MASK64, _GOLDEN64 = (1 << 64) - 1, 0x9E3779B97F4A7C15
+
+
+def _splitmix64(z: int) -> int:
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
+    return z ^ (z >> 31)
+
+
 def _derived_seeds(keys: list[int], n: int = 1) -> np.ndarray:
-    """n seeds in [1, 2^31 - 1) from `keys` (SeedSequence: a third of a Generator's set-up cost)."""
-    return np.random.SeedSequence(keys).generate_state(n).astype(np.int64) % (2**31 - 2) + 1
+    """n seeds in [1, 2^31 - 1) from `keys`: SplitMix64 over the keys, then over the index.
+
+    Two derivations a solve: numpy's SeedSequence costs ~25 us each, this ~3 us (n = 1).
+    """
+    h = 0
+    for key in keys:
+        h = _splitmix64((h + _GOLDEN64 + (int(key) & _MASK64)) & _MASK64)
+    return np.array([_splitmix64((h + (i + 1) * _GOLDEN64) & _MASK64) % (2**31 - 2) + 1 for i in range(n)],
+                    np.int64)
 
 
 def finish_path(checker: Checker, path: np.ndarray, start, goal, shortcutter: PathShortcutter | None, seed: int):

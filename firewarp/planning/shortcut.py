@@ -61,10 +61,11 @@ class PathShortcutter:
 
     def _run(self, waypoints: int):
         wp, c, dof = self.checker.wp, self.checker, self.checker.robot.dof
-        rows = max(waypoints + self.rounds + 1, self.candidates, 6)  # meta has 6 entries
+        rows = max(waypoints + self.rounds + 1, self.candidates, self._kernels.VERIFY_BATCH, 6)  # meta: 6
         links, spheres = len(c.robot.link_names), c.robot.num_spheres
         columns = {"path_in": ((dof,), float), "meta": ((), wp.int32), "cum": ((), float),
-                   "cand_s": ((2,), float), "cand_gain": ((), float), "ends": ((dof,), float),
+                   "cand_s": ((2,), float), "cand_gain": ((), float), "probe": ((dof,), float),
+                   "probe_cand": ((), wp.int32), "probe_valid": ((), wp.int32), "ends": ((dof,), float),
                    "q": ((dof,), float), "link_pose": ((links,), wp.transform),
                    "sphere_world": ((spheres + links,), wp.vec3), "path_out": ((dof,), float),
                    "dense": ((), wp.int32), "waypoints": ((), wp.int32), "verified": ((), wp.int32),
@@ -72,7 +73,8 @@ class PathShortcutter:
         return c.recorded_launch(
             f"shortcut-{self.max_motion}", self._kernels.shortcut_kernel, rows, columns,
             lambda io, n: [c.robot_arrays, c.env_arrays, self._lever, self.max_motion, io["path_in"], io["meta"],
-                           io["cum"], io["cand_s"], io["cand_gain"], io["ends"], io["q"], io["link_pose"],
+                           io["cum"], io["cand_s"], io["cand_gain"], io["probe"], io["probe_cand"],
+                           io["probe_valid"], io["ends"], io["q"], io["link_pose"],
                            io["sphere_world"], io["path_out"], io["dense"], io["waypoints"], io["verified"],
                            io["checks"]],
             threads=lambda n: 1)
