@@ -165,6 +165,8 @@ def test_invalid_endpoints_are_reported_not_planned(toy):
     assert planner.solve([-0.8, 0.8], [0.0, -0.5], time_limit=1).status is PlanStatus.INVALID_GOAL
     limit = planner.solve([-0.8, 0.8], [0.8, 1.5], time_limit=1)
     assert limit.status is PlanStatus.INVALID_GOAL and "y" in limit.reason[0]
+    not_a_number = planner.solve([-0.8, float("nan")], [0.8, 0.8], time_limit=1)
+    assert not_a_number.status is PlanStatus.INVALID_START and "non-finite" in not_a_number.reason[0]
 
 
 @pytest.mark.parametrize("algorithm", list(Algorithm))
