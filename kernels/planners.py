@@ -21,6 +21,7 @@ STATUS_RUNNING = wp.constant(0)
 STATUS_SOLVED = wp.constant(1)
 STATUS_FULL = wp.constant(2)
 STATUS_STOPPED = wp.constant(3)  # set by the host: another instance solved the same problem
+STATUS_INVALID_ENDPOINTS = wp.constant(4)  # set by the reset: the start or the goal is not valid
 # Below this many nodes a linear scan beats the kd-tree (8 dimensions, cache-friendly rows).
 KD_MIN_NODES = wp.constant(192)
 
@@ -558,7 +559,10 @@ def biest_kernel(
 @wp.kernel
 def reset_trees_kernel(
     # Model
+    robot: RobotArrays,
+    env: EnvArrays,
     params: PlannerParams,
+    env_index: wp.array(dtype=wp.int32),
     # In
     start_in: wp.array2d(dtype=float),
     goal_in: wp.array2d(dtype=float),
@@ -572,7 +576,11 @@ def reset_trees_kernel(
     stats: wp.array2d(dtype=wp.int32),
     checks: wp.array(dtype=wp.int32),
 ):
-    """Instance b: tree 0 = {start_in[b]}, tree 1 = {goal_in[b]}, fresh random state and counters."""
+    """Instance b: tree 0 = {start_in[b]}, tree 1 = {goal_in[b]}, fresh random state and counters.
+
+    Both roots are checked here (one SIMD block on the CPU) rather than in a launch of their own:
+    status STATUS_INVALID_ENDPOINTS if either is invalid (the host then finds out which and why).
+    """
     b = wp.tid()
     for t in range(2):
         row = tree_row(params, b, t, 0)
@@ -594,7 +602,10 @@ def reset_trees_kernel(
         trees.weight_sum[b, t] = 1.0
     for lane in range(lanes):
         rng_state[b * lanes + lane] = wp.rand_init(seed_in[b])
-    status[b] = STATUS_RUNNING
+    scratch = 3 * b * lanes  # lane 0's work rows and scratch slot, in either kernel's layout
+    valid = segment_free(robot, env, env_index[b], start_in, b, goal_in, b, 1, True, trees.work, scratch + 2,
+                         trees.link_pose, trees.sphere_world, b * lanes, checks, b)
+    status[b] = wp.where(valid, STATUS_RUNNING, STATUS_INVALID_ENDPOINTS)
     for k in range(stats.shape[1]):
         stats[b, k] = 0
-    checks[b] = 0
+    checks[b] = 0  # the roots' checks are not the search's

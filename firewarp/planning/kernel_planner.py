@@ -134,6 +134,9 @@ class _Engine:
         self.chunk = FIRST_CHUNK
         self._cpu = str(device) == "cpu"
         self._views: dict[int, np.ndarray] = {}  # CPU: host views of the arrays above, by id
+        if self._cpu:  # create the views now (~10 us each): set-up, not planning time
+            for array in (self.status, t.nodes, t.parent, t.count, self.connection, self.stats, self.checks):
+                self._numpy(array)
         wp.load_module(planners_lanes if self.cooperative else planners, device=device)
         if self.cooperative:
             wp.load_module(planners, device=device)  # its reset kernel
@@ -141,7 +144,8 @@ class _Engine:
         root = planners.NO_DOMAIN if config.algorithm is Algorithm.RRT_CONNECT else 0.0
         io = {"start": zeros((b, dof)), "goal": zeros((b, dof)), "seed": zeros(b, wp.int32)}
         self._reset_launch = self._recorded(planners.reset_trees_kernel, io,
-                                            [p, io["start"], io["goal"], io["seed"], root, lanes],
+                                            [robot_arrays, env_arrays, p, self.env_index, io["start"], io["goal"],
+                                             io["seed"], root, lanes],
                                             [t, self.rng, self.status, self.stats, self.checks])
         self._run_launch = self._record_run()
 
@@ -172,12 +176,15 @@ class _Engine:
         kernel = P.rrt_connect_kernel if self.config.algorithm is Algorithm.RRT_CONNECT else P.biest_kernel
         return self._recorded(kernel, io, models + state, [])
 
-    def reset(self, starts: np.ndarray, goals: np.ndarray, seeds: np.ndarray) -> None:
+    def reset(self, starts: np.ndarray, goals: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+        """Fresh trees rooted at the problems' starts and goals; per problem, whether both are valid."""
         n, run = self.config.instances, self._reset_launch
         run.put("start", np.repeat(starts, n, axis=0).astype(np.float32))
         run.put("goal", np.repeat(goals, n, axis=0).astype(np.float32))
         run.put("seed", seeds.astype(np.int32))
         run.launch()
+        status = self._numpy(self.status).reshape(self.problems, n)
+        return (status != self.planners.STATUS_INVALID_ENDPOINTS).all(axis=1)
 
     def run(self, stop: Callable[[], bool], active: np.ndarray) -> np.ndarray:
         """Launch chunks until every active problem has a solved instance, trees fill, or stop().
@@ -232,10 +239,10 @@ class _Engine:
         for tree in (0, 1):
             row, chain = int(ends[tree]), []
             while row >= 0:
-                chain.append(nodes[row - base].astype(np.float64))
+                chain.append(row - base)
                 row = int(parent[row - base])
             halves.append(chain)
-        return np.array(halves[0][::-1] + halves[1])
+        return nodes[halves[0][::-1] + halves[1]].astype(np.float64)
 
     def problem_stats(self, problem: int) -> dict:
         rows = slice(problem * self.config.instances, (problem + 1) * self.config.instances)
@@ -266,15 +273,20 @@ def _accumulate(stats: dict, new: dict) -> None:
     stats["tree_sizes"] = new["tree_sizes"]
 
 
-def _endpoint_failure(robot: RobotModel, checker: Checker, start, goal):
-    """(status, reasons, start, goal): clamp both to the limits and check them in one batch."""
-    prepared = []
-    for q, status in ((start, PlanStatus.INVALID_START), (goal, PlanStatus.INVALID_GOAL)):
-        try:
-            prepared.append(robot.prepare_state(q))
-        except (JointLimitError, ValueError) as exc:
-            return status, [f"limit: {exc}"], None, None
-    ok = checker.valid_states(np.stack(prepared))
+def _endpoint_failure(robot: RobotModel, checker: Checker | None, start, goal):
+    """(status, reasons, start, goal): clamp both to the limits and (with a checker) check them in one batch."""
+    try:
+        prepared = robot.prepare_state(np.array([start, goal], np.float64))
+    except (JointLimitError, ValueError):  # which one, and why
+        for q, status in ((start, PlanStatus.INVALID_START), (goal, PlanStatus.INVALID_GOAL)):
+            try:
+                robot.prepare_state(q)
+            except (JointLimitError, ValueError) as exc:
+                return status, [f"limit: {exc}"], None, None
+        raise
+    if checker is None:
+        return None, [], prepared[0], prepared[1]
+    ok = checker.valid_states(prepared)
     if not ok[0]:
         return PlanStatus.INVALID_START, checker.explain(prepared[0]), None, None
     if not ok[1]:
@@ -379,13 +391,16 @@ class KernelPlanner:
                               joint_names=self.robot.joint_names, path=np.asarray(path, np.float64),
                               planner=self.name, seed=self.config.seed, reason=list(reason), stats=stats)
 
-        bad, reasons, start, goal = _endpoint_failure(self.robot, self.checker, start, goal)
+        bad, reasons, start, goal = _endpoint_failure(self.robot, None, start, goal)  # limits
         if bad is not None:
             return result(bad, reason=reasons)
         while not stop():
             self._attempt += 1
-            seeds = _derived_seeds([self.config.seed, self._attempt], engine.batch)
-            engine.reset(start[None], goal[None], seeds)
+            seeds = _derived_seeds([self.config.seed, self._attempt], engine.batch + 1)  # the last: shortcutting's
+            if not engine.reset(start[None], goal[None], seeds[:-1])[0]:  # collisions: which endpoint, and why
+                bad, reasons, _, _ = _endpoint_failure(self.robot, self.checker, start, goal)
+                assert bad is not None, "the reset kernel and the checker disagree on the endpoints"
+                return result(bad, reason=reasons)
             t_search = time.perf_counter()
             winner = engine.run(stop, np.ones(1, bool))[0]
             stats["search_s"] += time.perf_counter() - t_search  # the kernel loop, without shortcutting
@@ -398,7 +413,7 @@ class KernelPlanner:
                 stats["full_restarts"] = stats.get("full_restarts", 0) + 1
                 continue
             path, failure = finish_path(self.checker, engine.path(0, winner), start, goal, self._shortcutter,
-                                        int(_derived_seeds([self.config.seed, self._attempt, 1])[0]))
+                                        int(seeds[-1]))
             if path is not None:
                 stats["waypoints"] = len(path)
                 return result(PlanStatus.EXACT_SOLUTION, path)
