@@ -306,7 +306,7 @@ def _splitmix64(z: int) -> int:
 def _derived_seeds(keys: list[int], n: int = 1) -> np.ndarray:
     """n seeds in [1, 2^31 - 1) from `keys`: SplitMix64 over the keys, then over the index.
 
-    Two derivations a solve: numpy's SeedSequence costs ~25 us each, this ~3 us (n = 1).
+    One derivation per attempt, inside the timed solve: numpy's SeedSequence costs ~25 us, this ~5 us.
     """
     h = 0
     for key in keys:
