@@ -1,6 +1,6 @@
 """Kernel RRT-Connect vs OMPL's RRTConnect (Warp checker), measured side by side in one run.
 
-    python scripts/bench_planner.py [--sets bookshelf_small,...] [--count 50] [--seeds 1] [--time-limit 10]
+    python scripts/bench_planner.py [--sets bookshelf_small,...] [--count 50] [--seeds 3] [--time-limit 10]
 
 Per set and planner: solved (exact and densely re-validated), median and 90th-percentile planning
 time (failures at the limit), microseconds per iteration, and the ratio OMPL / this. All planners
@@ -10,10 +10,10 @@ paper's plain RRT-Connect (OMPL's algorithm). OMPL's iterations are not exposed 
 motion-validator calls stand in for them (at least one per iteration, so its us/iteration is an
 underestimate). Times include shortcutting (OMPL: its PathSimplifier) and firewarp's dense re-check;
 firewarp's us/iteration is its search time (the kernel loop, as VAMP counts it) over its iterations,
-all runs of the set pooled; OMPL's is its whole time over its motion checks. With --seeds N every
-problem is solved N times by each planner (firewarp: seed s n + i for run s of problem i of n; OMPL: its one
-process-wide random stream runs on), and the medians are over all count x N runs: a single run per
-problem leaves OMPL's median depending on where its stream stands when the set begins.
+all runs of the set pooled; OMPL's is its whole time over its motion checks. Every problem is
+solved --seeds times by each planner (firewarp: seed s * n + i for run s of problem i of n; OMPL: its
+one process-wide random stream runs on), medians over all runs: with one run per problem OMPL's
+median moves with where its stream stands when the set begins (table_under_pick: 20-34 ms).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ def _row(times, search_times, iterations, solved):
 @click.option("--problems", "root", type=click.Path(path_type=Path), default=SHARED, show_default=True)
 @click.option("--sets", default=FIVE_SETS, show_default=True)
 @click.option("--count", default=50, show_default=True, help="valid problems per set (50: all of 1-50)")
-@click.option("--seeds", default=1, show_default=True, help="runs per problem and planner")
+@click.option("--seeds", default=3, show_default=True, help="runs per problem and planner")
 @click.option("--time-limit", default=10.0, show_default=True)
 @click.option("--range", "range_", type=float, default=None, help="both planners (default: OMPL's)")
 @click.option("--planners", type=click.Choice(PLANNERS), multiple=True, default=PLANNERS, show_default=True)
