@@ -16,6 +16,7 @@ from firewarp.planning.samplers import Sampler
 from firewarp.planning.status import PlanStatus
 from firewarp.planning.validate import validate_path
 from firewarp.robot import RobotModel
+from firewarp.scene import Scene
 
 from toy import boxed_in, toy_robot, wall_with_gap
 
@@ -145,6 +146,18 @@ def test_gmm_in_narrow_passage_beats_uniform(toy):
     uniform = _median_plan_time(checker, Sampler.uniform(2), start, goal)
     gmm = _median_plan_time(checker, Sampler.gmm([[0.0, 0.5]], sigma2=0.001), start, goal)
     assert gmm * 5 <= uniform, f"GMM median {gmm * 1e3:.1f} ms vs uniform {uniform * 1e3:.1f} ms"
+
+
+def test_goal_on_a_joint_limit_is_a_valid_root():
+    """A goal exactly on a limit (prepare_state clamps to it): start + (goal - start) rounds an ulp past
+    wrist_flex's lower limit in float32, so checking the roots as the edge start -> goal called it invalid."""
+    robot = RobotModel.fetch()
+    start = np.array([0.1, 1.32, 1.4, -0.2, 1.72, 0.0, 1.66, 0.0])
+    goal = np.array([0.1397, 0.2603, 0.5946, 0.3194, -1.24, 2.8132, robot.lower[6], 2.9873])
+    s32, g32 = start.astype(np.float32), goal.astype(np.float32)
+    assert (s32 + (g32 - s32))[6] < np.float32(robot.lower[6])  # the rounding this guards against
+    result = KernelPlanner(Checker(robot, Scene())).solve(start, goal, time_limit=10)
+    assert result.status is PlanStatus.EXACT_SOLUTION
 
 
 @pytest.mark.parametrize("algorithm", list(Algorithm))

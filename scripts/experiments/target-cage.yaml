@@ -1,0 +1,33 @@
+# Our target beyond the paper (the benchmark issue's acceptance 3): with rrtc-tuned, FIRE's median
+# time (retrieval included) <= 0.5x uniform's on Thin-Shelf, Table and Cage, success >= uniform's.
+# Cage here (cage.yaml's test sets, FIRE with its 500 Cage / 0 Small-Shelf database), Thin-Shelf and
+# Table in target.yaml; only the two samplers and the one planner, so that both rerun in minutes.
+name: target-cage
+description: >-
+  FIRE vs uniform with rrtc-tuned on Cage (cage.yaml's 500/0 database).
+paper_time_limit: 60
+time_limit: 6.0           # as cage.yaml
+memory_limit: 8192
+seeds: 1
+seed: 1
+backend: primitives
+baseline: uniform
+plot: {x: planner}
+planners:
+  - {name: rrtc-tuned, planner: rrtc, range: tuned}
+samplers:
+  - {name: uniform, kind: uniform}
+  - {name: fire, kind: fire, db: data/cage500_small0.npz, model: data/fire_small200.pt}
+sets:
+  - {name: cage-gen, path: data/cage_test}
+  - {name: cage-mbm, path: "${SHARED}/mbm/problems/cage"}
+quick:
+  time_limit: 1.0
+  seeds: 1
+  samplers: [uniform, fire]
+  sets:
+    - {name: cage-mbm, path: "${SHARED}/mbm/problems/cage", count: 1}
+  experience:
+    path: "${SHARED}/mbm/problems/cage"
+    ids: "1-6"
+    epochs: 3

@@ -1,0 +1,35 @@
+# Our target beyond the paper (the benchmark issue's acceptance 3): with rrtc-tuned, FIRE's median
+# time (retrieval included) <= 0.5x uniform's on Thin-Shelf, Table and Cage, success >= uniform's.
+# Thin-Shelf and Table here (transfer.yaml's models, databases and test sets), Cage in
+# target-cage.yaml; only the two samplers and the one planner, so that both rerun in minutes.
+name: target
+description: >-
+  FIRE vs uniform with rrtc-tuned on Thin-Shelf and Table (transfer.yaml's files).
+paper_time_limit: 180
+time_limit: 20.0          # as transfer.yaml
+memory_limit: 8192
+seeds: 1
+seed: 1
+backend: primitives
+baseline: uniform
+plot: {x: planner}
+planners:
+  - {name: rrtc-tuned, planner: rrtc, range: tuned}
+samplers:
+  - {name: uniform, kind: uniform}
+  - {name: fire, kind: fire, db: data/fire_small500.npz, model: data/fire_small200.pt}
+sets:
+  - {name: thin-gen, path: data/thin_test}
+  - {name: thin-mbm, path: "${SHARED}/mbm/problems/bookshelf_thin"}
+  - {name: table-gen, path: data/table_test}
+  - {name: table-mbm, path: "${SHARED}/mbm/problems/table_under_pick"}
+quick:
+  time_limit: 1.0
+  seeds: 1
+  samplers: [uniform, fire]
+  sets:
+    - {name: thin-mbm, path: "${SHARED}/mbm/problems/bookshelf_thin", count: 1}
+  experience:
+    path: "${SHARED}/mbm/problems/bookshelf_small"
+    ids: "1-6"
+    epochs: 3
