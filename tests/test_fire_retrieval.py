@@ -111,3 +111,19 @@ def test_radius_union_matches_brute_force(setup):
     expected = np.flatnonzero((d2 < 0.1).any(0))
     assert 0 < len(expected) < len(retriever.z)
     np.testing.assert_array_equal(retriever.radius_union(zq, np.sqrt(0.1)), expected)
+
+
+def test_radius_union_two_passes_match_brute_force():
+    """At database scale (2,000 primitives, 300 queries in R^8): the approximate first pass settles most
+    rows, the exact second pass the rest; together the rows of an exhaustive search."""
+    from types import SimpleNamespace
+
+    from firewarp.fire.retrieval import FireRetriever
+
+    rng = np.random.default_rng(1)
+    z = rng.normal(0, 0.3, (2000, 8)).astype(np.float32)
+    zq = rng.normal(0, 0.3, (300, 8)).astype(np.float32)
+    d2 = ((zq[:, None, :] - z[None]) ** 2).sum(-1)
+    expected = np.flatnonzero((d2 < 0.1).any(0))
+    assert 0 < len(expected) < len(z)
+    np.testing.assert_array_equal(FireRetriever.radius_union(SimpleNamespace(z=z), zq, np.sqrt(0.1)), expected)

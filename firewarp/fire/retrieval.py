@@ -26,6 +26,7 @@ from .database import FireDatabase
 from .primitives import Projector, decompose, primitive_features, x_proj
 
 SAMPLER_KINDS = ("fire", "flame", "static", "uniform")
+APPROXIMATE_EPS = 3.0  # radius union's first pass: neighbours within (1 + eps) x the nearest's distance
 
 
 @dataclass(frozen=True)
@@ -83,14 +84,23 @@ class FireRetriever:
 
         A K-D tree over the query primitives, asked once per database primitive for its nearest
         query within r: no match lists. (Radius queries on the database's tree list every match and
-        were 6-10x slower at every database size measured: 1.8 k to 20 k primitives.)
+        were 6-10x slower at every database size measured: 1.8 k to 20 k primitives.) Any query
+        within r will do, not the nearest: a first pass with approximate neighbours (eps, the
+        returned distance is a real one) settles most primitives, and only the rest are asked
+        exactly; the same rows as the exact search, in half the time on the MBM scenes.
         """
         from scipy.spatial import cKDTree
 
         if len(zq) == 0 or len(self.z) == 0:
             return np.zeros(0, np.int64)
-        d, _ = cKDTree(zq).query(self.z, k=1, distance_upper_bound=r)
-        return np.flatnonzero(d < r)
+        tree = cKDTree(zq)
+        d, _ = tree.query(self.z, k=1, distance_upper_bound=r, eps=APPROXIMATE_EPS)
+        hit = d < r
+        rest = np.flatnonzero(~hit)
+        if len(rest):
+            d_rest, _ = tree.query(self.z[rest], k=1, distance_upper_bound=r)
+            hit[rest] = d_rest < r
+        return np.flatnonzero(hit)
 
     def retrieve(self, checker, start, goal) -> tuple[np.ndarray, dict]:
         """-> (critical samples (K, D), info)."""
