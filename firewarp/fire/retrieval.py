@@ -87,7 +87,7 @@ class FireRetriever:
         were 6-10x slower at every database size measured: 1.8 k to 20 k primitives.) Any query
         within r will do, not the nearest: a first pass with approximate neighbours (eps, the
         returned distance is a real one) settles most primitives, and only the rest are asked
-        exactly; the same rows as the exact search, in half the time on the MBM scenes.
+        exactly; the same rows as the exact search, in 0.5-0.7x the time on the MBM scenes.
         """
         from scipy.spatial import cKDTree
 
