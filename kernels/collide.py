@@ -134,10 +134,11 @@ CUDA_GUARD = "#if defined(__CUDA_ARCH__)\n{cuda}\n#else\n{cpu}\n#endif\n"
 
 
 @wp.func_native(CUDA_GUARD.format(cuda="return false;", cpu=_SIMD_CORE + r"""
-float qa[SIMD_MAX_DOF], dq[SIMD_MAX_DOF];
+float qa[SIMD_MAX_DOF], qb[SIMD_MAX_DOF], dq[SIMD_MAX_DOF];
 for (int j = 0; j < robot.dof; ++j) {
     qa[j] = wp::index(a_in, a_row, j);
-    dq[j] = wp::index(b_in, b_row, j) - qa[j];
+    qb[j] = wp::index(b_in, b_row, j);
+    dq[j] = qb[j] - qa[j];
 }
 int bits = 0;
 while ((1 << bits) < steps) ++bits;
@@ -168,6 +169,9 @@ while (edge_free) {
     const vf t = __builtin_convertvector(kv, vf) / (float)steps;
     vf q[SIMD_MAX_DOF];
     for (int j = 0; j < robot.dof; ++j) q[j] = qa[j] + t * dq[j];
+    for (int w = 0; w < 8; ++w)  // the far end is b itself, as in interpolate_rows
+        if (kv[w] == steps)
+            for (int j = 0; j < robot.dof; ++j) q[j][w] = qb[j];
     checks += n;
     if (collide_block(q, false) != 0) edge_free = false;
 }

@@ -89,8 +89,8 @@ def dist_rows(a: wp.array2d(dtype=float), ra: int, b: wp.array2d(dtype=float), r
 
 @wp.func_native("""
 for (int j = 0; j < dof; ++j) {
-    const float a = wp::index(a_in, a_row, j);
-    wp::index(q_out, out_row, j) = a + t * (wp::index(b_in, b_row, j) - a);
+    const float a = wp::index(a_in, a_row, j), b = wp::index(b_in, b_row, j);
+    wp::index(q_out, out_row, j) = t == 1.0f ? b : a + t * (b - a);
 }
 """)
 def interpolate_rows(
@@ -105,7 +105,8 @@ def interpolate_rows(
     q_out: wp.array2d(dtype=float),
     out_row: int,
 ):
-    """q_out[out_row] = a + t (b - a) (native, as dist2_rows; out may be the row b)."""
+    """q_out[out_row] = a + t (b - a), b itself at t = 1 (a + (b - a) can round an ulp past a joint
+    limit that b sits on); native, as dist2_rows; out may be the row b."""
     ...
 
 

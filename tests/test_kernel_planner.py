@@ -156,8 +156,11 @@ def test_goal_on_a_joint_limit_is_a_valid_root():
     goal = np.array([0.1397, 0.2603, 0.5946, 0.3194, -1.24, 2.8132, robot.lower[6], 2.9873])
     s32, g32 = start.astype(np.float32), goal.astype(np.float32)
     assert (s32 + (g32 - s32))[6] < np.float32(robot.lower[6])  # the rounding this guards against
-    result = KernelPlanner(Checker(robot, Scene())).solve(start, goal, time_limit=10)
+    checker = Checker(robot, Scene())
+    result = KernelPlanner(checker).solve(start, goal, time_limit=10)
     assert result.status is PlanStatus.EXACT_SOLUTION
+    # Edge checks end at b itself too (SIMD and scalar interpolation): the edge's far end is valid.
+    assert checker.valid_edges(start[None], goal[None], steps=np.array([1]))[0]
 
 
 @pytest.mark.parametrize("algorithm", list(Algorithm))
