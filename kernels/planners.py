@@ -578,7 +578,7 @@ def reset_trees_kernel(
 ):
     """Instance b: tree 0 = {start_in[b]}, tree 1 = {goal_in[b]}, fresh random state and counters.
 
-    Both roots are checked here (a SIMD block each on the CPU) rather than in a launch of their own:
+    Both roots are checked here (one SIMD block on the CPU) rather than in a launch of their own:
     status STATUS_INVALID_ENDPOINTS if either is invalid (the host then finds out which and why).
     """
     b = wp.tid()
@@ -602,15 +602,10 @@ def reset_trees_kernel(
         trees.weight_sum[b, t] = 1.0
     for lane in range(lanes):
         rng_state[b * lanes + lane] = wp.rand_init(seed_in[b])
-    # Each root as an edge to itself (a + t (a - a) is a exactly): an edge from start to goal would test
-    # start + (goal - start), which can round an ulp past a limit the goal sits on.
+    # The edge start -> goal at one step tests exactly its two ends (interpolation returns b at t = 1).
     scratch = 3 * b * lanes  # lane 0's work rows and scratch slot, in either kernel's layout
-    e = env_index[b]
-    valid = segment_free(robot, env, e, start_in, b, start_in, b, 1, True, trees.work, scratch + 2,
+    valid = segment_free(robot, env, env_index[b], start_in, b, goal_in, b, 1, True, trees.work, scratch + 2,
                          trees.link_pose, trees.sphere_world, b * lanes, checks, b)
-    if valid:
-        valid = segment_free(robot, env, e, goal_in, b, goal_in, b, 1, True, trees.work, scratch + 2,
-                             trees.link_pose, trees.sphere_world, b * lanes, checks, b)
     status[b] = wp.where(valid, STATUS_RUNNING, STATUS_INVALID_ENDPOINTS)
     for k in range(stats.shape[1]):
         stats[b, k] = 0
