@@ -60,6 +60,11 @@ def x_proj_kernel(
     # Out
     x_proj_out: wp.array2d(dtype=float),
 ):
-    """x_proj_out[i, p] = || v_i - pi_p(x_target_i) || with x_target_i = targets[target_index_in[i]]."""
-    i, p = wp.tid()
-    x_proj_out[i, p] = wp.length(center_in[i] - target_point_in[target_index_in[i], p])
+    """x_proj_out[i, p] = || v_i - pi_p(x_target_i) || with x_target_i = targets[target_index_in[i]].
+
+    One thread per grid, looping over the projections (on the CPU a thread per value cost more in
+    launch bookkeeping than the distances)."""
+    i = wp.tid()
+    t = target_index_in[i]
+    for p in range(x_proj_out.shape[1]):
+        x_proj_out[i, p] = wp.length(center_in[i] - target_point_in[t, p])

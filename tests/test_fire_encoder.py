@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from firewarp.fire.database import FireDatabase
-from firewarp.fire.encoder import EncoderConfig, FireEncoder, contrastive_loss, load_model
+from firewarp.fire.encoder import EncoderConfig, FireEncoder, InferenceEncoder, contrastive_loss, load_model
+from firewarp.fire.primitives import NUM_BITS, bits_code
 from firewarp.fire.train import TrainConfig, TrainingError, train
 
 
@@ -18,6 +19,25 @@ def test_parameter_count_is_about_3500():
     assert 3000 <= n <= 4500
     z = model(torch.rand(7, EncoderConfig().num_inputs))
     assert z.shape == (7, 8)
+
+
+@pytest.mark.parametrize("config", [EncoderConfig(), EncoderConfig(hidden=(), output_relu=True),
+                                    EncoderConfig(hidden=(12,), conv_channels=4, output_relu=True)])
+def test_inference_encoder_matches_the_trained_network(config):
+    torch.manual_seed(0)
+    model = FireEncoder(config)
+    rng = np.random.default_rng(1)
+    n = 300
+    bits = rng.random((n, NUM_BITS)) < rng.uniform(0.05, 0.6, (n, 1))
+    bits[n // 2:] = bits[:n - n // 2]  # grids that share a code, as a workspace's do
+    aux = rng.normal(0.5, 0.4, (n, config.aux_inputs))
+    features = np.concatenate([bits, aux], axis=1).astype(np.float32)
+    model.set_normalization(features)
+    fast = InferenceEncoder(model)
+    expected = model.embed(features)
+    np.testing.assert_allclose(fast.embed(features), expected, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(fast.embed_codes(bits_code(bits), aux), expected, rtol=1e-4, atol=1e-5)
+    assert fast.embed(features[:0]).shape == (0, config.latent)
 
 
 def test_contrastive_loss_matches_its_definition():

@@ -74,10 +74,13 @@ def test_code_bits_round_trip():
     np.testing.assert_array_equal(code_bits(bits_code(bits)), bits)
 
 
-def test_decompose_matches_a_voxel_loop():
+@pytest.mark.parametrize("case", ["random", "corners", "empty"])
+def test_decompose_matches_a_voxel_loop(case):
     rng = np.random.default_rng(4)
     grid = VoxelGrid(origin=np.array([-0.46, -0.30, 0.14]), shape=(23, 17, 30))  # origin off the 8 cm lattice
-    occupied = rng.random(grid.shape) < 0.02
+    occupied = rng.random(grid.shape) < 0.02 if case == "random" else np.zeros(grid.shape, bool)
+    if case == "corners":  # the bounding box is the whole grid; both ends of every axis in play
+        occupied[0, 0, 0] = occupied[-1, -1, -1] = occupied[0, -1, 5] = True
     grids = decompose(OccupancyGrid(grid, occupied))
     expected: dict[tuple, int] = {}
     g0 = np.round(grid.origin / grid.size).astype(int)

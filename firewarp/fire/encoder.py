@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .primitives import LW_SIDE_VOXELS, NUM_BITS
+from .primitives import LW_SIDE_VOXELS, NUM_BITS, code_bits
 
 MARGIN = 0.5  # d_m
 RETRIEVAL_FRACTION = 0.2  # R = 0.2 d_m, on squared latent distance
@@ -113,8 +113,10 @@ class InferenceEncoder:
 
     The 3x3x3 convolution over a 4x4x4 grid is a fixed linear map, stored densely as (64, C * 64)
     with columns ordered (voxel within the 2x2x2 pooling window, channel, pooled cell) so that
-    MaxPool is an elementwise max of 8 column blocks; the occupancy part is computed once per
-    distinct code (every grid appears once per x_target); one torch thread.
+    MaxPool is an elementwise max of 8 column blocks. The first fully connected layer is split: its
+    occupancy part runs once per distinct code (a workspace's grids share few codes, and every grid
+    appears once per x_target), its [v, x_target, x_proj] part has the standardisation folded into
+    its weights. One torch thread.
     """
 
     def __init__(self, model: FireEncoder):
@@ -126,9 +128,14 @@ class InferenceEncoder:
             dense = dense.reshape(NUM_BITS, c.conv_channels, 2, 2, 2, 2, 2, 2).permute(0, 3, 5, 7, 1, 2, 4, 6)
             self.conv_w = dense.reshape(NUM_BITS, -1).contiguous()
             self.conv_b = model.conv.bias.detach().repeat_interleave(8).repeat(8)
-            self.layers = [(m.weight.detach().t().contiguous(), m.bias.detach().clone())
-                           for m in model.head if isinstance(m, nn.Linear)]
-            self.aux_mean, self.aux_std = model.aux_mean.clone(), model.aux_std.clone()
+            linear = [m for m in model.head if isinstance(m, nn.Linear)]
+            w1, b1 = linear[0].weight.detach().t(), linear[0].bias.detach()
+            pooled = self.conv_w.shape[1] // 8
+            w_aux = w1[pooled:] / model.aux_std[:, None]
+            self.first_code_w = w1[:pooled].contiguous()
+            self.first_aux_w = w_aux.contiguous()
+            self.first_b = b1 - model.aux_mean @ w_aux
+            self.layers = [(m.weight.detach().t().contiguous(), m.bias.detach().clone()) for m in linear[1:]]
         self.output_relu, self.latent = c.output_relu, c.latent
 
     def conv_features(self, bits: torch.Tensor) -> torch.Tensor:
@@ -136,20 +143,24 @@ class InferenceEncoder:
         return h.reshape(len(h), 8, -1).amax(dim=1)
 
     def embed(self, features: np.ndarray) -> np.ndarray:
+        """(N, 64 + aux) feature rows (`primitive_features`) -> (N, latent) float32."""
         features = np.asarray(features, np.float32)
-        if len(features) == 0:
+        codes = np.packbits(features[:, :NUM_BITS] > 0.5, axis=1, bitorder="little").view("<u8").ravel()
+        return self.embed_codes(codes, features[:, NUM_BITS:])
+
+    def embed_codes(self, codes: np.ndarray, aux: np.ndarray) -> np.ndarray:
+        """The same from (N,) uint64 occupancy codes and (N, aux) [v, x_target, x_proj] rows."""
+        if len(codes) == 0:
             return np.zeros((0, self.latent), np.float32)
-        packed = np.packbits(features[:, :NUM_BITS] > 0.5, axis=1).view(np.uint64).ravel()
-        _, first, inverse = np.unique(packed, return_index=True, return_inverse=True)
+        distinct, inverse = np.unique(np.asarray(codes, np.uint64), return_inverse=True)
+        bits = torch.from_numpy(code_bits(distinct).astype(np.float32))
         with _single_thread(), torch.inference_mode():
-            x = torch.from_numpy(features)
-            conv = self.conv_features(x[torch.from_numpy(first), :NUM_BITS])[torch.from_numpy(inverse.ravel())]
-            h = torch.cat([conv, (x[:, NUM_BITS:] - self.aux_mean) / self.aux_std], dim=1)
-            for k, (w, b) in enumerate(self.layers):
-                h = h @ w + b
-                if k < len(self.layers) - 1 or self.output_relu:
-                    h = torch.relu(h)
-            return h.numpy()
+            per_code = self.conv_features(bits) @ self.first_code_w
+            h = torch.from_numpy(np.ascontiguousarray(aux, np.float32)) @ self.first_aux_w
+            h = h.add_(per_code[torch.from_numpy(inverse.ravel())]).add_(self.first_b)
+            for w, b in self.layers:
+                h = torch.relu(h) @ w + b
+            return (torch.relu(h) if self.output_relu else h).numpy()
 
 
 def contrastive_loss(z_i: torch.Tensor, z_j: torch.Tensor, similar: torch.Tensor,

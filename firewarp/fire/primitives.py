@@ -59,8 +59,11 @@ def bits_code(bits: np.ndarray) -> np.ndarray:
 def decompose(occupancy: OccupancyGrid, side_voxels: int = LW_SIDE_VOXELS) -> LocalGrids:
     """Cut an occupancy grid into the non-empty side_voxels^3 local grids of the world lattice.
 
-    The occupied bounding box is copied into a lattice-aligned buffer, viewed as blocks and each
-    block's 64 bits packed into a little-endian uint64 (bit i*16 + j*4 + k = voxel (i, j, k)).
+    The occupied bounding box (found by reductions, not by listing voxels) is copied into a
+    lattice-aligned buffer whose z side is a whole number of bytes and packed flat: a byte is 8 z
+    voxels, the k column of two local grids (a nibble each); a grid's 16 nibbles in (i, j) order are
+    its little-endian uint64 code (bit i*16 + j*4 + k = voxel (i, j, k)). 3x faster on the MBM
+    scenes than listing the occupied voxels and packing a 64-bit row per grid.
     """
     if side_voxels ** 3 != NUM_BITS:
         raise ValueError(f"local grids are {LW_SIDE_VOXELS}^3 voxels (a 64-bit code), not {side_voxels}^3")
@@ -68,25 +71,29 @@ def decompose(occupancy: OccupancyGrid, side_voxels: int = LW_SIDE_VOXELS) -> Lo
     s = side_voxels
     side = s * grid.size
     occ = occupancy.occupied
-    flat = np.flatnonzero(occ)
-    if len(flat) == 0:
+    yz = np.flatnonzero(np.logical_or.reduce(occ, axis=0))  # (reductions over axis 0 are the fast ones)
+    if len(yz) == 0:
         return LocalGrids(np.zeros((0, 3), np.int64), np.zeros(0, np.uint64), side)
-    idx = np.unravel_index(flat, occ.shape)
-    lo = np.array([i.min() for i in idx], np.int64)
-    hi = np.array([i.max() + 1 for i in idx], np.int64)
+    y, z = np.divmod(yz, occ.shape[2])
+    lo_yz, hi_yz = (y.min(), z.min()), (y.max() + 1, z.max() + 1)
+    slab = np.ascontiguousarray(occ[:, lo_yz[0]:hi_yz[0], lo_yz[1]:hi_yz[1]])
+    x = np.flatnonzero(slab.reshape(len(occ), -1).max(axis=1))
+    lo = np.array([x[0], *lo_yz], np.int64)
+    hi = np.array([x[-1] + 1, *hi_yz], np.int64)
     g0 = np.round(np.asarray(grid.origin) / grid.size).astype(np.int64)  # world index of voxel 0
-    glo = np.floor_divide(g0 + lo, s) * s  # aligned block range, world voxel indices
-    ghi = -np.floor_divide(-(g0 + hi), s) * s
-    buf = np.zeros(tuple(ghi - glo), bool)
-    o = g0 + lo - glo
+    first = np.floor_divide(g0 + lo, s)  # lattice index of the first local grid
+    nb = -np.floor_divide(-(g0 + hi), s) - first  # local grids per axis
+    o = g0 + lo - first * s
     n = hi - lo
-    buf[o[0]:o[0] + n[0], o[1]:o[1] + n[1], o[2]:o[2] + n[2]] = occ[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
-    nb = (ghi - glo) // s
-    blocks = buf.reshape(nb[0], s, nb[1], s, nb[2], s).transpose(0, 2, 4, 1, 3, 5).reshape(-1, s ** 3)
-    codes = np.packbits(blocks, axis=1, bitorder="little").view("<u8").ravel()
-    nz = np.flatnonzero(codes)
-    keys = np.stack(np.unravel_index(nz, tuple(nb)), axis=1).astype(np.int64) + glo // s
-    return LocalGrids(keys=keys, codes=codes[nz].astype(np.uint64), side=side)
+    buf = np.zeros((nb[0] * s, nb[1] * s, -(-nb[2] // 2) * 2 * s), bool)
+    buf[o[0]:o[0] + n[0], o[1]:o[1] + n[1], o[2]:o[2] + n[2]] = slab[lo[0]:hi[0]]
+    octets = np.packbits(buf.reshape(-1), bitorder="little")
+    nibbles = np.stack([octets & 0xF, octets >> 4], axis=1).reshape(nb[0] * s, nb[1] * s, -1)[:, :, :nb[2]]
+    columns = nibbles.reshape(nb[0], s, nb[1], s, nb[2]).transpose(0, 2, 4, 1, 3).reshape(-1, s * s)
+    codes = (columns[:, 0::2] | (columns[:, 1::2] << 4)).view("<u8").ravel()
+    nonempty = np.flatnonzero(codes)
+    keys = np.stack(np.unravel_index(nonempty, tuple(nb)), axis=1).astype(np.int64) + first
+    return LocalGrids(keys=keys, codes=codes[nonempty].astype(np.uint64), side=side)
 
 
 class Projector:
@@ -163,7 +170,7 @@ def x_proj(centers, target_points, target_index=None, device: str | None = None)
     if n == 0:
         return np.zeros((0, p))
     out = wp.empty((n, p), dtype=float, device=device)
-    wp.launch(kp.x_proj_kernel, dim=(n, p),
+    wp.launch(kp.x_proj_kernel, dim=n,
               inputs=[wp.array(centers, dtype=wp.vec3, device=device),
                       wp.array(target_points, dtype=wp.vec3, device=device),
                       wp.array(target_index, dtype=wp.int32, device=device)],

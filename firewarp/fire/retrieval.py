@@ -23,7 +23,7 @@ import numpy as np
 
 from ..planning.samplers import Sampler
 from .database import FireDatabase
-from .primitives import Projector, decompose, primitive_features, x_proj
+from .primitives import Projector, decompose, x_proj
 
 SAMPLER_KINDS = ("fire", "flame", "static", "uniform")
 APPROXIMATE_EPS = 3.0  # radius union's first pass: neighbours within (1 + eps) x the nearest's distance
@@ -68,8 +68,9 @@ class FireRetriever:
                              f"{db.dof} and {db.num_projections}")
         return cls(db, model, radius, config)
 
-    def query_features(self, checker, start, goal, projector: Projector | None = None) -> np.ndarray:
-        """The new problem's local primitives: every non-empty grid with x_target = x_s and x_g."""
+    def query_primitives(self, checker, start, goal, projector: Projector | None = None):
+        """The new problem's local primitives, every non-empty grid with x_target = x_s and x_g, as
+        (codes (N,) uint64, [v, x_target, x_proj] rows (N, 3 + D + P)): the encoder's two inputs."""
         grids = decompose(checker.occupancy)
         g = len(grids)
         targets = np.stack([np.asarray(start, np.float64), np.asarray(goal, np.float64)])
@@ -77,7 +78,7 @@ class FireRetriever:
         centers = np.tile(grids.centers, (2, 1))
         index = np.repeat(np.arange(2, dtype=np.int32), g)
         xp = x_proj(centers, points, index, device=checker.device)
-        return primitive_features(np.tile(grids.codes, 2), centers, targets[index], xp)
+        return np.tile(grids.codes, 2), np.concatenate([centers, targets[index], xp], axis=1)
 
     def radius_union(self, zq: np.ndarray, r: float) -> np.ndarray:
         """Sorted rows of `self.z` (distinct database primitives) within distance r of any query.
@@ -93,7 +94,7 @@ class FireRetriever:
 
         if len(zq) == 0 or len(self.z) == 0:
             return np.zeros(0, np.int64)
-        tree = cKDTree(zq)
+        tree = cKDTree(zq, leafsize=32, balanced_tree=False)  # sliding midpoint: quicker to build, as quick to ask
         d, _ = tree.query(self.z, k=1, distance_upper_bound=r, eps=APPROXIMATE_EPS)
         hit = d < r
         rest = np.flatnonzero(~hit)
@@ -105,9 +106,9 @@ class FireRetriever:
     def retrieve(self, checker, start, goal) -> tuple[np.ndarray, dict]:
         """-> (critical samples (K, D), info)."""
         t0 = time.perf_counter()
-        features = self.query_features(checker, start, goal)
+        codes, aux = self.query_primitives(checker, start, goal)
         t1 = time.perf_counter()
-        zq = self.encoder.embed(features)
+        zq = self.encoder.embed_codes(codes, aux)
         t2 = time.perf_counter()
         r = math.sqrt(self.radius)  # ||z_i - z_j||^2 < R
         hit = np.zeros(len(self.z), bool)
@@ -117,7 +118,7 @@ class FireRetriever:
         if self.config.unique:
             rows = np.unique(rows)
         t3 = time.perf_counter()
-        info = {"query_primitives": int(len(features)), "retrieved_entries": int(len(entries)),
+        info = {"query_primitives": int(len(codes)), "retrieved_entries": int(len(entries)),
                 "gmm_components": int(len(rows)),
                 "primitives_s": t1 - t0, "embed_s": t2 - t1, "query_s": t3 - t2}
         return self.db.samples[rows], info
