@@ -293,6 +293,11 @@ def main(ctx: click.Context) -> None:
               help="Experience database written by 'firewarp mine'.")
 @click.option("--model", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Encoder checkpoint written by 'firewarp train' (for --sampler fire).")
+@click.option("--mix", type=click.FloatRange(0, 1, min_open=True, max_open=True), default=None,
+              help="fire/flame/static: lambda, the probability of sampling the GMM (else uniform). "
+                   "Default: the paper's 0.5.")
+@click.option("--sigma2", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="fire/flame/static: the GMM's variance sigma^2. Default: the paper's 0.2.")
 @click.option("--dynamic-domain/--no-dynamic-domain", default=True, show_default=True,
               help="rrtc only: VAMP-style dynamic domain and balanced trees (VAMP's default; "
                    "--no-dynamic-domain is the paper's plain RRT-Connect).")
@@ -313,8 +318,8 @@ def main(ctx: click.Context) -> None:
               help="Results file (JSON Lines). Problems already in it are skipped (resume).")
 @click.option("--overwrite", is_flag=True, help="Start the results file afresh instead of resuming.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
-def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, dynamic_domain,
-         seed, backend: str, sensed: bool, device, simplify: bool, edge_step: float, out: Path, overwrite: bool,
+def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, mix, sigma2,
+         dynamic_domain, seed, backend: str, sensed: bool, device, simplify: bool, edge_step: float, out: Path, overwrite: bool,
          progress) -> None:
     """Plan MBM problems and append one JSON line per problem to --out."""
     from tqdm import tqdm
@@ -339,7 +344,9 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
         raise click.BadParameter(f"--sampler {sampler} needs --db", param_hint="--db")
     if sampler == "fire" and model is None:
         raise click.BadParameter("--sampler fire needs --model", param_hint="--model")
-    spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model))
+    if sampler == "uniform" and (mix is not None or sigma2 is not None):
+        raise click.BadParameter("--mix and --sigma2 shape the GMM of fire, flame or static", param_hint="--sampler")
+    spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model), mix, sigma2)
     selected = _select_problems(problems_dir, ids)
     if out.exists() and out.is_dir():
         raise _fail(f"--out {out} is a directory")

@@ -4,6 +4,7 @@ end to end (OMPL log, Planner Arena database, CSV, box plot, markdown, resume)."
 from __future__ import annotations
 
 import csv
+import json
 import shutil
 import sqlite3
 from pathlib import Path
@@ -12,7 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 from firewarp.bench.experiment import Experiment, ExperimentError
-from firewarp.bench.runner import ROW_FIELDS, augment_log
+from firewarp.bench.runner import ROW_FIELDS, BenchError, augment_log, check_settings
 
 REPO = Path(__file__).resolve().parents[1]
 EXPERIMENTS = REPO / "scripts" / "experiments"
@@ -69,10 +70,23 @@ def test_experiment_errors(tmp_path):
            ({**base, "planners": [{"name": "r", "planner": "prm"}]}, "rrtc, biest or ompl"),
            ({**base, "samplers": [{"name": "f", "kind": "fire", "db": "a.npz"}]}, "needs 'model'"),
            ({**base, "baseline": "fire"}, "baseline"),
-           ({**base, "sets": [{"name": "s", "path": "p"}, {"name": "s", "path": "q"}]}, "duplicate set")]
+           ({**base, "sets": [{"name": "s", "path": "p"}, {"name": "s", "path": "q"}]}, "duplicate set"),
+           ({**base, "samplers": [{"name": "uniform", "mix": 0.9}]}, "mix is for fire"),
+           ({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "mix": 1.0}]}, "below 1"),
+           ({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "sigma2": 0}]},
+            "sigma2 must be positive")]
     for data, message in bad:
         with pytest.raises(ExperimentError, match=message):
             Experiment.from_dict(data)
+    static = Experiment.from_dict({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "mix": 0.9}]})
+    assert static.samplers[1].retrieval_config().mix == 0.9 and static.samplers[1].retrieval_config().sigma2 == 0.2
+    # A resumed output directory refuses a sampler whose mixture changed under the same name.
+    check_settings(static, tmp_path, overwrite=False)
+    (tmp_path / "experiment.json").write_text(json.dumps(static.to_dict()))
+    check_settings(static, tmp_path, overwrite=False)
+    changed = Experiment.from_dict({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "mix": 0.7}]})
+    with pytest.raises(BenchError, match="sampler 's' with other settings .mix 0.9 -> 0.7"):
+        check_settings(changed, tmp_path, overwrite=False)
     # OMPL's planners run with the uniform sampler only.
     exp = Experiment.from_dict({**base, "planners": [{"name": "o", "planner": "ompl:rrtconnect"}],
                                 "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d.npz"}]})

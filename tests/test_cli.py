@@ -113,6 +113,8 @@ def test_read_results_tolerates_garbage(tmp_path):
     (("--ids", "7"), "not in"),
     (("--planner", "ompl:Nope"), "ompl:RRTConnect"),
     (("--planner", "ompl:Nope"), "unknown planner"),
+    (("--mix", "0.9"), "shape the GMM of fire, flame or static"),
+    (("--sampler", "static", "--db", __file__, "--mix", "1"), "0<x<1"),
 ])
 def test_bad_input(problems, tmp_path, args, needle):
     base = {"--problems": str(problems), "--out": str(tmp_path / "o.jsonl")}

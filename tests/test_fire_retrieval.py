@@ -12,7 +12,7 @@ from firewarp.fire.database import FireDatabase
 from firewarp.fire.encoder import FireEncoder, save_model
 from firewarp.fire.mining import MiningConfig, process_experience
 from firewarp.fire.primitives import code_bits, decompose
-from firewarp.fire.retrieval import make_sampler
+from firewarp.fire.retrieval import RetrievalConfig, make_sampler
 from firewarp.robot import RobotModel
 from firewarp.scene import Scene
 
@@ -48,6 +48,13 @@ def test_uniform_and_static(setup):
     expected = db.samples[np.unique(db.entry_sample)]
     np.testing.assert_array_equal(sampler.centers, expected)
     assert sampler.sigma2 == 0.2 and sampler.mix == 0.5 and t >= 0
+    # Another mixture over the same retrieval: the retriever is shared, not loaded again.
+    tuned, _, info = make_sampler("static", p.scene, p.start, p.goal, checker, db_path, None,
+                                  RetrievalConfig.with_mixture(mix=0.9, sigma2=0.1))
+    np.testing.assert_array_equal(tuned.centers, expected)
+    assert (tuned.mix, tuned.sigma2, info["setup_s"]) == (0.9, 0.1, 0.0)
+    with pytest.raises(ValueError, match="mix"):
+        RetrievalConfig(mix=1.5)
     with pytest.raises(ValueError):
         make_sampler("nope", p.scene, p.start, p.goal, checker, db_path, None)
 
@@ -127,3 +134,14 @@ def test_radius_union_two_passes_match_brute_force():
     expected = np.flatnonzero((d2 < 0.1).any(0))
     assert 0 < len(expected) < len(z)
     np.testing.assert_array_equal(FireRetriever.radius_union(SimpleNamespace(z=z), zq, np.sqrt(0.1)), expected)
+
+
+def test_plan_query_takes_the_samplers_mixture(setup):
+    from firewarp.planning.factory import SamplerSpec, plan_query
+
+    robot, problems, _, db_path, _, _ = setup
+    p = problems[0]
+    checker = Checker(robot, p.scene, device="cpu")
+    result = plan_query("rrtc", robot, checker, p, 5.0, seed=3, sampler=SamplerSpec("static", str(db_path), mix=0.8))
+    assert result.stats["gmm_lambda"] == 0.8 and result.stats["gmm_sigma2"] == 0.2
+    assert result.status.value == "exact_solution"

@@ -11,7 +11,8 @@ An experiment is planners x samplers x test sets x seeds, each run with one time
     planners:                 # planner: rrtc | biest | ompl:<Planner>; range: null (OMPL's rule) | tuned | number;
                               # optional: dynamic_domain, simplify, max_nodes (per tree, default 2^19)
       - {name: rrtc-tuned, planner: rrtc, range: tuned}
-    samplers:                 # kind: uniform | fire | flame | static; db / model: files
+    samplers:                 # kind: uniform | fire | flame | static; db / model: files;
+                              # optional: mix (lambda, default 0.5), sigma2 (default 0.2)
       - {name: fire, kind: fire, db: data/small_db.npz, model: data/small_model.pt}
     sets:                     # directories of MBM sceneNNNN/requestNNNN pairs
       - {name: small-mbm, path: ${SHARED}/mbm/problems/bookshelf_small, ids: "1-50", count: null}
@@ -68,6 +69,13 @@ class SamplerSpec:
     model: str | None = None  # encoder checkpoint ('firewarp train'), fire only
     method: str | None = None  # legend label in plots (default: kind)
     group: str | None = None  # x-axis group in plots with plot.x = group (e.g. the DB mix)
+    mix: float | None = None  # lambda, the GMM's share of samples; None: the paper's 0.5
+    sigma2: float | None = None  # the GMM's variance; None: the paper's 0.2
+
+    def retrieval_config(self):
+        from ..fire.retrieval import RetrievalConfig
+
+        return RetrievalConfig.with_mixture(self.mix, self.sigma2)
 
     @property
     def label(self) -> str:
@@ -345,8 +353,18 @@ def _sampler(item, where) -> SamplerSpec:
     kind = str(item.get("kind", item["name"]))
     if kind not in SAMPLER_KINDS:
         raise ExperimentError(f"{where}: sampler {item['name']!r}: kind must be one of {', '.join(SAMPLER_KINDS)}")
+    mixture = {}
+    for key in ("mix", "sigma2"):
+        if item.get(key) is not None:
+            if kind == "uniform":
+                raise ExperimentError(f"{where}: sampler {item['name']!r}: {key} is for fire, flame or static")
+            mixture[key] = _positive(item[key], f"sampler {item['name']!r} {key}", where)
+    if not mixture.get("mix", 0.5) < 1:
+        raise ExperimentError(f"{where}: sampler {item['name']!r}: mix (lambda) must be below 1 "
+                              f"(uniform samples keep the planner complete), got {mixture['mix']}")
     spec = SamplerSpec(name=str(item["name"]), kind=kind, db=item.get("db"), model=item.get("model"),
-                       method=item.get("method"), group=None if item.get("group") is None else str(item["group"]))
+                       method=item.get("method"), group=None if item.get("group") is None else str(item["group"]),
+                       **mixture)
     for what, p in spec.files():
         if not p:
             raise ExperimentError(f"{where}: sampler {spec.name!r} ({kind}) needs '{what}'")

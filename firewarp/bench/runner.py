@@ -45,6 +45,7 @@ EXTRA_LOG_PROPERTIES = (("retrieval time", "REAL", "retrieval_s"), ("iterations"
                         ("kernel seed", "INTEGER", "kernel_seed"))
 # Settings that must not change between a run and its resumption (the times would not compare).
 PINNED_SETTINGS = ("time_limit", "memory_limit", "seed", "backend")
+SAMPLER_PINNED = ("kind", "mix", "sigma2")  # per sampler name
 
 
 class BenchError(RuntimeError):
@@ -379,10 +380,12 @@ def run_problem(task: ProblemTask) -> dict:
     def hook_for(sampler: SamplerSpec):
         db = None if sampler.db is None else str(exp.resolve(sampler.db))
         model = None if sampler.model is None else str(exp.resolve(sampler.model))
+        retrieval = sampler.retrieval_config()
 
         def on_solve(planner):
             t0 = time.perf_counter()
-            chosen, retrieval_s, info = make_sampler(sampler.kind, problem.scene, start, goal, checker, db, model)
+            chosen, retrieval_s, info = make_sampler(sampler.kind, problem.scene, start, goal, checker, db, model,
+                                                     retrieval)
             planner.kernel.set_sampler(chosen)
             planner.run_info.update(retrieval_s=retrieval_s, hook_s=time.perf_counter() - t0,
                                     setup_s=float(info.get("setup_s", 0.0)),
@@ -498,9 +501,7 @@ def _kernel_settings(kernel, sampler: SamplerSpec, exp: Experiment) -> list[str]
              "firewarp.simplify": int(c.simplify), "firewarp.sampler": sampler.kind,
              "firewarp.collision_backend": exp.backend}
     if sampler.kind != "uniform":
-        from ..fire.retrieval import RetrievalConfig
-
-        r = RetrievalConfig()
+        r = sampler.retrieval_config()
         items.update({"firewarp.db": Path(str(exp.resolve(sampler.db))).name, "firewarp.gmm_sigma2": r.sigma2,
                       "firewarp.gmm_lambda": r.mix})
         if sampler.model:
@@ -637,6 +638,14 @@ def check_settings(exp: Experiment, out: Path, overwrite: bool) -> None:
         if changed or old.get("is_quick") != exp.is_quick:
             what = ", ".join(f"{k} {old.get(k)} -> {getattr(exp, k)}" for k in changed) or "--quick differs"
             raise BenchError(f"{out} holds runs made with other settings ({what}); use another --out or --overwrite")
+        before = {s.get("name"): s for s in old.get("samplers", [])}
+        for spec in exp.samplers:
+            was = before.get(spec.name)
+            diff = [k for k in SAMPLER_PINNED if was is not None and was.get(k) != getattr(spec, k)]
+            if diff:
+                what = ", ".join(f"{k} {was.get(k)} -> {getattr(spec, k)}" for k in diff)
+                raise BenchError(f"{out} holds runs of sampler {spec.name!r} with other settings ({what}); "
+                                 f"rename the sampler, use another --out or --overwrite")
 
 
 def run_experiment(exp: Experiment, out: Path, device: str = "cpu", workers: int = 1, overwrite: bool = False,

@@ -31,10 +31,23 @@ APPROXIMATE_EPS = 3.0  # radius union's first pass: neighbours within (1 + eps) 
 
 @dataclass(frozen=True)
 class RetrievalConfig:
+    """What is retrieved (radius, unique) and the mixture made of it (sigma2, mix); the paper's values."""
+
     sigma2: float = 0.2  # GMM sigma^2 (FLAME's, as the paper)
     mix: float = 0.5  # lambda: probability of sampling the GMM
     radius: float | None = None  # R on squared latent distance; None: the model's (0.2 d_m)
     unique: bool = True  # one mixture component per distinct critical sample (as pyre)
+
+    def __post_init__(self):
+        if not self.sigma2 > 0 or not 0 <= self.mix <= 1:
+            raise ValueError(f"need sigma2 > 0 and 0 <= mix <= 1, got sigma2={self.sigma2}, mix={self.mix}")
+        if self.radius is not None and not self.radius > 0:
+            raise ValueError(f"the retrieval radius must be positive, got {self.radius}")
+
+    @classmethod
+    def with_mixture(cls, mix: float | None = None, sigma2: float | None = None) -> "RetrievalConfig":
+        """The paper's retrieval, with these GMM settings where given."""
+        return cls(**{k: v for k, v in (("mix", mix), ("sigma2", sigma2)) if v is not None})
 
 
 class FireRetriever:
@@ -128,11 +141,12 @@ _CACHE: dict = {}
 
 
 def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
-    """One retriever per (kind, files, modification times, config) and process."""
+    """One retriever per (kind, files, modification times, radius, unique) and process: the mixture's
+    sigma2 and lambda are applied to what it retrieves, so samplers that differ only there share it."""
     from .baselines import FlameRetriever, StaticRetriever
 
     paths = [Path(p).resolve() for p in (db_path, model_path) if p is not None]
-    key = (kind, tuple((str(p), p.stat().st_mtime_ns) for p in paths), config)
+    key = (kind, tuple((str(p), p.stat().st_mtime_ns) for p in paths), config.radius, config.unique)
     hit = _CACHE.get(key)
     if hit is not None:
         return hit, 0.0

@@ -50,6 +50,13 @@ class SamplerSpec:
     kind: str = "uniform"
     db: str | None = None
     model: str | None = None
+    mix: float | None = None  # lambda, the GMM's share of samples; None: the paper's (RetrievalConfig)
+    sigma2: float | None = None  # the GMM's variance; None: the paper's
+
+    def retrieval_config(self):
+        from ..fire.retrieval import RetrievalConfig
+
+        return RetrievalConfig.with_mixture(self.mix, self.sigma2)
 
 
 def is_kernel_planner(name: str) -> bool:
@@ -77,7 +84,7 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
             from ..fire.retrieval import make_sampler
 
             chosen, retrieval_s, info = make_sampler(sampler.kind, problem.scene, problem.start, problem.goal,
-                                                     checker, sampler.db, sampler.model)
+                                                     checker, sampler.db, sampler.model, sampler.retrieval_config())
         config = KernelPlannerConfig(algorithm=KERNEL_PLANNERS[name], range=range_, seed=seed or 0,
                                      simplify=simplify, dynamic_domain=dynamic_domain, balance=dynamic_domain)
         result = KernelPlanner(checker, chosen, config).solve(problem.start, problem.goal,
@@ -85,6 +92,9 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
                                                              problem=problem.id)
         result.time_s += retrieval_s
         result.planner = f"{name}:{sampler.kind}" + (":dd" if dynamic_domain else "")
+        if sampler.kind != "uniform":
+            retrieval = sampler.retrieval_config()
+            result.stats.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2)
         result.stats.update(retrieval_s=retrieval_s, sampler=sampler.kind,
                             **{k: v for k, v in info.items() if isinstance(v, (int, float, str))})
         return result
