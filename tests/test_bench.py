@@ -49,6 +49,16 @@ def test_experiment_files_load(name):
         assert {s.group for s in exp.samplers if s.kind != "uniform"} == mixes
 
 
+@pytest.mark.parametrize("name", ["target", "target-cage", "target-validation", "target-cage-validation"])
+def test_target_experiment_files_load(name):
+    exp = Experiment.load(EXPERIMENTS / f"{name}.yaml")
+    quick = Experiment.load(EXPERIMENTS / f"{name}.yaml", quick=True)
+    assert [p.name for p in exp.planners] == ["rrtc-tuned"] and exp.baseline == "uniform"
+    assert {s.kind for s in exp.samplers} == {"uniform", "fire"}
+    assert all(s.mix is None or 0.5 < s.mix < 1 for s in exp.samplers)
+    assert quick.is_quick and quick.time_limit <= 2 and {s.name for s in quick.samplers} <= {s.name for s in exp.samplers}
+
+
 def test_experiment_subset():
     exp = Experiment.load(EXPERIMENTS / "transfer.yaml")
     only = exp.subset(planners=["biest-tuned", "biest-default"])

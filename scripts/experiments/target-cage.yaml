@@ -4,7 +4,8 @@
 # Table in target.yaml; only the two samplers and the one planner, so that both rerun in minutes.
 name: target-cage
 description: >-
-  FIRE vs uniform with rrtc-tuned on Cage (cage.yaml's 500/0 database).
+  FIRE (the paper's lambda = 0.5, and 0.7 as chosen on validation problems) vs uniform with
+  rrtc-tuned on Cage (cage.yaml's 500/0 database).
 paper_time_limit: 60
 time_limit: 6.0           # as cage.yaml
 memory_limit: 8192
@@ -18,13 +19,16 @@ planners:
 samplers:
   - {name: uniform, kind: uniform}
   - {name: fire, kind: fire, db: data/cage500_small0.npz, model: data/fire_small200.pt}
+  # lambda = 0.7: the largest of 0.5 / 0.7 / 0.9 with success >= uniform's on every validation set
+  # (target-validation.yaml, target-cage-validation.yaml: generator seed 3, not these test sets)
+  - {name: fire-l0.7, kind: fire, db: data/cage500_small0.npz, model: data/fire_small200.pt, mix: 0.7, method: "fire λ=0.7"}
 sets:
   - {name: cage-gen, path: data/cage_test}
   - {name: cage-mbm, path: "${SHARED}/mbm/problems/cage"}
 quick:
   time_limit: 1.0
   seeds: 1
-  samplers: [uniform, fire]
+  samplers: [uniform, fire-l0.7]
   sets:
     - {name: cage-mbm, path: "${SHARED}/mbm/problems/cage", count: 1}
   experience:

@@ -4,7 +4,8 @@
 # target-cage.yaml; only the two samplers and the one planner, so that both rerun in minutes.
 name: target
 description: >-
-  FIRE vs uniform with rrtc-tuned on Thin-Shelf and Table (transfer.yaml's files).
+  FIRE (the paper's lambda = 0.5, and 0.7 as chosen on validation problems) vs uniform with
+  rrtc-tuned on Thin-Shelf and Table (transfer.yaml's files).
 paper_time_limit: 180
 time_limit: 20.0          # as transfer.yaml
 memory_limit: 8192
@@ -18,6 +19,9 @@ planners:
 samplers:
   - {name: uniform, kind: uniform}
   - {name: fire, kind: fire, db: data/fire_small500.npz, model: data/fire_small200.pt}
+  # lambda = 0.7: the largest of 0.5 / 0.7 / 0.9 with success >= uniform's on every validation set
+  # (target-validation.yaml, target-cage-validation.yaml: generator seed 3, not these test sets)
+  - {name: fire-l0.7, kind: fire, db: data/fire_small500.npz, model: data/fire_small200.pt, mix: 0.7, method: "fire λ=0.7"}
 sets:
   - {name: thin-gen, path: data/thin_test}
   - {name: thin-mbm, path: "${SHARED}/mbm/problems/bookshelf_thin"}
@@ -26,7 +30,7 @@ sets:
 quick:
   time_limit: 1.0
   seeds: 1
-  samplers: [uniform, fire]
+  samplers: [uniform, fire-l0.7]
   sets:
     - {name: thin-mbm, path: "${SHARED}/mbm/problems/bookshelf_thin", count: 1}
   experience:
