@@ -365,8 +365,9 @@ class KernelPlanner:
 
     def set_sampler(self, sampler: Sampler) -> None:
         """Swap the sampler (e.g. FIRE's per-problem GMM) without re-allocating the trees."""
+        unchanged = sampler.is_uniform and self.sampler.is_uniform  # the same arrays (an upload: ~0.4 ms)
         self.sampler = sampler
-        if self._engine is not None:
+        if self._engine is not None and not unchanged:
             self._engine.sampler_arrays = self._sampler_arrays()
 
     def _sampler_arrays(self):
