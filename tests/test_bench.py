@@ -56,7 +56,8 @@ def test_target_experiment_files_load(name):
     assert [p.name for p in exp.planners] == ["rrtc-tuned"] and exp.baseline == "uniform"
     assert {s.kind for s in exp.samplers} == {"uniform", "fire"}
     assert all(s.mix is None or 0.5 < s.mix < 1 for s in exp.samplers)
-    assert quick.is_quick and quick.time_limit <= 2 and {s.name for s in quick.samplers} <= {s.name for s in exp.samplers}
+    assert quick.is_quick and quick.time_limit <= 2
+    assert {s.name for s in quick.samplers} <= {s.name for s in exp.samplers}
 
 
 def test_experiment_subset():
@@ -88,15 +89,18 @@ def test_experiment_errors(tmp_path):
     for data, message in bad:
         with pytest.raises(ExperimentError, match=message):
             Experiment.from_dict(data)
-    static = Experiment.from_dict({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "mix": 0.9}]})
+    def with_static(**mixture):
+        return Experiment.from_dict({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d",
+                                                                      **mixture}]})
+
+    static = with_static(mix=0.9)
     assert static.samplers[1].retrieval_config().mix == 0.9 and static.samplers[1].retrieval_config().sigma2 == 0.2
     # A resumed output directory refuses a sampler whose mixture changed under the same name.
     check_settings(static, tmp_path, overwrite=False)
     (tmp_path / "experiment.json").write_text(json.dumps(static.to_dict()))
     check_settings(static, tmp_path, overwrite=False)
-    changed = Experiment.from_dict({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "mix": 0.7}]})
     with pytest.raises(BenchError, match="sampler 's' with other settings .mix 0.9 -> 0.7"):
-        check_settings(changed, tmp_path, overwrite=False)
+        check_settings(with_static(mix=0.7), tmp_path, overwrite=False)
     # OMPL's planners run with the uniform sampler only.
     exp = Experiment.from_dict({**base, "planners": [{"name": "o", "planner": "ompl:rrtconnect"}],
                                 "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d.npz"}]})
