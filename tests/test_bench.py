@@ -49,7 +49,7 @@ def test_experiment_files_load(name):
         assert {s.group for s in exp.samplers if s.kind != "uniform"} == mixes
 
 
-@pytest.mark.parametrize("name", ["target", "target-cage", "target-validation", "target-cage-validation"])
+@pytest.mark.parametrize("name", ["target", "target-cage", "target-thin", "target-validation", "target-cage-validation"])
 def test_target_experiment_files_load(name):
     exp = Experiment.load(EXPERIMENTS / f"{name}.yaml")
     quick = Experiment.load(EXPERIMENTS / f"{name}.yaml", quick=True)
