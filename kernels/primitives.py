@@ -1,4 +1,4 @@
-"""FIRE local primitives: projection points Pi(x), CONTAINS and x_proj (seed paper Sec. IV-A, Alg. 1).
+"""FIRE local primitives: projection points Pi(x) and CONTAINS (seed paper Sec. IV-A, Alg. 1).
 
 Pi(x) stacks the world positions of P link frames (FIRE's projections) for a configuration x; a
 local grid of side `side` centred at v contains a point pi when v - side/2 <= pi < v + side/2 on
@@ -49,22 +49,3 @@ def contains_kernel(
         if d[k] < -half_side or d[k] >= half_side:
             inside = 0
     contains_out[g, w, p] = wp.int8(inside)
-
-
-@wp.kernel
-def x_proj_kernel(
-    # In
-    center_in: wp.array(dtype=wp.vec3),
-    target_point_in: wp.array2d(dtype=wp.vec3),
-    target_index_in: wp.array(dtype=wp.int32),
-    # Out
-    x_proj_out: wp.array2d(dtype=float),
-):
-    """x_proj_out[i, p] = || v_i - pi_p(x_target_i) || with x_target_i = targets[target_index_in[i]].
-
-    One thread per grid, looping over the projections (on the CPU a thread per value cost more in
-    launch bookkeeping than the distances)."""
-    i = wp.tid()
-    t = target_index_in[i]
-    for p in range(x_proj_out.shape[1]):
-        x_proj_out[i, p] = wp.length(center_in[i] - target_point_in[t, p])

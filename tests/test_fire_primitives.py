@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -36,16 +38,16 @@ def test_projections_are_the_link_origins(robot, shelf):
     np.testing.assert_allclose(got, expected, atol=2e-5)
 
 
-def test_x_proj_matches_numpy():
+def test_x_proj_matches_a_distance_loop():
     rng = np.random.default_rng(1)
     centers = rng.uniform(-1, 1, (200, 3))
     targets = rng.uniform(-1, 1, (2, 10, 3))
     index = rng.integers(0, 2, 200)
-    got = x_proj(centers, targets, index, device="cpu")
-    expected = np.linalg.norm(centers[:, None, :] - targets[index], axis=2)
+    got = x_proj(centers, targets, index)
+    expected = [[math.dist(c, targets[t][p]) for p in range(10)] for c, t in zip(centers, index)]
     np.testing.assert_allclose(got, expected, atol=1e-5)
-    np.testing.assert_allclose(x_proj(centers, targets[:1], device="cpu"),
-                               np.linalg.norm(centers[:, None] - targets[0][None], axis=2), atol=1e-5)
+    np.testing.assert_allclose(x_proj(centers, targets[:1]), x_proj(centers, targets[[0, 0]], np.zeros(200, int)))
+    assert x_proj(centers[:0], targets).shape == (0, 10)
 
 
 def test_contains_matches_numpy_including_faces():

@@ -80,7 +80,7 @@ def process_experience(checker, start, goal, path, cfg: MiningConfig, rng: np.ra
     inside = contains(grids.centers, points, grids.side, device=checker.device)  # (G, W, P)
     g, w, p = np.nonzero(inside)
     target_points = projector(target[None])
-    xp = x_proj(grids.centers[g], target_points, device=checker.device)
+    xp = x_proj(grids.centers[g], target_points)
     last = len(samples) - 1
     entries = {"key": grids.keys[g], "code": grids.codes[g], "proj": p, "x_proj": xp, "sample": w,
                "prev": np.maximum(w - 1, 0), "next": np.minimum(w + 1, last)}

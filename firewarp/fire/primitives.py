@@ -155,27 +155,17 @@ def contains(centers, points, side: float, device: str | None = None) -> np.ndar
     return out.numpy().astype(bool)
 
 
-def x_proj(centers, target_points, target_index=None, device: str | None = None) -> np.ndarray:
-    """(N, P): || centers[i] - target_points[target_index[i], p] || (one target when index is None)."""
-    wp = init_warp()
-    from ..kernels import primitives as kp
+def x_proj(centers, target_points, target_index=None) -> np.ndarray:
+    """(N, P): || centers[i] - target_points[target_index[i], p] || (one target when index is None).
 
-    device = resolve_device(device)
+    In float32, as the encoder reads it; numpy on the host (a few thousand distances per problem: a
+    Warp launch and its array copies cost more than the arithmetic).
+    """
     centers = np.asarray(centers, np.float32).reshape(-1, 3)
     target_points = np.asarray(target_points, np.float32).reshape(-1, np.shape(target_points)[-2], 3)
-    if target_index is None:
-        target_index = np.zeros(len(centers), np.int32)
-    target_index = np.asarray(target_index, np.int32)
-    n, p = len(centers), target_points.shape[1]
-    if n == 0:
-        return np.zeros((0, p))
-    out = wp.empty((n, p), dtype=float, device=device)
-    wp.launch(kp.x_proj_kernel, dim=n,
-              inputs=[wp.array(centers, dtype=wp.vec3, device=device),
-                      wp.array(target_points, dtype=wp.vec3, device=device),
-                      wp.array(target_index, dtype=wp.int32, device=device)],
-              outputs=[out], device=device)
-    return out.numpy().astype(np.float64)
+    index = np.zeros(len(centers), np.intp) if target_index is None else np.asarray(target_index, np.intp)
+    d = centers[:, None, :] - target_points[index]
+    return np.sqrt(np.einsum("npk,npk->np", d, d)).astype(np.float64)
 
 
 def primitive_features(codes, centers, x_target, x_proj_values) -> np.ndarray:

@@ -90,7 +90,7 @@ class FireRetriever:
         points = (projector or Projector(checker))(targets)  # (2, P, 3)
         centers = np.tile(grids.centers, (2, 1))
         index = np.repeat(np.arange(2, dtype=np.int32), g)
-        xp = x_proj(centers, points, index, device=checker.device)
+        xp = x_proj(centers, points, index)
         return np.tile(grids.codes, 2), np.concatenate([centers, targets[index], xp], axis=1)
 
     def radius_union(self, zq: np.ndarray, r: float) -> np.ndarray:
