@@ -65,7 +65,7 @@ def test_plan_validate_and_resume(problems, tmp_path):
     assert [rec["problem"] for rec in recs] == [1, 2]
     for rec in recs:
         assert rec["status"] == "exact_solution", rec["reason"]
-        assert rec["planner"] == "ompl:RRTConnect" and rec["seed"] == 5
+        assert rec["planner"] == "rrtc:uniform:dd" and rec["seed"] == 5  # the default planner
         assert len(rec["joint_names"]) == 8 and rec["joint_names"][0] == "torso_lift_joint"
         path = np.array(rec["path"])
         assert path.shape[1] == 8 and len(path) >= 2 and rec["time_s"] > 0
