@@ -302,7 +302,8 @@ def main(ctx: click.Context) -> None:
               help="rrtc only: VAMP-style dynamic domain and balanced trees (VAMP's default; "
                    "--no-dynamic-domain is the paper's plain RRT-Connect).")
 @click.option("--seed", type=click.IntRange(1, 2**32 - 1), default=None,
-              help="Seed OMPL's RNG (once per process: a run is reproducible from a fresh start with "
+              help="rrtc/biest: the kernel planners' seed (default 0; every problem's run is reproducible). "
+                   "ompl:*: seeds OMPL's RNG once per process (a run is reproducible from a fresh start with "
                    "the same seed and problem list, not across resumed runs).")
 @click.option("--backend", type=click.Choice(BACKENDS), default="primitives", show_default=True,
               help="Collision backend.")
