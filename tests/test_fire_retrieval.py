@@ -145,3 +145,20 @@ def test_plan_query_takes_the_samplers_mixture(setup):
     result = plan_query("rrtc", robot, checker, p, 5.0, seed=3, sampler=SamplerSpec("static", str(db_path), mix=0.8))
     assert result.stats["gmm_lambda"] == 0.8 and result.stats["gmm_sigma2"] == 0.2
     assert result.status.value == "exact_solution"
+
+
+def test_retrievers_stay_loaded_across_samplers(setup):
+    from firewarp.fire import retrieval
+
+    robot, problems, _, db_path, model_path, _ = setup
+    p = problems[0]
+    checker = Checker(robot, p.scene, device="cpu")
+    retrieval._CACHE.clear()
+    assert retrieval.preload("fire", db_path, model_path) > 0 and retrieval.preload("fire", db_path, model_path) == 0
+    for kind in ("static", "flame", "static", "fire", "flame"):  # alternating, as a benchmark's runs do
+        make_sampler(kind, p.scene, p.start, p.goal, checker, db_path, model_path if kind == "fire" else None)
+    again = [make_sampler(k, p.scene, p.start, p.goal, checker, db_path, model_path if k == "fire" else None)[2]
+             for k in ("fire", "static", "flame")]
+    assert [info["setup_s"] for info in again] == [0.0, 0.0, 0.0]
+    with pytest.raises(ValueError, match="nothing to load"):
+        retrieval.preload("uniform", db_path)

@@ -183,33 +183,14 @@ def select_problems(exp: Experiment, out: Path, device: str, log: Callable[[str]
 
 
 # ---------------------------------------------------------------------------------- retrievers
-_PINNED: dict = {}
-
-
 def pin_retrievers(exp: Experiment) -> float:
-    """Load every database/encoder the experiment's samplers use, once per process (not timed).
+    """Load every database/encoder the experiment's samplers use before any run of a problem (not
+    timed, the paper's offline step); returns the seconds spent (0 once all are loaded)."""
+    from ..fire.retrieval import preload
 
-    `make_sampler` keeps one retriever cached; runs alternate samplers, so all of them are kept
-    in its cache here. Returns the seconds spent.
-    """
-    from ..fire import retrieval
-
-    specs = tuple((s.kind, str(exp.resolve(s.db)), None if s.model is None else str(exp.resolve(s.model)))
-                  for s in exp.samplers if s.kind != "uniform")
-    stamp = tuple((p, Path(p).stat().st_mtime_ns) for spec in specs for p in spec[1:] if p is not None)
-    if not specs or _PINNED.get("stamp") == stamp:
-        return 0.0
-    t0 = time.perf_counter()
-    cached, cache = getattr(retrieval, "_cached", None), getattr(retrieval, "_CACHE", None)
-    if cached is None or cache is None:  # make_sampler changed: the first run of each sampler loads it
-        return 0.0
-    pinned = {}
-    for kind, db, model in specs:
-        cached(kind, db, model, retrieval.RetrievalConfig())
-        pinned.update(cache)
-    cache.update(pinned)
-    _PINNED["stamp"] = stamp
-    return time.perf_counter() - t0
+    return sum(preload(s.kind, str(exp.resolve(s.db)), None if s.model is None else str(exp.resolve(s.model)),
+                       s.retrieval_config())
+               for s in exp.samplers if s.kind != "uniform")
 
 
 # ---------------------------------------------------------------------------------- OMPL

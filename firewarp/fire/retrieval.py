@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -137,18 +138,21 @@ class FireRetriever:
         return self.db.samples[rows], info
 
 
-_CACHE: dict = {}
+CACHE_SIZE = 16  # retrievers kept per process: every sampler of an experiment stays loaded
+_CACHE: OrderedDict = OrderedDict()
 
 
 def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
-    """One retriever per (kind, files, modification times, radius, unique) and process: the mixture's
-    sigma2 and lambda are applied to what it retrieves, so samplers that differ only there share it."""
+    """One retriever per (kind, files, modification times, radius, unique) and process, the least
+    recently used dropped beyond CACHE_SIZE: the mixture's sigma2 and lambda are applied to what it
+    retrieves, so samplers that differ only there share it. -> (retriever, seconds spent loading)."""
     from .baselines import FlameRetriever, StaticRetriever
 
     paths = [Path(p).resolve() for p in (db_path, model_path) if p is not None]
     key = (kind, tuple((str(p), p.stat().st_mtime_ns) for p in paths), config.radius, config.unique)
     hit = _CACHE.get(key)
     if hit is not None:
+        _CACHE.move_to_end(key)
         return hit, 0.0
     t0 = time.perf_counter()
     if kind == "fire":
@@ -159,9 +163,18 @@ def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
         retriever = FlameRetriever(FireDatabase.load(db_path), config)
     else:
         retriever = StaticRetriever(FireDatabase.load(db_path), config)
-    _CACHE.clear()  # keep one: databases can be large
     _CACHE[key] = retriever
+    while len(_CACHE) > CACHE_SIZE:
+        _CACHE.popitem(last=False)
     return retriever, time.perf_counter() - t0
+
+
+def preload(kind: str, db_path, model_path=None, config: RetrievalConfig = RetrievalConfig()) -> float:
+    """Load (and for FIRE embed and index) a database ahead of the timed queries, as the paper's
+    offline step; later `make_sampler` calls with the same files reuse it. -> seconds spent."""
+    if kind not in SAMPLER_KINDS or kind == "uniform":
+        raise ValueError(f"nothing to load for sampler {kind!r}")
+    return _cached(kind, db_path, model_path, config)[1]
 
 
 def make_sampler(kind: str, problem_scene, start, goal, checker, db_path=None, model_path=None,
