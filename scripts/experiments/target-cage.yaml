@@ -4,7 +4,8 @@
 # Table in target.yaml; only the two samplers and the one planner, so that both rerun in minutes.
 name: target-cage
 description: >-
-  FIRE (the paper's lambda = 0.5, and 0.7 as chosen on validation problems) vs uniform with
+  FIRE (the paper's lambda = 0.5; 0.7 and, with an encoder trained on all 500 problems' pairs, 0.9,
+  as chosen on validation problems) vs uniform with
   rrtc-tuned on Cage (cage.yaml's 500/0 database).
 paper_time_limit: 60
 time_limit: 6.0           # as cage.yaml
@@ -22,6 +23,9 @@ samplers:
   # lambda = 0.7: the largest of 0.5 / 0.7 / 0.9 with success >= uniform's on every validation set
   # (target-validation.yaml, target-cage-validation.yaml: generator seed 3, not these test sets)
   - {name: fire-l0.7, kind: fire, db: data/cage500_small0.npz, model: data/fire_small200.pt, mix: 0.7, method: "fire λ=0.7"}
+  # Per family, the best validation configuration with success >= uniform's there (the encoder of
+  # all 500 problems' pairs, lambda 0.9: Thin-Shelf and Cage; see scripts/experiments/README.md)
+  - {name: fire-p500-l0.9, kind: fire, db: data/cage500_small0.npz, model: data/fire_small500p.pt, mix: 0.9, method: "fire (500 for pairs) λ=0.9"}
 sets:
   - {name: cage-gen, path: data/cage_test}
   - {name: cage-mbm, path: "${SHARED}/mbm/problems/cage"}

@@ -1,4 +1,4 @@
-# Choosing FIRE's lambda for target.yaml / target-cage.yaml on validation problems (generator
+# Choosing FIRE's lambda (and encoder) for target.yaml / target-cage.yaml on validation problems (generator
 # seed 3: disjoint from the training problems, seed 1, and the test sets, seed 2), so that the
 # target experiments' test sets play no part in the choice. The paper's lambda = 0.5 against 0.7
 # and 0.9 (lambda < 1 keeps uniform samples, hence probabilistic completeness), rrtc-tuned.
@@ -7,7 +7,8 @@
 #   firewarp generate cage             --count 40 --seed 3 --out data/val/cage   (target-cage-validation.yaml)
 name: target-validation
 description: >-
-  FIRE's lambda (0.5, 0.7, 0.9) against uniform on validation Thin-Shelf and Table problems
+  FIRE's lambda (0.5, 0.7, 0.9; the paper's encoder and one trained on all 500 problems' pairs)
+  against uniform on validation Thin-Shelf and Table problems
   (generator seed 3), with target.yaml's database and encoder.
 paper_time_limit: 180
 time_limit: 20.0
@@ -24,6 +25,10 @@ samplers:
   - {name: fire, kind: fire, db: data/fire_small500.npz, model: data/fire_small200.pt}
   - {name: fire-l0.7, kind: fire, db: data/fire_small500.npz, model: data/fire_small200.pt, mix: 0.7, method: "fire λ=0.7"}
   - {name: fire-l0.9, kind: fire, db: data/fire_small500.npz, model: data/fire_small200.pt, mix: 0.9, method: "fire λ=0.9"}
+  # The encoder trained on the pairs of all 500 Small-Shelf problems (the paper: 200 of them)
+  - {name: fire-p500, kind: fire, db: data/fire_small500_pairs500.npz, model: data/fire_small500p.pt, method: "fire (500 for pairs)"}
+  - {name: fire-p500-l0.7, kind: fire, db: data/fire_small500_pairs500.npz, model: data/fire_small500p.pt, mix: 0.7, method: "fire (500 for pairs) λ=0.7"}
+  - {name: fire-p500-l0.9, kind: fire, db: data/fire_small500_pairs500.npz, model: data/fire_small500p.pt, mix: 0.9, method: "fire (500 for pairs) λ=0.9"}
 sets:
   - {name: thin-val, path: data/val/thin}
   - {name: table-val, path: data/val/table}
