@@ -83,8 +83,10 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         else:
             from ..fire.retrieval import make_sampler
 
+            retrieval = sampler.retrieval_config()
             chosen, retrieval_s, info = make_sampler(sampler.kind, problem.scene, problem.start, problem.goal,
-                                                     checker, sampler.db, sampler.model, sampler.retrieval_config())
+                                                     checker, sampler.db, sampler.model, retrieval)
+            info.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2)
         config = KernelPlannerConfig(algorithm=KERNEL_PLANNERS[name], range=range_, seed=seed or 0,
                                      simplify=simplify, dynamic_domain=dynamic_domain, balance=dynamic_domain)
         result = KernelPlanner(checker, chosen, config).solve(problem.start, problem.goal,
@@ -92,9 +94,6 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
                                                              problem=problem.id)
         result.time_s += retrieval_s
         result.planner = f"{name}:{sampler.kind}" + (":dd" if dynamic_domain else "")
-        if sampler.kind != "uniform":
-            retrieval = sampler.retrieval_config()
-            result.stats.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2)
         result.stats.update(retrieval_s=retrieval_s, sampler=sampler.kind,
                             **{k: v for k, v in info.items() if isinstance(v, (int, float, str))})
         return result
