@@ -82,13 +82,13 @@ class FireRetriever:
                              f"{db.dof} and {db.num_projections}")
         return cls(db, model, radius, config)
 
-    def query_primitives(self, checker, start, goal, projector: Projector | None = None):
+    def query_primitives(self, checker, start, goal):
         """The new problem's local primitives, every non-empty grid with x_target = x_s and x_g, as
         (codes (N,) uint64, [v, x_target, x_proj] rows (N, 3 + D + P)): the encoder's two inputs."""
         grids = decompose(checker.occupancy)
         g = len(grids)
         targets = np.stack([np.asarray(start, np.float64), np.asarray(goal, np.float64)])
-        points = (projector or Projector(checker))(targets)  # (2, P, 3)
+        points = Projector(checker)(targets)  # (2, P, 3)
         centers = np.tile(grids.centers, (2, 1))
         index = np.repeat(np.arange(2, dtype=np.int32), g)
         xp = x_proj(centers, points, index)
