@@ -298,6 +298,10 @@ def main(ctx: click.Context) -> None:
                    "Default: the paper's 0.5.")
 @click.option("--sigma2", type=click.FloatRange(min=0, min_open=True), default=None,
               help="fire/flame/static: the GMM's variance sigma^2. Default: the paper's 0.2.")
+@click.option("--concurrent-retrieval", is_flag=True,
+              help="fire/flame/static: retrieve on a second thread while the planner starts with uniform "
+                   "samples, switching to the retrieved GMM when it is ready (not the paper's protocol; "
+                   "wants a free core).")
 @click.option("--dynamic-domain/--no-dynamic-domain", default=True, show_default=True,
               help="rrtc only: VAMP-style dynamic domain and balanced trees (VAMP's default; "
                    "--no-dynamic-domain is the paper's plain RRT-Connect).")
@@ -320,7 +324,7 @@ def main(ctx: click.Context) -> None:
 @click.option("--overwrite", is_flag=True, help="Start the results file afresh instead of resuming.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
 def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, mix, sigma2,
-         dynamic_domain, seed, backend: str, sensed: bool, device, simplify: bool, edge_step: float, out: Path,
+         concurrent_retrieval: bool, dynamic_domain, seed, backend: str, sensed: bool, device, simplify: bool, edge_step: float, out: Path,
          overwrite: bool, progress) -> None:
     """Plan MBM problems and append one JSON line per problem to --out."""
     from tqdm import tqdm
@@ -345,9 +349,11 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
         raise click.BadParameter(f"--sampler {sampler} needs --db", param_hint="--db")
     if sampler == "fire" and model is None:
         raise click.BadParameter("--sampler fire needs --model", param_hint="--model")
-    if sampler == "uniform" and (mix is not None or sigma2 is not None):
-        raise click.BadParameter("--mix and --sigma2 shape the GMM of fire, flame or static", param_hint="--sampler")
-    spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model), mix, sigma2)
+    if sampler == "uniform" and (mix is not None or sigma2 is not None or concurrent_retrieval):
+        raise click.BadParameter("--mix, --sigma2 and --concurrent-retrieval are for fire, flame or static",
+                                 param_hint="--sampler")
+    spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model), mix, sigma2,
+                       concurrent_retrieval)
     selected = _select_problems(problems_dir, ids)
     if out.exists() and out.is_dir():
         raise _fail(f"--out {out} is a directory")

@@ -10,6 +10,7 @@ import sqlite3
 from pathlib import Path
 
 import pytest
+import yaml
 from click.testing import CliRunner
 
 from firewarp.bench.experiment import Experiment, ExperimentError
@@ -85,7 +86,10 @@ def test_experiment_errors(tmp_path):
            ({**base, "samplers": [{"name": "uniform", "mix": 0.9}]}, "mix is for fire"),
            ({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "mix": 1.0}]}, "below 1"),
            ({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "sigma2": 0}]},
-            "sigma2 must be positive")]
+            "sigma2 must be positive"),
+           ({**base, "samplers": [{"name": "uniform", "concurrent": True}]}, "concurrent is for fire"),
+           ({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "concurrent": "yes"}]},
+            "concurrent must be true or false")]
     for data, message in bad:
         with pytest.raises(ExperimentError, match=message):
             Experiment.from_dict(data)
@@ -101,6 +105,14 @@ def test_experiment_errors(tmp_path):
     check_settings(static, tmp_path, overwrite=False)
     with pytest.raises(BenchError, match="sampler 's' with other settings .mix 0.9 -> 0.7"):
         check_settings(with_static(mix=0.7), tmp_path, overwrite=False)
+    with pytest.raises(BenchError, match="concurrent False -> True"):
+        check_settings(with_static(mix=0.9, concurrent=True), tmp_path, overwrite=False)
+    # Output of a version without the setting: its samplers ran sequentially (the default).
+    old = static.to_dict()
+    for sampler in old["samplers"]:
+        del sampler["concurrent"]
+    (tmp_path / "experiment.json").write_text(json.dumps(old))
+    check_settings(static, tmp_path, overwrite=False)
     # OMPL's planners run with the uniform sampler only.
     exp = Experiment.from_dict({**base, "planners": [{"name": "o", "planner": "ompl:rrtconnect"}],
                                 "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d.npz"}]})
@@ -237,3 +249,23 @@ def test_quick_small_experiment(shared_data, tmp_path, monkeypatch):
     # A full run into the same directory is refused (other time limit).
     refused = invoke(experiment, "--device", "cpu", "--out", out)
     assert refused.exit_code != 0 and ("other settings" in refused.output or "missing" in refused.output)
+
+    # FIRE with its retrieval on a second thread, on the tiny experience built above.
+    tiny = out / "quick-experience"
+    concurrent = tmp_path / "concurrent.yaml"
+    concurrent.write_text(yaml.safe_dump({
+        "name": "concurrent", "time_limit": 2.0, "planners": [{"name": "rrtc-tuned", "planner": "rrtc",
+                                                               "range": "tuned"}],
+        "samplers": ["uniform", {"name": "fire-c", "kind": "fire", "db": str(tiny / "db.npz"),
+                                 "model": str(tiny / "model.pt"), "concurrent": True}],
+        "sets": [{"name": "small-mbm", "path": str(shared_data / "mbm" / "problems" / "bookshelf_small"),
+                  "ids": "10,12"}]}))
+    result = invoke(concurrent, "--device", "cpu", "--out", tmp_path / "bench-c", "--no-progress")
+    assert result.exit_code == 0, result.output
+    with open(tmp_path / "bench-c" / "runs.csv") as f:
+        rows = [r for r in csv.DictReader(f) if r["sampler"] == "fire-c"]
+    assert len(rows) == 2 and all(r["note"] == "" and float(r["retrieval_s"]) > 0 for r in rows)
+    assert all(int(r["gmm_components"]) > 0 for r in rows)  # recorded after the solve, even when it was faster
+    assert "(concurrent)" in (tmp_path / "bench-c" / "summary.md").read_text()
+    log = next((tmp_path / "bench-c" / "logs" / "small-mbm").glob("*.log")).read_text()
+    assert "firewarp.concurrent_retrieval = 1" in log

@@ -113,7 +113,7 @@ def test_read_results_tolerates_garbage(tmp_path):
     (("--ids", "7"), "not in"),
     (("--planner", "ompl:Nope"), "ompl:RRTConnect"),
     (("--planner", "ompl:Nope"), "unknown planner"),
-    (("--mix", "0.9"), "shape the GMM of fire, flame or static"),
+    (("--mix", "0.9"), "are for fire, flame or static"),
     (("--sampler", "static", "--db", __file__, "--mix", "1"), "0<x<1"),
 ])
 def test_bad_input(problems, tmp_path, args, needle):
@@ -202,3 +202,10 @@ def test_plan_and_validate_against_sensed_clouds(problems, tmp_path):
     r = invoke("plan", "--problems", d, "--ids", "2", "--sensed", "--backend", "voxels", "--out", tmp_path / "y.jsonl")
     assert r.exit_code != 0 and "no sensed cloud" in r.output
     assert not (tmp_path / "y.jsonl").exists()
+
+
+def test_concurrent_retrieval_needs_an_experience_sampler(problems, tmp_path):
+    r = CliRunner().invoke(main, ["plan", "--problems", str(problems), "--out", str(tmp_path / "o.jsonl"),
+                                  "--concurrent-retrieval"])
+    assert r.exit_code != 0 and "--concurrent-retrieval are for fire, flame or static" in r.output, r.output
+    assert not (tmp_path / "o.jsonl").exists()

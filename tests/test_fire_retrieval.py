@@ -162,3 +162,28 @@ def test_retrievers_stay_loaded_across_samplers(setup):
     assert [info["setup_s"] for info in again] == [0.0, 0.0, 0.0]
     with pytest.raises(ValueError, match="nothing to load"):
         retrieval.preload("uniform", db_path)
+
+
+def test_concurrent_retrieval_returns_make_samplers_result(setup):
+    from firewarp.fire.retrieval import ConcurrentRetrieval
+    from firewarp.planning.factory import SamplerSpec, plan_query
+
+    robot, problems, _, db_path, model_path, _ = setup
+    p = problems[1]
+    checker = Checker(robot, p.scene, device="cpu")
+    expected, _, _ = make_sampler("fire", p.scene, p.start, p.goal, checker, db_path, model_path)
+    background = ConcurrentRetrieval("fire", p.scene, p.start, p.goal, checker, db_path, model_path)
+    sampler, seconds, info = background.wait()
+    np.testing.assert_array_equal(sampler.centers, expected.centers)
+    assert background.poll() is sampler and seconds > 0 and info["gmm_components"] == len(expected.centers)
+    with pytest.raises(ValueError, match="retrieves nothing"):
+        ConcurrentRetrieval("uniform", p.scene, p.start, p.goal, checker)
+    broken = ConcurrentRetrieval("fire", p.scene, p.start, p.goal, checker, db_path, None)  # no model
+    with pytest.raises(ValueError, match="needs --model"):
+        broken.wait()
+
+    spec = SamplerSpec("fire", str(db_path), str(model_path), mix=0.7, concurrent=True)
+    result = plan_query("rrtc", robot, checker, p, 5.0, seed=3, sampler=spec, dynamic_domain=True)
+    assert result.status.value == "exact_solution" and result.stats["concurrent"] == 1
+    assert result.stats["gmm_lambda"] == 0.7 and result.stats["retrieval_s"] > 0
+    assert result.stats["gmm_components"] == len(expected.centers)

@@ -302,3 +302,52 @@ def test_kernel_planner_runs_as_an_ompl_planner(toy):
     path = setup.getSolutionPath()
     waypoints = np.array([[path.getState(k)[i] for i in range(2)] for k in range(path.getStateCount())])
     assert validate_path(waypoints, [-0.8, -0.8], [0.8, -0.8], checker, toy).valid
+
+
+def test_samplers_written_in_place_plan_as_freshly_uploaded_ones(toy):
+    """set_sampler writes a GMM (and back to uniform) into the planner's arrays without a new upload;
+    the planner then takes exactly the steps of a planner built with that sampler."""
+    checker = Checker(toy, wall_with_gap(0.045))
+    start, goal = np.array([-0.8, -0.8]), np.array([0.8, -0.8])
+    gmm, other = Sampler.gmm([[0.0, 0.5], [0.1, 0.4]], sigma2=0.001), Sampler.gmm([[0.0, 0.5]], sigma2=0.002)
+    config = KernelPlannerConfig(seed=5, simplify=False)
+    reused = KernelPlanner(checker, Sampler.gmm([[0.3, 0.3]], sigma2=0.001), config).setup()
+    arrays = reused._engine.sampler_arrays
+    for sampler in (Sampler.uniform(2), gmm, Sampler.uniform(2), gmm):
+        reused.set_sampler(sampler)
+        assert reused._engine.sampler_arrays is arrays  # in place: same mixture settings, room to spare
+        fresh = KernelPlanner(checker, sampler, config).setup()
+        a = reused.solve(start, goal, time_limit=10)
+        b = fresh.solve(start, goal, time_limit=10)
+        reused.clear()
+        assert a.status is b.status is PlanStatus.EXACT_SOLUTION
+        assert a.stats["iterations"] == b.stats["iterations"] and a.stats["mixture_samples"] == b.stats["mixture_samples"]
+        np.testing.assert_array_equal(a.path, b.path)
+        assert (a.stats["mixture_samples"] > 0) == (not sampler.is_uniform)
+    reused.set_sampler(other)  # another sigma^2: new arrays
+    assert reused._engine.sampler_arrays is not arrays
+
+
+def test_a_pending_sampler_is_installed_between_chunks(toy):
+    checker = Checker(toy, wall_with_gap(0.045))
+    start, goal = np.array([-0.8, -0.8]), np.array([0.8, -0.8])
+    gmm = Sampler.gmm([[0.0, 0.5]], sigma2=0.001)
+    polls = []
+
+    def pending():  # ready at the third chunk, as a retrieval running on another thread would be
+        polls.append(1)
+        return gmm if len(polls) >= 3 else None
+
+    planner = KernelPlanner(checker, Sampler.uniform(2), KernelPlannerConfig(seed=2, simplify=False))
+    result = planner.solve(start, goal, time_limit=10, pending_sampler=pending)
+    assert result.status is PlanStatus.EXACT_SOLUTION
+    assert len(polls) == 3 and planner.sampler is gmm  # polled until ready, then no more
+    assert 0 < result.stats["iterations_before_sampler"] < result.stats["iterations"]
+    assert result.stats["mixture_samples"] > 0 and result.stats["sampler_installed_s"] <= result.time_s
+    assert validate_path(result.path, start, goal, checker, toy).valid
+
+    def failing():
+        raise RuntimeError("retrieval failed")
+
+    with pytest.raises(RuntimeError, match="retrieval failed"):
+        KernelPlanner(checker, Sampler.uniform(2)).solve(start, goal, time_limit=10, pending_sampler=failing)

@@ -12,7 +12,8 @@ An experiment is planners x samplers x test sets x seeds, each run with one time
                               # optional: dynamic_domain, simplify, max_nodes (per tree, default 2^19)
       - {name: rrtc-tuned, planner: rrtc, range: tuned}
     samplers:                 # kind: uniform | fire | flame | static; db / model: files;
-                              # optional: mix (lambda, default 0.5), sigma2 (default 0.2)
+                              # optional: mix (lambda, default 0.5), sigma2 (default 0.2),
+                              # concurrent (retrieve while planning starts uniformly; default false)
       - {name: fire, kind: fire, db: data/small_db.npz, model: data/small_model.pt}
     sets:                     # directories of MBM sceneNNNN/requestNNNN pairs
       - {name: small-mbm, path: ${SHARED}/mbm/problems/bookshelf_small, ids: "1-50", count: null}
@@ -71,6 +72,7 @@ class SamplerSpec:
     group: str | None = None  # x-axis group in plots with plot.x = group (e.g. the DB mix)
     mix: float | None = None  # lambda, the GMM's share of samples; None: the paper's 0.5
     sigma2: float | None = None  # the GMM's variance; None: the paper's 0.2
+    concurrent: bool = False  # retrieve on a worker thread while planning starts uniformly (not the paper's)
 
     def retrieval_config(self):
         from ..fire.retrieval import RetrievalConfig
@@ -362,9 +364,14 @@ def _sampler(item, where) -> SamplerSpec:
     if not mixture.get("mix", 0.5) < 1:
         raise ExperimentError(f"{where}: sampler {item['name']!r}: mix (lambda) must be below 1 "
                               f"(uniform samples keep the planner complete), got {mixture['mix']}")
+    concurrent = item.get("concurrent", False)
+    if not isinstance(concurrent, bool):
+        raise ExperimentError(f"{where}: sampler {item['name']!r}: concurrent must be true or false, got {concurrent!r}")
+    if concurrent and kind == "uniform":
+        raise ExperimentError(f"{where}: sampler {item['name']!r}: concurrent is for fire, flame or static")
     spec = SamplerSpec(name=str(item["name"]), kind=kind, db=item.get("db"), model=item.get("model"),
                        method=item.get("method"), group=None if item.get("group") is None else str(item["group"]),
-                       **mixture)
+                       concurrent=concurrent, **mixture)
     for what, p in spec.files():
         if not p:
             raise ExperimentError(f"{where}: sampler {spec.name!r} ({kind}) needs '{what}'")

@@ -157,13 +157,17 @@ def summarize(rows: list[dict], manifest: dict) -> dict:
     cells = defaultdict(list)
     for r in rows:
         cells[(r["set"], r["planner"], r["sampler"])].append(r)
+    concurrent = {s["name"] for s in manifest.get("samplers", []) if s.get("concurrent")}
     stats = {}
     for key, cell in cells.items():
         times = [capped_time(r) for r in cell]
         retrieval = [float(r["retrieval_s"]) for r in cell if r.get("retrieval_s")]
-        # Search alone (what the experiences buy, apart from what finding them costs).
-        search = [t - float(r.get("retrieval_s") or 0) if r["solved"] == "1" else t for r, t in zip(cell, times)]
-        stats[key] = {"runs": len(cell), "solved": sum(r["solved"] == "1" for r in cell),
+        # Search alone (what the experiences buy, apart from what finding them costs); a concurrent
+        # retrieval overlapped the search, so nothing is taken off.
+        overlapped = key[2] in concurrent
+        search = [t - float(r.get("retrieval_s") or 0) if r["solved"] == "1" and not overlapped else t
+                  for r, t in zip(cell, times)]
+        stats[key] = {"concurrent": overlapped, "runs": len(cell), "solved": sum(r["solved"] == "1" for r in cell),
                       "problems": len({r["problem"] for r in cell}),
                       "median": statistics.median(times), "mean": statistics.fmean(times),
                       "retrieval_median": statistics.median(retrieval) if retrieval else None,
@@ -211,6 +215,8 @@ def summary_markdown(out: Path, rows: list[dict], manifest: dict, plots: list[Pa
         for k in keys:
             s = stats[k]
             retrieval = "" if s["retrieval_median"] is None else f"{1e3 * s['retrieval_median']:.1f}"
+            if retrieval and s["concurrent"]:
+                retrieval += " (concurrent)"
             crash = f" ({s['crashes']} crashed)" if s["crashes"] else ""
             lines.append(f"| {k[1]} | {k[2]} | {s['runs']} | {100 * s['solved'] / s['runs']:.0f}%{crash} | "
                          f"{s['median']:.3f} | {s['mean']:.3f} | {_ratio(s['median_ratio'])} | "

@@ -45,7 +45,7 @@ EXTRA_LOG_PROPERTIES = (("retrieval time", "REAL", "retrieval_s"), ("iterations"
                         ("kernel seed", "INTEGER", "kernel_seed"))
 # Settings that must not change between a run and its resumption (the times would not compare).
 PINNED_SETTINGS = ("time_limit", "memory_limit", "seed", "backend")
-SAMPLER_PINNED = ("kind", "mix", "sigma2")  # per sampler name
+SAMPLER_PINNED = ("kind", "mix", "sigma2", "concurrent")  # per sampler name
 
 
 class BenchError(RuntimeError):
@@ -218,6 +218,7 @@ def _bench_planner_class():
             super().__init__(si, kernel, name, on_solve=on_solve)
             self.time_limit = float(time_limit)
             self.run_info: dict = {}
+            self.pending_retrieval = None  # a ConcurrentRetrieval the run started, waited for after it
 
         def solve(self, ptc):
             deadline = time.perf_counter() + self.time_limit
@@ -326,9 +327,10 @@ def run_problem(task: ProblemTask) -> dict:
 
     from ..collision import Checker
     from ..datasets.mbm import load_problem
-    from ..fire.retrieval import make_sampler
+    from ..fire.retrieval import ConcurrentRetrieval, make_sampler
     from ..planning.factory import KERNEL_PLANNERS, resolve_range
     from ..planning.kernel_planner import KernelPlanner, KernelPlannerConfig
+    from ..planning.samplers import Sampler
 
     t_start = time.perf_counter()
     exp, robot = task.exp, RobotModel.fetch_shared()
@@ -358,19 +360,24 @@ def run_problem(task: ProblemTask) -> dict:
             kernels[spec.name] = KernelPlanner(checker, None, config).setup()  # allocation is not timed
         return kernels[spec.name]
 
+    def record_retrieval(planner, retrieval_s: float, info: dict) -> None:
+        planner.run_info.update(retrieval_s=retrieval_s, setup_s=float(info.get("setup_s", 0.0)),
+                                gmm_components=int(info.get("gmm_components", 0)))
+
     def hook_for(sampler: SamplerSpec):
         db = None if sampler.db is None else str(exp.resolve(sampler.db))
         model = None if sampler.model is None else str(exp.resolve(sampler.model))
         retrieval = sampler.retrieval_config()
+        args = (sampler.kind, problem.scene, start, goal, checker, db, model, retrieval)
 
         def on_solve(planner):
-            t0 = time.perf_counter()
-            chosen, retrieval_s, info = make_sampler(sampler.kind, problem.scene, start, goal, checker, db, model,
-                                                     retrieval)
+            if sampler.concurrent and sampler.kind != "uniform":
+                planner.pending_retrieval = ConcurrentRetrieval(*args)
+                planner.kernel.set_sampler(Sampler.uniform(robot.dof))  # until the retrieval is ready
+                return planner.pending_retrieval.poll
+            chosen, retrieval_s, info = make_sampler(*args)
             planner.kernel.set_sampler(chosen)
-            planner.run_info.update(retrieval_s=retrieval_s, hook_s=time.perf_counter() - t0,
-                                    setup_s=float(info.get("setup_s", 0.0)),
-                                    gmm_components=int(info.get("gmm_components", 0)))
+            record_retrieval(planner, retrieval_s, info)
         return on_solve
 
     # One Benchmark per distinct list of missing seeds (normally one for the whole problem).
@@ -417,7 +424,7 @@ def run_problem(task: ProblemTask) -> dict:
             kseed = kernel_seed(exp, task.set_name, problem.id, seed_index)
             if pspec.is_kernel:
                 wrapper.kernel.config = dataclasses.replace(wrapper.kernel.config, seed=kseed)
-                wrapper.run_info = {}
+                wrapper.run_info, wrapper.pending_retrieval = {}, None
             runs.append({"name": name, "seed": seed_index, "kernel_seed": kseed if pspec.is_kernel else None})
 
         def post_run(planner, props):
@@ -426,6 +433,13 @@ def run_problem(task: ProblemTask) -> dict:
             values = props.to_dict()
             run = runs[-1]
             status = _status_name(values.get("status ENUM", "0"))
+            if getattr(wrapper, "pending_retrieval", None) is not None:  # outside the timed solve
+                try:
+                    _, retrieval_s, retrieved = wrapper.pending_retrieval.wait()
+                    record_retrieval(wrapper, retrieval_s, retrieved)
+                except Exception as exc:  # noted already if the solve saw it; else noted here
+                    wrapper.run_info.setdefault("note", f"{type(exc).__name__}: {exc}")
+                wrapper.pending_retrieval = None
             info = dict(getattr(wrapper, "run_info", {}) or {})
             result = getattr(wrapper, "last_result", None)
             stats = result.stats if result is not None else {}
@@ -487,6 +501,8 @@ def _kernel_settings(kernel, sampler: SamplerSpec, exp: Experiment) -> list[str]
                       "firewarp.gmm_lambda": r.mix})
         if sampler.model:
             items["firewarp.model"] = Path(str(exp.resolve(sampler.model))).name
+        if sampler.concurrent:
+            items["firewarp.concurrent_retrieval"] = 1
     return [f"{k} = {v}" for k, v in sorted(items.items())]
 
 
@@ -620,9 +636,10 @@ def check_settings(exp: Experiment, out: Path, overwrite: bool) -> None:
             what = ", ".join(f"{k} {old.get(k)} -> {getattr(exp, k)}" for k in changed) or "--quick differs"
             raise BenchError(f"{out} holds runs made with other settings ({what}); use another --out or --overwrite")
         before = {s.get("name"): s for s in old.get("samplers", [])}
+        defaults = {f.name: f.default for f in dataclasses.fields(SamplerSpec)}  # for keys added since
         for spec in exp.samplers:
             was = before.get(spec.name)
-            diff = [k for k in SAMPLER_PINNED if was is not None and was.get(k) != getattr(spec, k)]
+            diff = [k for k in SAMPLER_PINNED if was is not None and was.get(k, defaults[k]) != getattr(spec, k)]
             if diff:
                 what = ", ".join(f"{k} {was.get(k)} -> {getattr(spec, k)}" for k in diff)
                 raise BenchError(f"{out} holds runs of sampler {spec.name!r} with other settings ({what}); "

@@ -15,8 +15,10 @@ the database and building the tree happen once per process (cached) and are repo
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections import OrderedDict
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -215,3 +217,47 @@ def make_sampler(kind: str, problem_scene, start, goal, checker, db_path=None, m
     # (No "sampler"/"retrieval_s" keys: callers record those themselves from the return values.)
     info.update(setup_s=setup_s, occupancy_s=t_occ, fallback_uniform=bool(sampler.is_uniform))
     return sampler, elapsed, info
+
+
+_WORKER: list[ThreadPoolExecutor] = []
+_WORKER_LOCK = threading.Lock()
+
+
+def _worker() -> ThreadPoolExecutor:
+    """The process's retrieval thread (one: concurrent queries would compete for the same cores)."""
+    with _WORKER_LOCK:
+        if not _WORKER:
+            _WORKER.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="firewarp-retrieval"))
+        return _WORKER[0]
+
+
+class ConcurrentRetrieval:
+    """`make_sampler` on a worker thread, for a planner that starts with uniform samples and takes
+    the retrieved sampler between two kernel chunks (`KernelPlanner.solve(pending_sampler=...)`).
+
+    Not the paper's protocol (there retrieval precedes planning): retrieval then costs the query
+    only the switch, and an easy query may be solved before the experiences arrive. The worker
+    releases the GIL in numpy, scipy and torch, and the planner's kernel launches release it too,
+    so the two use two cores. The caller waits (`wait()`) after the solve, outside its timing.
+    """
+
+    def __init__(self, kind: str, problem_scene, start, goal, checker, db_path=None, model_path=None,
+                 config: RetrievalConfig = RetrievalConfig()):
+        if kind == "uniform":
+            raise ValueError("a uniform sampler retrieves nothing: plan with it directly")
+        from ..device import init_warp
+        from ..kernels import primitives
+
+        checker.occupancy  # built here, not on the worker: the planner's thread uses the checker too
+        init_warp().load_module(primitives, device=checker.device)  # no module loading on the worker
+        self.started = time.perf_counter()  # a query's time counts from here
+        self._future: Future = _worker().submit(make_sampler, kind, problem_scene, start, goal, checker,
+                                                db_path, model_path, config)
+
+    def poll(self) -> Sampler | None:
+        """The retrieved sampler once ready, else None; re-raises the retrieval's error."""
+        return self._future.result()[0] if self._future.done() else None
+
+    def wait(self) -> tuple[Sampler, float, dict]:
+        """Block until the retrieval ends: make_sampler's (sampler, retrieval_time_s, info)."""
+        return self._future.result()

@@ -7,6 +7,7 @@ assets/planners/tuned_ranges.yaml).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from importlib import resources
 
@@ -52,6 +53,7 @@ class SamplerSpec:
     model: str | None = None
     mix: float | None = None  # lambda, the GMM's share of samples; None: the paper's (RetrievalConfig)
     sigma2: float | None = None  # the GMM's variance; None: the paper's
+    concurrent: bool = False  # retrieve while planning starts uniformly (not the paper's protocol)
 
     def retrieval_config(self):
         from ..fire.retrieval import RetrievalConfig
@@ -74,25 +76,35 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
     """
     range_ = resolve_range(range_, name)
     if is_kernel_planner(name):
-        info = {}
-        retrieval_s = 0.0
-        if sampler.kind == "uniform":
-            from .samplers import Sampler
-
-            chosen = Sampler.uniform(robot.dof)
-        else:
-            from ..fire.retrieval import make_sampler
-
-            retrieval = sampler.retrieval_config()
-            chosen, retrieval_s, info = make_sampler(sampler.kind, problem.scene, problem.start, problem.goal,
-                                                     checker, sampler.db, sampler.model, retrieval)
-            info.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2)
+        info, retrieval_s, pending = {}, 0.0, None
         config = KernelPlannerConfig(algorithm=KERNEL_PLANNERS[name], range=range_, seed=seed or 0,
                                      simplify=simplify, dynamic_domain=dynamic_domain, balance=dynamic_domain)
-        result = KernelPlanner(checker, chosen, config).solve(problem.start, problem.goal,
-                                                             time_limit=max(time_limit - retrieval_s, 1e-3),
-                                                             problem=problem.id)
-        result.time_s += retrieval_s
+        from .samplers import Sampler
+
+        chosen = Sampler.uniform(robot.dof)  # and, with a concurrent retrieval, until it is ready
+        if sampler.kind != "uniform":
+            from ..fire.retrieval import ConcurrentRetrieval, make_sampler
+
+            retrieval = sampler.retrieval_config()
+            args = (sampler.kind, problem.scene, problem.start, problem.goal, checker, sampler.db, sampler.model,
+                    retrieval)
+            if not sampler.concurrent:
+                chosen, retrieval_s, info = make_sampler(*args)
+        planner = KernelPlanner(checker, chosen, config).setup()  # allocation is not planning time
+        if sampler.kind != "uniform" and sampler.concurrent:
+            pending = ConcurrentRetrieval(*args)  # started after the set-up: the query's time counts from here
+        if pending is None:
+            result = planner.solve(problem.start, problem.goal, time_limit=max(time_limit - retrieval_s, 1e-3),
+                                   problem=problem.id)
+            result.time_s += retrieval_s
+        else:  # the solve's wall time already covers the retrieval it overlapped
+            result = planner.solve(problem.start, problem.goal, time_limit=time_limit, problem=problem.id,
+                                   pending_sampler=pending.poll)
+            result.time_s = time.perf_counter() - pending.started
+            _, retrieval_s, info = pending.wait()
+            info["concurrent"] = 1
+        if sampler.kind != "uniform":
+            info.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2)
         result.planner = f"{name}:{sampler.kind}" + (":dd" if dynamic_domain else "")
         result.stats.update(retrieval_s=retrieval_s, sampler=sampler.kind,
                             **{k: v for k, v in info.items() if isinstance(v, (int, float, str))})

@@ -34,6 +34,7 @@ class Algorithm(enum.Enum):
 KD_STACK = 96  # kd-tree search depth before falling back to a linear scan
 FIRST_CHUNK = 256  # iterations of the first launch (at most ~1 ms even where an iteration costs µs)
 MAX_CHUNK_GROWTH = 4.0  # per launch
+SAMPLER_CAPACITY = 8192  # GMM centres a planner's sampler arrays hold (FIRE retrieves ~100-3,000)
 
 # OMPL's SelfConfig: default range = 0.2 x the space's maximum extent (diagonal of the joint box).
 SELF_CONFIG_RANGE_FRACTION = 0.2
@@ -158,6 +159,26 @@ class _Engine:
         self._sampler_arrays = arrays
         self._run_launch = self._record_run()  # the recorded launch holds the old ones
 
+    def write_sampler(self, sampler: Sampler) -> bool:
+        """CPU, one problem: write `sampler` into the current arrays in place, where its centres fit
+        and its sigma^2 and lambda are theirs (or it is uniform: no centres). The recorded launch
+        stays valid, so a swap costs microseconds instead of an upload and a re-recorded launch
+        (~0.5 ms). False where it cannot: the caller uploads new arrays."""
+        arrays = self._sampler_arrays
+        if not self._cpu or self.problems != 1:
+            return False
+        centers = self._numpy(arrays.centers)
+        k = 0 if sampler.is_uniform else len(sampler.centers)
+        same_mixture = np.float32(arrays.mix) == np.float32(sampler.mix) and \
+            np.float32(arrays.sigma) == np.float32(np.sqrt(sampler.sigma2))
+        if k > len(centers) or (k and not same_mixture):
+            return False
+        centers[:k] = sampler.centers
+        if arrays.simd:
+            self._numpy(arrays.center_columns)[:, :k] = sampler.centers.T
+        self._numpy(arrays.center_start)[:] = (0, k)
+        return True
+
     def _recorded(self, kernel, io: dict, inputs: list, outputs: list, lanes: int = 1) -> RecordedLaunch:
         dim = self.batch * lanes
         launch = self.wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=self.device,
@@ -186,13 +207,15 @@ class _Engine:
         status = self._numpy(self.status).reshape(self.problems, n)
         return (status != self.planners.STATUS_INVALID_ENDPOINTS).all(axis=1)
 
-    def run(self, stop: Callable[[], bool], active: np.ndarray) -> np.ndarray:
+    def run(self, stop: Callable[[], bool], active: np.ndarray,
+            between_chunks: Callable[[], None] | None = None) -> np.ndarray:
         """Launch chunks until every active problem has a solved instance, trees fill, or stop().
 
+        `between_chunks()` runs before each launch (it may swap the sampler: the trees are kept).
         Returns, per problem, the index of its solving instance or -1; `found_s` holds, per problem,
         the seconds into this call at which the chunk that solved it returned.
         """
-        cfg, P, run_chunk = self.config, self.planners, self._run_launch
+        cfg, P = self.config, self.planners
         t_run = time.perf_counter()
         winner = np.full(self.problems, -1)
         self.found_s = np.full(self.problems, np.nan)
@@ -201,6 +224,9 @@ class _Engine:
         status[stopped] = P.STATUS_STOPPED
         self._assign(self.status, status)
         while not stop():
+            if between_chunks is not None:
+                between_chunks()
+            run_chunk = self._run_launch  # re-read: between_chunks may have installed another sampler
             t_launch = time.perf_counter()
             run_chunk.put("iterations", np.array([self.chunk], np.int32))
             run_chunk.launch()
@@ -364,28 +390,45 @@ class KernelPlanner:
         return self
 
     def set_sampler(self, sampler: Sampler) -> None:
-        """Swap the sampler (e.g. FIRE's per-problem GMM) without re-allocating the trees."""
-        unchanged = sampler.is_uniform and self.sampler.is_uniform  # the same arrays (an upload: ~0.4 ms)
+        """Swap the sampler (e.g. FIRE's per-problem GMM) without re-allocating the trees; also
+        between chunks of a solve (the trees are kept)."""
+        unchanged = sampler.is_uniform and self.sampler.is_uniform
         self.sampler = sampler
-        if self._engine is not None and not unchanged:
+        if self._engine is not None and not unchanged and not self._engine.write_sampler(sampler):
             self._engine.sampler_arrays = self._sampler_arrays()
 
     def _sampler_arrays(self):
+        # Room for GMMs of up to SAMPLER_CAPACITY centres to be written in place later (Engine.write_sampler).
         return upload_samplers(self.checker.wp, self._sampling, [self.sampler], self.robot.dof, self.device,
-                               simd=bool(self.checker.env_arrays.native))
+                               simd=bool(self.checker.env_arrays.native), capacity=SAMPLER_CAPACITY)
 
     def clear(self) -> None:
         """Forget previous queries: the next solve starts with fresh trees and seeds."""
         self._attempt = 0
 
-    def solve(self, start, goal, time_limit: float = 10.0,
-              terminate: Callable[[], bool] | None = None, problem=None) -> PlanResult:
-        """Plan start -> goal until solved, `time_limit` seconds pass, or `terminate()` is true."""
+    def solve(self, start, goal, time_limit: float = 10.0, terminate: Callable[[], bool] | None = None,
+              problem=None, pending_sampler: Callable[[], Sampler | None] | None = None) -> PlanResult:
+        """Plan start -> goal until solved, `time_limit` seconds pass, or `terminate()` is true.
+
+        `pending_sampler()`, if given, is polled between chunks until it returns a sampler, which is
+        then installed for the rest of the query with the trees kept (a retrieval running
+        concurrently: `fire.retrieval.ConcurrentRetrieval`); exceptions it raises end the solve.
+        """
         engine = self.setup()._engine  # allocation and kernel loading are not planning time
         t0 = time.perf_counter()
         deadline = t0 + time_limit
         stop = lambda: time.perf_counter() >= deadline or bool(terminate and terminate())  # noqa: E731
         stats = {"restarts": 0, "range": self.range, "search_s": 0.0}
+
+        def install_pending():
+            """Poll the concurrent retrieval; its sampler is installed once (restarts keep it)."""
+            if pending_sampler is None or "sampler_installed_s" in stats:
+                return
+            sampler = pending_sampler()
+            if sampler is not None:
+                self.set_sampler(sampler)
+                stats["sampler_installed_s"] = time.perf_counter() - t0
+                stats["iterations_before_sampler"] = stats.get("iterations", 0) + engine.problem_stats(0)["iterations"]
 
         def result(status, path=(), reason=()):
             return PlanResult(problem=problem, status=status, time_s=time.perf_counter() - t0,
@@ -403,7 +446,7 @@ class KernelPlanner:
                 assert bad is not None, "the reset kernel and the checker disagree on the endpoints"
                 return result(bad, reason=reasons)
             t_search = time.perf_counter()
-            winner = engine.run(stop, np.ones(1, bool))[0]
+            winner = engine.run(stop, np.ones(1, bool), install_pending)[0]
             stats["search_s"] += time.perf_counter() - t_search  # the kernel loop, without shortcutting
             _accumulate(stats, engine.problem_stats(0))
             if winner < 0:

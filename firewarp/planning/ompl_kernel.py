@@ -30,6 +30,8 @@ class KernelOMPLPlanner(ob.Planner):
 
     `on_solve(planner)`, if given, runs before each query (FIRE uses it to retrieve experiences for
     the query's start and goal and install the resulting sampler); its time counts as planning time.
+    It may instead return a poll function (a retrieval running concurrently), which the kernel
+    planner calls between chunks until it yields the sampler (`KernelPlanner.solve`).
     """
 
     def __init__(self, si, planner: KernelPlanner, name: str | None = None, on_solve=None):
@@ -49,10 +51,9 @@ class KernelOMPLPlanner(ob.Planner):
             return ob.PlannerStatus(ob.PlannerStatus.INVALID_START)
         if not hasattr(goal, "getState"):
             return ob.PlannerStatus(ob.PlannerStatus.UNRECOGNIZED_GOAL_TYPE)
-        if self.on_solve is not None:
-            self.on_solve(self)
+        pending = self.on_solve(self) if self.on_solve is not None else None
         result = self.kernel.solve(self._state(start), self._state(goal.getState()), time_limit=float("inf"),
-                                   terminate=lambda: bool(ptc()))
+                                   terminate=lambda: bool(ptc()), pending_sampler=pending)
         self.last_result = result
         if result.status is PlanStatus.EXACT_SOLUTION:
             si = self.getSpaceInformation()

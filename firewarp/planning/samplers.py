@@ -38,11 +38,13 @@ class Sampler:
         return len(self.centers) == 0 or self.mix == 0
 
 
-def upload_samplers(wp, sampling_module, samplers: list[Sampler], dof: int, device: str, simd: bool = False):
+def upload_samplers(wp, sampling_module, samplers: list[Sampler], dof: int, device: str, simd: bool = False,
+                    capacity: int = 0):
     """SamplerArrays for several environments (environment e uses samplers[e]).
 
     sigma^2 and lambda are per launch, so all samplers of a batch must share them. `simd` (CPU
     only: the collision arrays' `native` flag) adds the centres' column layout for SIMD scans.
+    `capacity`: rows allocated for centres at least (room for later samplers written in place).
     """
     arrays = sampling_module.SamplerArrays()
     mixtures = [s for s in samplers if not s.is_uniform]
@@ -51,6 +53,8 @@ def upload_samplers(wp, sampling_module, samplers: list[Sampler], dof: int, devi
     centers = [s.centers if not s.is_uniform else np.zeros((0, dof)) for s in samplers]
     start = np.cumsum([0] + [len(c) for c in centers]).astype(np.int32)
     table = np.concatenate(centers) if start[-1] else np.zeros((1, dof))
+    if capacity > len(table):
+        table = np.concatenate([table, np.zeros((capacity - len(table), dof))])
     arrays.centers = wp.array(table.astype(np.float32), dtype=float, device=device)
     arrays.center_start = wp.array(start, dtype=wp.int32, device=device)
     arrays.sigma = float(np.sqrt(mixtures[0].sigma2)) if mixtures else 1.0
