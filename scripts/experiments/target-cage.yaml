@@ -1,11 +1,11 @@
 # Our target beyond the paper (the benchmark issue's acceptance 3): with rrtc-tuned, FIRE's median
 # time (retrieval included) <= 0.5x uniform's on Thin-Shelf, Table and Cage, success >= uniform's.
 # Cage here (cage.yaml's test sets, FIRE with its 500 Cage / 0 Small-Shelf database), Thin-Shelf and
-# Table in target.yaml; only the two samplers and the one planner, so that both rerun in minutes.
+# Table in target.yaml; only these samplers and the one planner, so that both rerun in minutes.
 name: target-cage
 description: >-
   FIRE (the paper's lambda = 0.5; 0.7 and, with an encoder trained on all 500 problems' pairs, 0.9,
-  as chosen on validation problems) vs uniform with
+  as chosen on validation problems; both also with concurrent retrieval) vs uniform with
   rrtc-tuned on Cage (cage.yaml's 500/0 database).
 paper_time_limit: 60
 time_limit: 6.0           # as cage.yaml
@@ -26,6 +26,10 @@ samplers:
   # Per family, the best validation configuration with success >= uniform's there (the encoder of
   # all 500 problems' pairs, lambda 0.9: Thin-Shelf and Cage; see scripts/experiments/README.md)
   - {name: fire-p500-l0.9, kind: fire, db: data/cage500_small0.npz, model: data/fire_small500p.pt, mix: 0.9, method: "fire (500 for pairs) λ=0.9"}
+  # The same two configurations with the retrieval on a second thread while rrtc starts with
+  # uniform samples (firewarp's `concurrent` option, not the paper's protocol; settings not re-chosen)
+  - {name: fire-l0.7-c, kind: fire, db: data/cage500_small0.npz, model: data/fire_small200.pt, mix: 0.7, concurrent: true, method: "fire λ=0.7, concurrent"}
+  - {name: fire-p500-l0.9-c, kind: fire, db: data/cage500_small0.npz, model: data/fire_small500p.pt, mix: 0.9, concurrent: true, method: "fire (500 for pairs) λ=0.9, concurrent"}
 sets:
   - {name: cage-gen, path: data/cage_test}
   - {name: cage-mbm, path: "${SHARED}/mbm/problems/cage"}
