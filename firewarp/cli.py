@@ -324,8 +324,8 @@ def main(ctx: click.Context) -> None:
 @click.option("--overwrite", is_flag=True, help="Start the results file afresh instead of resuming.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
 def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, mix, sigma2,
-         concurrent_retrieval: bool, dynamic_domain, seed, backend: str, sensed: bool, device, simplify: bool, edge_step: float, out: Path,
-         overwrite: bool, progress) -> None:
+         concurrent_retrieval: bool, dynamic_domain, seed, backend: str, sensed: bool, device, simplify: bool,
+         edge_step: float, out: Path, overwrite: bool, progress) -> None:
     """Plan MBM problems and append one JSON line per problem to --out."""
     from tqdm import tqdm
 

@@ -76,11 +76,11 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
     """
     range_ = resolve_range(range_, name)
     if is_kernel_planner(name):
+        from .samplers import Sampler
+
         info, retrieval_s, pending = {}, 0.0, None
         config = KernelPlannerConfig(algorithm=KERNEL_PLANNERS[name], range=range_, seed=seed or 0,
                                      simplify=simplify, dynamic_domain=dynamic_domain, balance=dynamic_domain)
-        from .samplers import Sampler
-
         chosen = Sampler.uniform(robot.dof)  # and, with a concurrent retrieval, until it is ready
         if sampler.kind != "uniform":
             from ..fire.retrieval import ConcurrentRetrieval, make_sampler
