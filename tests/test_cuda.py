@@ -42,3 +42,46 @@ def test_cuda_planner_solves_and_revalidates(shared_data, cooperative):
         assert result.status is PlanStatus.EXACT_SOLUTION
         assert validate_path(result.path, problem.start, problem.goal, Checker(robot, problem.scene, device="cpu"),
                              robot).valid
+
+
+def test_cuda_planner_takes_a_concurrent_retrieval(shared_data, tmp_path):
+    """FIRE's retrieval on the worker thread (its projection kernel on CUDA) while the CUDA planner
+    runs; the sampler it installs is the one a CPU retrieval makes."""
+    import torch
+
+    from firewarp.datasets.mbm import list_problems, load_problem
+    from firewarp.fire.database import FireDatabase
+    from firewarp.fire.encoder import FireEncoder, save_model
+    from firewarp.fire.mining import MiningConfig, process_experience
+    from firewarp.fire.retrieval import ConcurrentRetrieval, make_sampler
+    from firewarp.planning.samplers import Sampler
+
+    robot = RobotModel.fetch()
+    problems = [load_problem(f, robot) for f in list_problems(shared_data / "mbm" / "problems" / "bookshelf_small")[:3]]
+    db = FireDatabase(dof=8, num_projections=10, side=0.08)
+    for p in problems:
+        path = np.stack([p.start, 0.3 * p.start + 0.7 * p.goal, p.goal])
+        out = process_experience(Checker(robot, p.scene, device="cpu"), p.start, p.goal, path,
+                                 MiningConfig(target_samples=20), np.random.default_rng(p.id))
+        db.add_problem(p.id, str(p.files.scene), out["target"], out["target_is_goal"], out["samples"], out["entries"])
+    db.save(tmp_path / "db.npz")
+    torch.manual_seed(0)
+    model = FireEncoder()
+    model.set_normalization(db.entry_features())
+    save_model(tmp_path / "model.pt", model, {"radius": 0.1})
+    files = (str(tmp_path / "db.npz"), str(tmp_path / "model.pt"))
+    p = problems[0]
+    expected, _, _ = make_sampler("fire", p.scene, p.start, p.goal, Checker(robot, p.scene, device="cpu"), *files)
+    checker = Checker(robot, p.scene, device="cuda")
+    background = ConcurrentRetrieval("fire", p.scene, p.start, p.goal, checker, *files)
+    config = KernelPlannerConfig(range=1.0, dynamic_domain=True, balance=True, instances=8)
+    result = KernelPlanner(checker, Sampler.uniform(8), config).solve(p.start, p.goal, time_limit=30,
+                                                                      pending_sampler=background.poll)
+    sampler, _, _ = background.wait()
+    np.testing.assert_allclose(sampler.centers, expected.centers)
+    assert result.status is PlanStatus.EXACT_SOLUTION
+    assert validate_path(result.path, p.start, p.goal, Checker(robot, p.scene, device="cpu"), robot).valid
+    # Installed between chunks on CUDA (an upload and a re-recorded launch: no in-place writes there).
+    installed = KernelPlanner(checker, Sampler.uniform(8), config).solve(p.start, p.goal, time_limit=30,
+                                                                         pending_sampler=lambda: expected)
+    assert installed.status is PlanStatus.EXACT_SOLUTION and installed.stats["mixture_samples"] > 0

@@ -138,8 +138,11 @@ def box_plots(out: Path, rows: list[dict], manifest: dict) -> list[Path]:
         fig.suptitle(f"{manifest.get('name', '')}: {set_name} ({n_problems} problems, "
                      f"{limit:g} s limit; % = solved where < 100%)", fontsize=10)
         handles = [plt.Rectangle((0, 0), 1, 1, facecolor=color[m], alpha=0.8) for m in methods]
-        fig.legend(handles, methods, loc="lower center", ncol=len(methods), fontsize=8, frameon=False)
-        fig.tight_layout(rect=(0, 0.07, 1, 1))
+        # As many legend entries per row as fit the figure's width (~14 characters per inch at 8 pt).
+        per_row = max(1, min(len(methods), int(fig.get_figwidth() * 14 // max(len(m) + 4 for m in methods))))
+        legend_rows = -(-len(methods) // per_row)
+        fig.legend(handles, methods, loc="lower center", ncol=per_row, fontsize=8, frameon=False)
+        fig.tight_layout(rect=(0, 0.035 + 0.035 * legend_rows, 1, 1))
         path = out / "plots" / f"{_file(set_name)}.png"
         fig.savefig(path, dpi=120)
         plt.close(fig)
