@@ -238,7 +238,10 @@ class ConcurrentRetrieval:
     Not the paper's protocol (there retrieval precedes planning): retrieval then costs the query
     only the switch, and an easy query may be solved before the experiences arrive. The worker
     releases the GIL in numpy, scipy and torch, and the planner's kernel launches release it too,
-    so the two use two cores. The caller waits (`wait()`) after the solve, outside its timing.
+    so the two use two cores. Two Warp CPU kernels may then run at once (the worker's projections
+    beside the planner's chunk): Warp 1.19 passes each its task index as an argument, no shared
+    state (tests/test_cuda.py runs the same on CUDA). The caller waits (`wait()`) after the solve,
+    outside its timing.
     """
 
     def __init__(self, kind: str, problem_scene, start, goal, checker, db_path=None, model_path=None,
