@@ -36,6 +36,8 @@ from typing import Any
 
 import yaml
 
+from ..planning.samplers import SamplerSpec as PlanSamplerSpec
+
 KERNEL_PLANNERS = ("rrtc", "biest")
 SAMPLER_KINDS = ("uniform", "fire", "flame", "static")
 PLOT_X = ("planner", "group")
@@ -62,22 +64,13 @@ class PlannerSpec:
         return self.planner in KERNEL_PLANNERS
 
 
-@dataclass(frozen=True)
-class SamplerSpec:
+@dataclass(frozen=True, kw_only=True)
+class SamplerSpec(PlanSamplerSpec):
+    """A sampler of an experiment: `firewarp plan`'s sampler settings under a unique name."""
+
     name: str  # label (unique), e.g. fire or fire-500/1500
-    kind: str = "uniform"  # uniform | fire | flame | static
-    db: str | None = None  # experience database ('firewarp mine')
-    model: str | None = None  # encoder checkpoint ('firewarp train'), fire only
     method: str | None = None  # legend label in plots (default: kind)
     group: str | None = None  # x-axis group in plots with plot.x = group (e.g. the DB mix)
-    mix: float | None = None  # lambda, the GMM's share of samples; None: the paper's 0.5
-    sigma2: float | None = None  # the GMM's variance; None: the paper's 0.2
-    concurrent: bool = False  # retrieve on a worker thread while planning starts uniformly (not the paper's)
-
-    def retrieval_config(self):
-        from ..fire.retrieval import RetrievalConfig
-
-        return RetrievalConfig.with_mixture(self.mix, self.sigma2)
 
     @property
     def label(self) -> str:

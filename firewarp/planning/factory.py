@@ -8,12 +8,12 @@ assets/planners/tuned_ranges.yaml).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from importlib import resources
 
 import yaml
 
 from .kernel_planner import Algorithm, KernelPlanner, KernelPlannerConfig
+from .samplers import SamplerSpec
 from .status import PlanResult
 
 KERNEL_PLANNERS = {"rrtc": Algorithm.RRT_CONNECT, "biest": Algorithm.BIEST}
@@ -42,23 +42,6 @@ def resolve_range(value, planner: str) -> float | None:
     if not number > 0:
         raise ValueError(f"range must be positive, got {number}")
     return number
-
-
-@dataclass(frozen=True)
-class SamplerSpec:
-    """Which sampler a kernel planner uses, and the experience files it needs."""
-
-    kind: str = "uniform"
-    db: str | None = None
-    model: str | None = None
-    mix: float | None = None  # lambda, the GMM's share of samples; None: the paper's (RetrievalConfig)
-    sigma2: float | None = None  # the GMM's variance; None: the paper's
-    concurrent: bool = False  # retrieve while planning starts uniformly (not the paper's protocol)
-
-    def retrieval_config(self):
-        from ..fire.retrieval import RetrievalConfig
-
-        return RetrievalConfig.with_mixture(self.mix, self.sigma2)
 
 
 def is_kernel_planner(name: str) -> bool:
