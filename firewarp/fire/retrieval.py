@@ -142,6 +142,7 @@ class FireRetriever:
 
 CACHE_SIZE = 16  # retrievers kept per process: every sampler of an experiment stays loaded
 _CACHE: OrderedDict = OrderedDict()
+_CACHE_LOCK = threading.Lock()  # the retrieval worker (ConcurrentRetrieval) and the caller share it
 
 
 def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
@@ -150,25 +151,26 @@ def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
     retrieves, so samplers that differ only there share it. -> (retriever, seconds spent loading)."""
     from .baselines import FlameRetriever, StaticRetriever
 
-    paths = [Path(p).resolve() for p in (db_path, model_path) if p is not None]
-    key = (kind, tuple((str(p), p.stat().st_mtime_ns) for p in paths), config.radius, config.unique)
-    hit = _CACHE.get(key)
-    if hit is not None:
-        _CACHE.move_to_end(key)
-        return hit, 0.0
-    t0 = time.perf_counter()
-    if kind == "fire":
-        if model_path is None:
-            raise ValueError("--sampler fire needs --model (a model trained by 'firewarp train')")
-        retriever = FireRetriever.from_files(db_path, model_path, config)
-    elif kind == "flame":
-        retriever = FlameRetriever(FireDatabase.load(db_path), config)
-    else:
-        retriever = StaticRetriever(FireDatabase.load(db_path), config)
-    _CACHE[key] = retriever
-    while len(_CACHE) > CACHE_SIZE:
-        _CACHE.popitem(last=False)
-    return retriever, time.perf_counter() - t0
+    with _CACHE_LOCK:
+        paths = [Path(p).resolve() for p in (db_path, model_path) if p is not None]
+        key = (kind, tuple((str(p), p.stat().st_mtime_ns) for p in paths), config.radius, config.unique)
+        hit = _CACHE.get(key)
+        if hit is not None:
+            _CACHE.move_to_end(key)
+            return hit, 0.0
+        t0 = time.perf_counter()
+        if kind == "fire":
+            if model_path is None:
+                raise ValueError("--sampler fire needs --model (a model trained by 'firewarp train')")
+            retriever = FireRetriever.from_files(db_path, model_path, config)
+        elif kind == "flame":
+            retriever = FlameRetriever(FireDatabase.load(db_path), config)
+        else:
+            retriever = StaticRetriever(FireDatabase.load(db_path), config)
+        _CACHE[key] = retriever
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+        return retriever, time.perf_counter() - t0
 
 
 def preload(kind: str, db_path, model_path=None, config: RetrievalConfig = RetrievalConfig()) -> float:
