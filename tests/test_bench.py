@@ -107,6 +107,7 @@ def test_experiment_errors(tmp_path):
         check_settings(with_static(mix=0.7), tmp_path, overwrite=False)
     with pytest.raises(BenchError, match="concurrent False -> True"):
         check_settings(with_static(mix=0.9, concurrent=True), tmp_path, overwrite=False)
+    assert with_static(concurrent=True).samplers[1].label == "static, concurrent"  # its own legend entry
     # Output of a version without the setting: its samplers ran sequentially (the default).
     old = static.to_dict()
     for sampler in old["samplers"]:

@@ -178,12 +178,38 @@ def test_concurrent_retrieval_returns_make_samplers_result(setup):
     assert background.poll() is sampler and seconds > 0 and info["gmm_components"] == len(expected.centers)
     with pytest.raises(ValueError, match="retrieves nothing"):
         ConcurrentRetrieval("uniform", p.scene, p.start, p.goal, checker)
-    broken = ConcurrentRetrieval("fire", p.scene, p.start, p.goal, checker, db_path, None)  # no model
-    with pytest.raises(ValueError, match="needs --model"):
-        broken.wait()
+    with pytest.raises(ValueError, match="needs --model"):  # bad settings fail before anything starts
+        ConcurrentRetrieval("fire", p.scene, p.start, p.goal, checker, db_path, None)
+    failing = ConcurrentRetrieval("fire", p.scene, p.start[:3], p.goal, checker, db_path, model_path)
+    with pytest.raises(ValueError):  # an error on the worker reaches the caller
+        failing.wait()
+    with pytest.raises(ValueError):
+        failing.poll()
 
     spec = SamplerSpec("fire", str(db_path), str(model_path), mix=0.7, concurrent=True)
     result = plan_query("rrtc", robot, checker, p, 5.0, seed=3, sampler=spec, dynamic_domain=True)
     assert result.status.value == "exact_solution" and result.stats["concurrent"] == 1
     assert result.stats["gmm_lambda"] == 0.7 and result.stats["retrieval_s"] > 0
     assert result.stats["gmm_components"] == len(expected.centers)
+
+
+def test_a_retrieval_failing_after_the_search_keeps_the_path(setup, monkeypatch):
+    import time
+
+    from firewarp.fire import retrieval
+    from firewarp.planning.factory import SamplerSpec, plan_query
+
+    robot, problems, _, db_path, model_path, _ = setup
+    p = problems[0]
+    checker = Checker(robot, p.scene, device="cpu")
+
+    def late_failure(*args):
+        time.sleep(0.5)
+        raise RuntimeError("database vanished")
+
+    monkeypatch.setattr(retrieval, "make_sampler", late_failure)
+    spec = SamplerSpec("fire", str(db_path), str(model_path), concurrent=True)
+    result = plan_query("rrtc", robot, checker, p, 5.0, seed=3, sampler=spec, dynamic_domain=True)
+    assert result.status.value == "exact_solution" and result.time_s < 0.5  # solved with uniform samples
+    assert result.stats["retrieval_error"] == "RuntimeError: database vanished"
+    assert retrieval._worker().submit(lambda: 1).result(timeout=0.05) == 1  # the worker is free again

@@ -324,8 +324,8 @@ def test_samplers_written_in_place_plan_as_freshly_uploaded_ones(toy):
         assert a.stats["iterations"] == b.stats["iterations"] and a.stats["mixture_samples"] == b.stats["mixture_samples"]
         np.testing.assert_array_equal(a.path, b.path)
         assert (a.stats["mixture_samples"] > 0) == (not sampler.is_uniform)
-    reused.set_sampler(other)  # another sigma^2: new arrays
-    assert reused._engine.sampler_arrays is not arrays
+    reused.set_sampler(other)  # another sigma^2: new arrays, the old ones' host views let go
+    assert reused._engine.sampler_arrays is not arrays and id(arrays.centers) not in reused._engine._views
 
 
 def test_a_pending_sampler_is_installed_between_chunks(toy):

@@ -64,6 +64,11 @@ class PlannerSpec:
         return self.planner in KERNEL_PLANNERS
 
 
+def default_label(kind: str, concurrent: bool = False) -> str:
+    """A sampler's legend label without `method`: its kind (", concurrent" for a concurrent retrieval)."""
+    return f"{kind}, concurrent" if concurrent else kind
+
+
 @dataclass(frozen=True, kw_only=True)
 class SamplerSpec(PlanSamplerSpec):
     """A sampler of an experiment: `firewarp plan`'s sampler settings under a unique name."""
@@ -74,7 +79,7 @@ class SamplerSpec(PlanSamplerSpec):
 
     @property
     def label(self) -> str:
-        return self.method or self.kind
+        return self.method or default_label(self.kind, self.concurrent)
 
     def files(self) -> list[tuple[str, str]]:
         """[(what, path)] of the files this sampler needs."""

@@ -19,6 +19,7 @@ import statistics
 from collections import defaultdict
 from pathlib import Path
 
+from .experiment import default_label
 from .runner import read_csv, run_key
 
 PLANNER_ARENA_TABLES = ("experiments", "plannerConfigs", "enums", "runs", "progress")
@@ -77,8 +78,8 @@ def box_plots(out: Path, rows: list[dict], manifest: dict) -> list[Path]:
     planner_order = [p["name"] for p in manifest.get("planners", [])]
     samplers = manifest.get("samplers", [])
     sampler_order = [s["name"] for s in samplers]
-    label_of = {s["name"]: s.get("method") or s["kind"] for s in samplers}
-    group_of = {s["name"]: s.get("group") or (s.get("method") or s["kind"]) for s in samplers}
+    label_of = {s["name"]: s.get("method") or default_label(s["kind"], s.get("concurrent", False)) for s in samplers}
+    group_of = {s["name"]: s.get("group") or label_of[s["name"]] for s in samplers}
     methods = list(dict.fromkeys(label_of[s] for s in sampler_order))
     color = {m: COLORS[i % len(COLORS)] for i, m in enumerate(methods)}
     by_x = manifest.get("plot_x", "planner")
@@ -165,16 +166,15 @@ def summarize(rows: list[dict], manifest: dict) -> dict:
     for key, cell in cells.items():
         times = [capped_time(r) for r in cell]
         retrieval = [float(r["retrieval_s"]) for r in cell if r.get("retrieval_s")]
-        # Search alone (what the experiences buy, apart from what finding them costs); a concurrent
-        # retrieval overlapped the search, so nothing is taken off.
+        # Search alone (what the experiences buy, apart from what finding them costs); undefined where
+        # a concurrent retrieval overlapped the search.
         overlapped = key[2] in concurrent
-        search = [t - float(r.get("retrieval_s") or 0) if r["solved"] == "1" and not overlapped else t
-                  for r, t in zip(cell, times)]
+        search = [t - float(r.get("retrieval_s") or 0) if r["solved"] == "1" else t for r, t in zip(cell, times)]
         stats[key] = {"concurrent": overlapped, "runs": len(cell), "solved": sum(r["solved"] == "1" for r in cell),
                       "problems": len({r["problem"] for r in cell}),
                       "median": statistics.median(times), "mean": statistics.fmean(times),
                       "retrieval_median": statistics.median(retrieval) if retrieval else None,
-                      "search_median": statistics.median(search),
+                      "search_median": None if overlapped else statistics.median(search),
                       "crashes": sum(r["status"] == "crash" for r in cell)}
     baseline = manifest.get("baseline", "uniform")
     for (set_name, planner, sampler), s in stats.items():
@@ -223,7 +223,8 @@ def summary_markdown(out: Path, rows: list[dict], manifest: dict, plots: list[Pa
             crash = f" ({s['crashes']} crashed)" if s["crashes"] else ""
             lines.append(f"| {k[1]} | {k[2]} | {s['runs']} | {100 * s['solved'] / s['runs']:.0f}%{crash} | "
                          f"{s['median']:.3f} | {s['mean']:.3f} | {_ratio(s['median_ratio'])} | "
-                         f"{_ratio(s['mean_ratio'])} | {retrieval} | {s['search_median']:.3f} |")
+                         f"{_ratio(s['mean_ratio'])} | {retrieval} | "
+                         f"{'' if s['search_median'] is None else format(s['search_median'], '.3f')} |")
         plot = [p for p in plots if p.stem == _file(set_name)]
         if plot:
             lines += ["", f"![{set_name}](plots/{plot[0].name})"]

@@ -4,8 +4,9 @@ Per problem: a `Checker`, an OMPL SpaceInformation over it, one `KernelPlanner` 
 (set up before timing starts) and one `KernelOMPLPlanner` per (planner, sampler) sharing it. Each
 run's `on_solve` hook calls `make_sampler` for the query (FIRE/FLAME/STATIC retrieval, or uniform)
 and installs the result with `kernel.set_sampler`, inside the timed solve, so OMPL's `time` includes
-retrieval as in the paper (a `concurrent` sampler instead starts the retrieval on a worker thread
-and plans uniformly until it is ready; the post-run event waits for it, outside the timing). The experience databases and encoders are loaded once per process
+retrieval as in the paper (a `concurrent` sampler instead starts the retrieval on a worker
+thread and plans uniformly until it is ready; the post-run event waits for it, outside the
+timing, and notes a retrieval that failed after the search succeeded). The experience databases and encoders are loaded once per process
 before any run (not timed, the paper's offline set-up); the problem's occupancy grid (the sensed
 workspace, an input) is built before the runs too. Runs of one problem use seeds derived from
 (experiment seed, set, problem, seed index), the same for every planner and sampler.
@@ -642,7 +643,7 @@ def check_settings(exp: Experiment, out: Path, overwrite: bool) -> None:
             was = before.get(spec.name)
             diff = [k for k in SAMPLER_PINNED if was is not None and was.get(k, defaults[k]) != getattr(spec, k)]
             if diff:
-                what = ", ".join(f"{k} {was.get(k)} -> {getattr(spec, k)}" for k in diff)
+                what = ", ".join(f"{k} {was.get(k, defaults[k])} -> {getattr(spec, k)}" for k in diff)
                 raise BenchError(f"{out} holds runs of sampler {spec.name!r} with other settings ({what}); "
                                  f"rename the sampler, use another --out or --overwrite")
 

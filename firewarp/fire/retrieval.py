@@ -209,6 +209,7 @@ def make_sampler(kind: str, problem_scene, start, goal, checker, db_path=None, m
     t_occ = time.perf_counter()
     checker.occupancy  # the sensed workspace W (an input, as the paper's octomap); built if needed
     t_occ = time.perf_counter() - t_occ
+    _load_kernels(kind, checker)
     t0 = time.perf_counter()
     centers, info = retriever.retrieve(checker, start, goal)
     if len(centers):
@@ -219,6 +220,15 @@ def make_sampler(kind: str, problem_scene, start, goal, checker, db_path=None, m
     # (No "sampler"/"retrieval_s" keys: callers record those themselves from the return values.)
     info.update(setup_s=setup_s, occupancy_s=t_occ, fallback_uniform=bool(sampler.is_uniform))
     return sampler, elapsed, info
+
+
+def _load_kernels(kind: str, checker) -> None:
+    """FIRE's projection kernel, loaded before any timing (and never first on the worker thread)."""
+    if kind == "fire":
+        from ..device import init_warp
+        from ..kernels import primitives
+
+        init_warp().load_module(primitives, device=checker.device)
 
 
 _WORKER: list[ThreadPoolExecutor] = []
@@ -248,13 +258,16 @@ class ConcurrentRetrieval:
 
     def __init__(self, kind: str, problem_scene, start, goal, checker, db_path=None, model_path=None,
                  config: RetrievalConfig = RetrievalConfig()):
-        if kind == "uniform":
-            raise ValueError("a uniform sampler retrieves nothing: plan with it directly")
-        from ..device import init_warp
-        from ..kernels import primitives
-
-        checker.occupancy  # built here, not on the worker: the planner's thread uses the checker too
-        init_warp().load_module(primitives, device=checker.device)  # no module loading on the worker
+        if kind not in SAMPLER_KINDS or kind == "uniform":
+            raise ValueError(f"sampler {kind!r} retrieves nothing: plan with uniform sampling directly")
+        if db_path is None:
+            raise ValueError(f"--sampler {kind} needs --db (a database written by 'firewarp mine')")
+        # Before the clock starts, on this thread: the database (first query of a process: loading and
+        # embedding it, `setup_s`, as make_sampler leaves it out of the retrieval time), the sensed
+        # workspace (an input) and the kernels. Bad files fail here, not on the worker.
+        self.setup_s = _cached(kind, db_path, model_path, config)[1]
+        checker.occupancy
+        _load_kernels(kind, checker)
         self.started = time.perf_counter()  # a query's time counts from here
         self._future: Future = _worker().submit(make_sampler, kind, problem_scene, start, goal, checker,
                                                 db_path, model_path, config)
@@ -264,5 +277,7 @@ class ConcurrentRetrieval:
         return self._future.result()[0] if self._future.done() else None
 
     def wait(self) -> tuple[Sampler, float, dict]:
-        """Block until the retrieval ends: make_sampler's (sampler, retrieval_time_s, info)."""
-        return self._future.result()
+        """Block until the retrieval ends: make_sampler's (sampler, retrieval_time_s, info), with the
+        database's load time (`setup_s`) of this query's set-up."""
+        sampler, seconds, info = self._future.result()
+        return sampler, seconds, {**info, "setup_s": self.setup_s + info.get("setup_s", 0.0)}

@@ -56,6 +56,9 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
     Retrieval time is the retrieval proper (decomposition, projections, embedding, queries, GMM), as
     in the paper; loading and embedding the database (once per process, `setup_s`) and building the
     problem's occupancy grid (the sensed workspace, an input; `occupancy_s`) are reported apart.
+    With `sampler.concurrent` the retrieval overlaps the search and the query's wall time is its
+    time; a retrieval that fails after the search succeeded leaves the path and says why in
+    `stats["retrieval_error"]`.
     """
     range_ = resolve_range(range_, name)
     if is_kernel_planner(name):
@@ -81,10 +84,15 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
                                    problem=problem.id)
             result.time_s += retrieval_s
         else:  # the solve's wall time already covers the retrieval it overlapped
-            result = planner.solve(problem.start, problem.goal, time_limit=time_limit, problem=problem.id,
-                                   pending_sampler=pending.poll)
-            result.time_s = time.perf_counter() - pending.started
-            _, retrieval_s, info = pending.wait()
+            try:
+                result = planner.solve(problem.start, problem.goal, time_limit=time_limit, problem=problem.id,
+                                       pending_sampler=pending.poll)
+                result.time_s = time.perf_counter() - pending.started
+            finally:  # never leave the worker busy into the next query's timing
+                try:
+                    _, retrieval_s, info = pending.wait()
+                except Exception as exc:
+                    info = {"retrieval_error": f"{type(exc).__name__}: {exc}"}
             info["concurrent"] = 1
         if sampler.kind != "uniform":
             info.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2)

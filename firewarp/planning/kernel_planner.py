@@ -156,6 +156,9 @@ class _Engine:
 
     @sampler_arrays.setter
     def sampler_arrays(self, arrays) -> None:
+        old = self._sampler_arrays
+        for array in (old.centers, old.center_columns, old.center_start):  # their cached views keep them alive
+            self._views.pop(id(array), None)
         self._sampler_arrays = arrays
         self._run_launch = self._record_run()  # the recorded launch holds the old ones
 
@@ -167,13 +170,12 @@ class _Engine:
         arrays = self._sampler_arrays
         if not self._cpu or self.problems != 1:
             return False
-        centers = self._numpy(arrays.centers)
         k = 0 if sampler.is_uniform else len(sampler.centers)
         same_mixture = np.float32(arrays.mix) == np.float32(sampler.mix) and \
             np.float32(arrays.sigma) == np.float32(np.sqrt(sampler.sigma2))
-        if k > len(centers) or (k and not same_mixture):
+        if k > arrays.centers.shape[0] or (k and not same_mixture):
             return False
-        centers[:k] = sampler.centers
+        self._numpy(arrays.centers)[:k] = sampler.centers
         if arrays.simd:
             self._numpy(arrays.center_columns)[:, :k] = sampler.centers.T
         self._numpy(arrays.center_start)[:] = (0, k)
@@ -398,9 +400,10 @@ class KernelPlanner:
             self._engine.sampler_arrays = self._sampler_arrays()
 
     def _sampler_arrays(self):
-        # Room for GMMs of up to SAMPLER_CAPACITY centres to be written in place later (Engine.write_sampler).
+        # CPU: room for GMMs of up to SAMPLER_CAPACITY centres, written in place later (Engine.write_sampler).
+        capacity = SAMPLER_CAPACITY if self.device == "cpu" else 0
         return upload_samplers(self.checker.wp, self._sampling, [self.sampler], self.robot.dof, self.device,
-                               simd=bool(self.checker.env_arrays.native), capacity=SAMPLER_CAPACITY)
+                               simd=bool(self.checker.env_arrays.native), capacity=capacity)
 
     def clear(self) -> None:
         """Forget previous queries: the next solve starts with fresh trees and seeds."""
