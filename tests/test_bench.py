@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
 import sqlite3
 from pathlib import Path
@@ -261,8 +262,10 @@ def test_quick_small_experiment(shared_data, tmp_path, monkeypatch):
                                  "model": str(tiny / "model.pt"), "concurrent": True}],
         "sets": [{"name": "small-mbm", "path": str(shared_data / "mbm" / "problems" / "bookshelf_small"),
                   "ids": "10,12"}]}))
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)  # no core to spare: the run says so
     result = invoke(concurrent, "--device", "cpu", "--out", tmp_path / "bench-c", "--no-progress")
     assert result.exit_code == 0, result.output
+    assert "fire-c retrieve on a second thread" in result.output and "no free core" in result.output
     with open(tmp_path / "bench-c" / "runs.csv") as f:
         rows = [r for r in csv.DictReader(f) if r["sampler"] == "fire-c"]
     assert len(rows) == 2 and all(r["note"] == "" and float(r["retrieval_s"]) > 0 for r in rows)

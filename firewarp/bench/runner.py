@@ -699,6 +699,11 @@ def run_experiment(exp: Experiment, out: Path, device: str = "cpu", workers: int
     log(f"{exp.name}: {total} runs over {sum(len(f) for f in chosen.values())} problems, "
         f"{len(exp.combos())} planner/sampler pairs, {exp.seeds} seed(s), {exp.time_limit:g} s limit; "
         f"{total - n_todo} already done, {n_todo} to run")
+    concurrent = [s.name for s in exp.samplers if s.concurrent]
+    if concurrent and workers * 2 > (os.cpu_count() or 1):
+        log(f"note: samplers {', '.join(concurrent)} retrieve on a second thread beside the planner; "
+            f"{workers} worker process(es) on {os.cpu_count()} cores leave them no free core, so their times "
+            "include the competition (fewer --workers measure them as meant)")
     errors = []
     bar = tqdm(total=len(tasks), desc=exp.name, unit="problem", file=sys.stderr, disable=not progress)
 
