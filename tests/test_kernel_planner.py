@@ -304,13 +304,15 @@ def test_kernel_planner_runs_as_an_ompl_planner(toy):
     assert validate_path(waypoints, [-0.8, -0.8], [0.8, -0.8], checker, toy).valid
 
 
-def test_samplers_written_in_place_plan_as_freshly_uploaded_ones(toy):
+@pytest.mark.parametrize("algorithm", list(Algorithm))
+def test_samplers_written_in_place_plan_as_freshly_uploaded_ones(toy, algorithm):
     """set_sampler writes a GMM (and back to uniform) into the planner's arrays without a new upload;
-    the planner then takes exactly the steps of a planner built with that sampler."""
-    checker = Checker(toy, wall_with_gap(0.045))
+    the planner then takes exactly the steps of a planner built with that sampler (BiEST also reads
+    the centres' column layout)."""
+    checker = Checker(toy, wall_with_gap(0.045 if algorithm is Algorithm.RRT_CONNECT else 0.15))  # BiEST: quicker
     start, goal = np.array([-0.8, -0.8]), np.array([0.8, -0.8])
     gmm, other = Sampler.gmm([[0.0, 0.5], [0.1, 0.4]], sigma2=0.001), Sampler.gmm([[0.0, 0.5]], sigma2=0.002)
-    config = KernelPlannerConfig(seed=5, simplify=False)
+    config = KernelPlannerConfig(algorithm=algorithm, seed=5, simplify=False)
     reused = KernelPlanner(checker, Sampler.gmm([[0.3, 0.3]], sigma2=0.001), config).setup()
     arrays = reused._engine.sampler_arrays
     for sampler in (Sampler.uniform(2), gmm, Sampler.uniform(2), gmm):
