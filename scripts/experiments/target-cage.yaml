@@ -10,7 +10,7 @@ description: >-
 paper_time_limit: 60
 time_limit: 6.0           # as cage.yaml
 memory_limit: 8192
-seeds: 1
+seeds: 2                  # per (problem, planner, sampler): one seed's medians moved by up to ~0.1x between runs
 seed: 1
 backend: primitives
 baseline: uniform
