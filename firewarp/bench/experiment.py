@@ -364,7 +364,8 @@ def _sampler(item, where) -> SamplerSpec:
                               f"(uniform samples keep the planner complete), got {mixture['mix']}")
     concurrent = item.get("concurrent", False)
     if not isinstance(concurrent, bool):
-        raise ExperimentError(f"{where}: sampler {item['name']!r}: concurrent must be true or false, got {concurrent!r}")
+        raise ExperimentError(f"{where}: sampler {item['name']!r}: concurrent must be true or false, "
+                              f"got {concurrent!r}")
     if concurrent and kind == "uniform":
         raise ExperimentError(f"{where}: sampler {item['name']!r}: concurrent is for fire, flame or static")
     spec = SamplerSpec(name=str(item["name"]), kind=kind, db=item.get("db"), model=item.get("model"),

@@ -6,10 +6,11 @@ run's `on_solve` hook calls `make_sampler` for the query (FIRE/FLAME/STATIC retr
 and installs the result with `kernel.set_sampler`, inside the timed solve, so OMPL's `time` includes
 retrieval as in the paper (a `concurrent` sampler instead starts the retrieval on a worker
 thread and plans uniformly until it is ready; the post-run event waits for it, outside the
-timing, and notes a retrieval that failed after the search succeeded). The experience databases and encoders are loaded once per process
-before any run (not timed, the paper's offline set-up); the problem's occupancy grid (the sensed
-workspace, an input) is built before the runs too. Runs of one problem use seeds derived from
-(experiment seed, set, problem, seed index), the same for every planner and sampler.
+timing, and notes a retrieval that failed after the search succeeded). The experience databases
+and encoders are loaded once per process before any run (not timed, the paper's offline set-up);
+the problem's occupancy grid (the sensed workspace, an input) is built before the runs too. Runs
+of one problem use seeds derived from (experiment seed, set, problem, seed index), the same for
+every planner and sampler.
 
 Outputs under OUT: `logs/<set>/<id>.log` (OMPL benchmark logs, with firewarp's per-run properties
 added in OMPL's log format: retrieval time, iterations, collision checks, GMM components, seeds),
