@@ -207,7 +207,7 @@ def test_a_retrieval_failing_after_the_search_keeps_the_path(setup, monkeypatch)
         time.sleep(0.5)
         raise RuntimeError("database vanished")
 
-    monkeypatch.setattr(retrieval, "make_sampler", late_failure)
+    monkeypatch.setattr(retrieval, "_retrieve", late_failure)  # what the worker runs
     spec = SamplerSpec("fire", str(db_path), str(model_path), concurrent=True)
     result = plan_query("rrtc", robot, checker, p, 5.0, seed=3, sampler=spec, dynamic_domain=True)
     assert result.status.value == "exact_solution" and result.time_s < 0.5  # solved with uniform samples

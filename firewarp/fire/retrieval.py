@@ -193,6 +193,16 @@ def make_sampler(kind: str, problem_scene, start, goal, checker, db_path=None, m
     checker has not yet done so is reported apart as `info["occupancy_s"]`. `info["setup_s"]` is the
     one-off load/embed/tree time of the first call in a process.
     """
+    checker, retriever, prepared = _prepare(kind, problem_scene, checker, db_path, model_path, config)
+    if retriever is None:
+        return Sampler.uniform(checker.robot.dof), 0.0, {"gmm_components": 0}
+    return _retrieve(kind, retriever, checker, start, goal, config, prepared)
+
+
+def _prepare(kind: str, problem_scene, checker, db_path, model_path, config: RetrievalConfig):
+    """Everything before the timed retrieval: the settings checked, the retriever (loaded once per
+    process), the sensed workspace and FIRE's projection kernel (loaded here, never first on the
+    retrieval worker). -> (checker, retriever or None for uniform, {"setup_s", "occupancy_s"})."""
     if kind not in SAMPLER_KINDS:
         raise ValueError(f"unknown sampler {kind!r}; choose from {', '.join(SAMPLER_KINDS)}")
     if checker is None:
@@ -200,35 +210,34 @@ def make_sampler(kind: str, problem_scene, start, goal, checker, db_path=None, m
         from ..robot import RobotModel
 
         checker = Checker(RobotModel.fetch(), problem_scene)
-    dof = checker.robot.dof
     if kind == "uniform":
-        return Sampler.uniform(dof), 0.0, {"gmm_components": 0}
+        return checker, None, {}
     if db_path is None:
         raise ValueError(f"--sampler {kind} needs --db (a database written by 'firewarp mine')")
     retriever, setup_s = _cached(kind, db_path, model_path, config)
     t_occ = time.perf_counter()
     checker.occupancy  # the sensed workspace W (an input, as the paper's octomap); built if needed
     t_occ = time.perf_counter() - t_occ
-    _load_kernels(kind, checker)
-    t0 = time.perf_counter()
-    centers, info = retriever.retrieve(checker, start, goal)
-    if len(centers):
-        sampler = Sampler.gmm(centers, sigma2=config.sigma2, mix=config.mix, name=kind)
-    else:
-        sampler = Sampler.uniform(dof)  # nothing retrieved: uniform (as FLAME)
-    elapsed = time.perf_counter() - t0
-    # (No "sampler"/"retrieval_s" keys: callers record those themselves from the return values.)
-    info.update(setup_s=setup_s, occupancy_s=t_occ, fallback_uniform=bool(sampler.is_uniform))
-    return sampler, elapsed, info
-
-
-def _load_kernels(kind: str, checker) -> None:
-    """FIRE's projection kernel, loaded before any timing (and never first on the worker thread)."""
     if kind == "fire":
         from ..device import init_warp
         from ..kernels import primitives
 
         init_warp().load_module(primitives, device=checker.device)
+    return checker, retriever, {"setup_s": setup_s, "occupancy_s": t_occ}
+
+
+def _retrieve(kind: str, retriever, checker, start, goal, config: RetrievalConfig, prepared: dict):
+    """The timed retrieval proper -> make_sampler's (sampler, retrieval_time_s, info)."""
+    t0 = time.perf_counter()
+    centers, info = retriever.retrieve(checker, start, goal)
+    if len(centers):
+        sampler = Sampler.gmm(centers, sigma2=config.sigma2, mix=config.mix, name=kind)
+    else:
+        sampler = Sampler.uniform(checker.robot.dof)  # nothing retrieved: uniform (as FLAME)
+    elapsed = time.perf_counter() - t0
+    # (No "sampler"/"retrieval_s" keys: callers record those themselves from the return values.)
+    info.update(prepared, fallback_uniform=bool(sampler.is_uniform))
+    return sampler, elapsed, info
 
 
 _WORKER: list[ThreadPoolExecutor] = []
@@ -258,26 +267,18 @@ class ConcurrentRetrieval:
 
     def __init__(self, kind: str, problem_scene, start, goal, checker, db_path=None, model_path=None,
                  config: RetrievalConfig = RetrievalConfig()):
-        if kind not in SAMPLER_KINDS or kind == "uniform":
+        if kind == "uniform":
             raise ValueError(f"sampler {kind!r} retrieves nothing: plan with uniform sampling directly")
-        if db_path is None:
-            raise ValueError(f"--sampler {kind} needs --db (a database written by 'firewarp mine')")
-        # Before the clock starts, on this thread: the database (first query of a process: loading and
-        # embedding it, `setup_s`, as make_sampler leaves it out of the retrieval time), the sensed
-        # workspace (an input) and the kernels. Bad files fail here, not on the worker.
-        self.setup_s = _cached(kind, db_path, model_path, config)[1]
-        checker.occupancy
-        _load_kernels(kind, checker)
+        # Before the clock starts, on this thread (`_prepare`): bad settings or files fail here, and
+        # the first query of a process loads the database here (`setup_s`, not retrieval time).
+        _, retriever, prepared = _prepare(kind, problem_scene, checker, db_path, model_path, config)
         self.started = time.perf_counter()  # a query's time counts from here
-        self._future: Future = _worker().submit(make_sampler, kind, problem_scene, start, goal, checker,
-                                                db_path, model_path, config)
+        self._future: Future = _worker().submit(_retrieve, kind, retriever, checker, start, goal, config, prepared)
 
     def poll(self) -> Sampler | None:
         """The retrieved sampler once ready, else None; re-raises the retrieval's error."""
         return self._future.result()[0] if self._future.done() else None
 
     def wait(self) -> tuple[Sampler, float, dict]:
-        """Block until the retrieval ends: make_sampler's (sampler, retrieval_time_s, info), with the
-        database's load time (`setup_s`) of this query's set-up."""
-        sampler, seconds, info = self._future.result()
-        return sampler, seconds, {**info, "setup_s": self.setup_s + info.get("setup_s", 0.0)}
+        """Block until the retrieval ends: make_sampler's (sampler, retrieval_time_s, info)."""
+        return self._future.result()
