@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .primitives import LW_SIDE_VOXELS, NUM_BITS, code_bits
+from .primitives import LW_SIDE_VOXELS, NUM_BITS, bits_code, code_bits
 
 MARGIN = 0.5  # d_m
 RETRIEVAL_FRACTION = 0.2  # R = 0.2 d_m, on squared latent distance
@@ -145,8 +145,7 @@ class InferenceEncoder:
     def embed(self, features: np.ndarray) -> np.ndarray:
         """(N, 64 + aux) feature rows (`primitive_features`) -> (N, latent) float32."""
         features = np.asarray(features, np.float32)
-        codes = np.packbits(features[:, :NUM_BITS] > 0.5, axis=1, bitorder="little").view("<u8").ravel()
-        return self.embed_codes(codes, features[:, NUM_BITS:])
+        return self.embed_codes(bits_code(features[:, :NUM_BITS]), features[:, NUM_BITS:])
 
     def embed_codes(self, codes: np.ndarray, aux: np.ndarray) -> np.ndarray:
         """The same from (N,) uint64 occupancy codes and (N, aux) [v, x_target, x_proj] rows."""

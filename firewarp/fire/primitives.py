@@ -51,9 +51,9 @@ def code_bits(codes: np.ndarray) -> np.ndarray:
 
 
 def bits_code(bits: np.ndarray) -> np.ndarray:
-    """Inverse of `code_bits`."""
-    bits = np.asarray(bits).reshape(-1, NUM_BITS).astype(bool)
-    return np.bitwise_or.reduce(np.where(bits, _BIT_VALUES[None, :], np.uint64(0)), axis=1)
+    """Inverse of `code_bits`: (N, 64) bits (non-zero = occupied) -> (N,) uint64 codes."""
+    bits = np.asarray(bits).reshape(-1, NUM_BITS) != 0
+    return np.packbits(bits, axis=1, bitorder="little").view("<u8").ravel().astype(np.uint64)
 
 
 def decompose(occupancy: OccupancyGrid, side_voxels: int = LW_SIDE_VOXELS) -> LocalGrids:
