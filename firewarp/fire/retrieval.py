@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..planning.samplers import Sampler
+from ..planning.samplers import Sampler, check_mixture
 from .database import FireDatabase
 from .primitives import Projector, decompose, x_proj
 
@@ -42,8 +42,7 @@ class RetrievalConfig:
     unique: bool = True  # one mixture component per distinct critical sample (as pyre)
 
     def __post_init__(self):
-        if not self.sigma2 > 0 or not 0 <= self.mix <= 1:
-            raise ValueError(f"need sigma2 > 0 and 0 <= mix <= 1, got sigma2={self.sigma2}, mix={self.mix}")
+        check_mixture(self.sigma2, self.mix)
         if self.radius is not None and not self.radius > 0:
             raise ValueError(f"the retrieval radius must be positive, got {self.radius}")
 

@@ -11,6 +11,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+def check_mixture(sigma2: float, mix: float) -> None:
+    """A GMM mixed with uniform needs sigma^2 > 0 and a probability lambda in [0, 1]."""
+    if not sigma2 > 0 or not 0 <= mix <= 1:
+        raise ValueError(f"need sigma2 > 0 and 0 <= mix <= 1, got sigma2={sigma2}, mix={mix}")
+
+
 @dataclass(frozen=True)
 class Sampler:
     """`centers` (K, D) empty means uniform sampling."""
@@ -29,8 +35,7 @@ class Sampler:
         centers = np.asarray(centers, np.float64)
         if centers.ndim != 2:
             raise ValueError(f"GMM centres must be a (K, D) array, got shape {centers.shape}")
-        if sigma2 <= 0 or not 0 <= mix <= 1:
-            raise ValueError(f"need sigma2 > 0 and 0 <= mix <= 1, got sigma2={sigma2}, mix={mix}")
+        check_mixture(sigma2, mix)
         return cls(centers=centers, sigma2=sigma2, mix=mix, name=name)
 
     @property
