@@ -67,18 +67,20 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         info, retrieval_s, pending = {}, 0.0, None
         config = KernelPlannerConfig(algorithm=KERNEL_PLANNERS[name], range=range_, seed=seed or 0,
                                      simplify=simplify, dynamic_domain=dynamic_domain, balance=dynamic_domain)
-        chosen = Sampler.uniform(robot.dof)  # and, with a concurrent retrieval, until it is ready
+        # Uniform until told otherwise (a concurrent retrieval: until it is ready); allocation untimed.
+        planner = KernelPlanner(checker, Sampler.uniform(robot.dof), config).setup()
         if sampler.kind != "uniform":
             from ..fire.retrieval import ConcurrentRetrieval, make_sampler
 
             retrieval = sampler.retrieval_config()
             args = (sampler.kind, problem.scene, problem.start, problem.goal, checker, sampler.db, sampler.model,
                     retrieval)
-            if not sampler.concurrent:
+            if sampler.concurrent:
+                pending = ConcurrentRetrieval(*args)  # started after the set-up: the query's time counts from here
+            else:
                 chosen, retrieval_s, info = make_sampler(*args)
-        planner = KernelPlanner(checker, chosen, config).setup()  # allocation is not planning time
-        if sampler.kind != "uniform" and sampler.concurrent:
-            pending = ConcurrentRetrieval(*args)  # started after the set-up: the query's time counts from here
+                planner.set_sampler(chosen)
+            info.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2)
         if pending is None:
             result = planner.solve(problem.start, problem.goal, time_limit=max(time_limit - retrieval_s, 1e-3),
                                    problem=problem.id)
@@ -90,12 +92,11 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
                 result.time_s = time.perf_counter() - pending.started
             finally:  # never leave the worker busy into the next query's timing
                 try:
-                    _, retrieval_s, info = pending.wait()
+                    _, retrieval_s, retrieved = pending.wait()
+                    info.update(retrieved)
                 except Exception as exc:
-                    info = {"retrieval_error": f"{type(exc).__name__}: {exc}"}
+                    info["retrieval_error"] = f"{type(exc).__name__}: {exc}"
             info["concurrent"] = 1
-        if sampler.kind != "uniform":
-            info.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2)
         result.planner = f"{name}:{sampler.kind}" + (":dd" if dynamic_domain else "")
         result.stats.update(retrieval_s=retrieval_s, sampler=sampler.kind,
                             **{k: v for k, v in info.items() if isinstance(v, (int, float, str))})
