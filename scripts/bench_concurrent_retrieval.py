@@ -10,6 +10,12 @@ included); FIRE with the retrieval on a worker thread while the planner starts u
 uniform's, the retrieval's median, and the contention: for the concurrent runs solved before their
 retrieval ended (uniform samples only, so the same iterations as the uniform run), the median ratio
 of their time to the uniform run's. Run it alone: the concurrent runs use both cores.
+
+Then, per set, what any sampler fed by this retrieval could reach at half uniform's median time T
+(the benchmark issue's target, FIRE <= 0.5x uniform): a run with the retrieval first cannot end
+before its retrieval has, and a concurrent run samples as the uniform run (same kernel seed) until
+its retrieval ends, so it ends by T only if that uniform run did or its retrieval ended by T. Below
+50% of runs, no sampler quality brings that mode's median to 0.5x.
 """
 
 from __future__ import annotations
@@ -52,6 +58,7 @@ def main(db: str, model: str, root: Path, sets: str, count: int, seeds: int, mix
         times = {m: [] for m in MODES}
         solved = {m: 0 for m in MODES}
         retrieval, contention = [], []
+        by_half = {"sequential": [], "concurrent": []}  # (retrieval ended at, uniform run's time) per run
         chosen = 0
         for f in list_problems(root / set_name):
             if chosen == count:
@@ -85,11 +92,15 @@ def main(db: str, model: str, root: Path, sets: str, count: int, seeds: int, mix
                                            pending_sampler=pending.poll if pending else None)
                     elapsed = time.perf_counter() - t0
                     if pending is not None:
-                        pending.wait()  # outside the timing, as the benchmark harness does
+                        _, seconds, _ = pending.wait()  # outside the timing, as the benchmark harness does
+                        seconds += pending.started - t0
                     ok = result.status is PlanStatus.EXACT_SOLUTION
                     solved[mode] += ok
                     times[mode].append(elapsed if ok else time_limit)
                     runs[mode] = (elapsed, result)
+                uniform_time = runs["uniform"][0] if runs["uniform"][1].solved else np.inf
+                by_half["sequential"].append((retrieval[-1], np.inf))
+                by_half["concurrent"].append((seconds, uniform_time))
                 concurrent, uniform = runs["concurrent"][1], runs["uniform"][1]
                 if (concurrent.solved and uniform.solved and "sampler_installed_s" not in concurrent.stats
                         and concurrent.stats["iterations"] == uniform.stats["iterations"]):
@@ -101,6 +112,11 @@ def main(db: str, model: str, root: Path, sets: str, count: int, seeds: int, mix
         print(f"{set_name:18s} {n:5d} | " + " | ".join(f"{c:>22s}" for c in cells)
               + f" | {1e3 * np.median(retrieval):6.1f} ms | "
               + (f"{np.median(contention):.3f}x ({len(contention)} runs)" if contention else "none"))
+        half = base / 2
+        reach = {m: 100 * np.mean([ended <= half or uniform_time <= half for ended, uniform_time in v])
+                 for m, v in by_half.items()}
+        print(f"{'':18s} at 0.5x uniform ({1e3 * half:.1f} ms) at most {reach['sequential']:.0f}% of sequential "
+              f"and {reach['concurrent']:.0f}% of concurrent runs can have ended (the median needs 50%)")
 
 
 if __name__ == "__main__":
