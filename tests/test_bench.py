@@ -15,7 +15,7 @@ import yaml
 from click.testing import CliRunner
 
 from firewarp.bench.experiment import Experiment, ExperimentError
-from firewarp.bench.runner import ROW_FIELDS, BenchError, augment_log, check_settings
+from firewarp.bench.runner import ROW_FIELDS, BenchError, augment_log, check_settings, kernel_seed
 
 REPO = Path(__file__).resolve().parents[1]
 EXPERIMENTS = REPO / "scripts" / "experiments"
@@ -73,6 +73,12 @@ def test_experiment_subset():
         exp.subset(planners=["rrt-tuned"])
     with pytest.raises(ExperimentError, match="unknown sets thin"):
         exp.subset(sets=["thin"])
+    fire = exp.subset(samplers=["fire"], seed=7)
+    assert [s.name for s in fire.samplers] == ["uniform", "fire"]  # the baseline stays
+    assert fire.seed == 7 and exp.seed == 1 and fire.planners == exp.planners
+    assert kernel_seed(fire, "thin-mbm", 3, 0) != kernel_seed(exp, "thin-mbm", 3, 0)
+    with pytest.raises(ExperimentError, match="unknown samplers fire2"):
+        exp.subset(samplers=["fire2"])
 
 
 def test_experiment_errors(tmp_path):

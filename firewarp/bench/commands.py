@@ -24,11 +24,16 @@ import click
               help="Run only these of the experiment's planners (comma list of their names).")
 @click.option("--sets", "set_names", default=None, metavar="NAMES",
               help="Run only these of the experiment's test sets (comma list of their names).")
+@click.option("--samplers", "sampler_names", default=None, metavar="NAMES",
+              help="Run only these of the experiment's samplers (comma list; the baseline is always run).")
+@click.option("--seed", type=int, default=None,
+              help="Base of the per-run kernel seeds instead of the experiment's (fresh runs of the same "
+                   "problems; pinned in OUT like the time limit).")
 @click.option("--overwrite", is_flag=True, help="Start OUT afresh instead of resuming.")
 @click.option("--report-only", is_flag=True, help="Rebuild the database, plots and summary of OUT; run nothing.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a terminal).")
 def bench(experiment_file: Path, out: Path, quick: bool, device: str, workers: int, planner_names, set_names,
-          overwrite: bool, report_only: bool, progress) -> None:
+          sampler_names, seed, overwrite: bool, report_only: bool, progress) -> None:
     """Run a benchmark experiment (samplers x planners x sets x seeds) through ompl.tools.Benchmark.
 
     Writes OMPL benchmark logs, a Planner Arena database (benchmark.db), a tidy CSV (runs.csv),
@@ -46,8 +51,9 @@ def bench(experiment_file: Path, out: Path, quick: bool, device: str, workers: i
             manifest = experiment_from_manifest(out)
         else:
             exp = Experiment.load(experiment_file, quick=quick)
-            if planner_names or set_names:
-                exp = exp.subset(planners=_names(planner_names), sets=_names(set_names))
+            if planner_names or set_names or sampler_names or seed is not None:
+                exp = exp.subset(planners=_names(planner_names), sets=_names(set_names),
+                                 samplers=_names(sampler_names), seed=seed)
             if device == "cuda":
                 from ..device import resolve_device
 

@@ -243,11 +243,18 @@ class Experiment:
         exp.check(f"{where} (quick)")
         return exp
 
-    def subset(self, planners: list[str] | None = None, sets: list[str] | None = None) -> "Experiment":
-        """Only the named planners and sets (rerun some of them, say, into another output directory)."""
+    def subset(self, planners: list[str] | None = None, sets: list[str] | None = None,
+               samplers: list[str] | None = None, seed: int | None = None) -> "Experiment":
+        """Only the named planners, sets and samplers (the baseline always kept), optionally with
+        another base seed: rerun some of them, or the same with fresh kernel seeds, into another
+        output directory."""
         where = self.source or "experiment"
+        if samplers is not None and self.baseline not in samplers:
+            samplers = [self.baseline, *samplers]  # the ratios divide by it
         exp = replace(self, planners=_keep(self.planners, planners, "planners", f"--planners of {where}"),
-                      sets=_keep(self.sets, sets, "sets", f"--sets of {where}"))
+                      sets=_keep(self.sets, sets, "sets", f"--sets of {where}"),
+                      samplers=_keep(self.samplers, samplers, "samplers", f"--samplers of {where}"),
+                      seed=self.seed if seed is None else int(seed))
         exp.check(where)
         return exp
 
