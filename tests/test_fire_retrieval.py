@@ -176,6 +176,8 @@ def test_concurrent_retrieval_returns_make_samplers_result(setup):
     sampler, seconds, info = background.wait()
     np.testing.assert_array_equal(sampler.centers, expected.centers)
     assert background.poll() is sampler and seconds > 0 and info["gmm_components"] == len(expected.centers)
+    built_here = ConcurrentRetrieval("fire", p.scene, p.start, p.goal, None, db_path, model_path)  # its own checker
+    np.testing.assert_array_equal(built_here.wait()[0].centers, expected.centers)
     with pytest.raises(ValueError, match="retrieves nothing"):
         ConcurrentRetrieval("uniform", p.scene, p.start, p.goal, checker)
     with pytest.raises(ValueError, match="needs --model"):  # bad settings fail before anything starts

@@ -270,7 +270,7 @@ class ConcurrentRetrieval:
             raise ValueError(f"sampler {kind!r} retrieves nothing: plan with uniform sampling directly")
         # Before the clock starts, on this thread (`_prepare`): bad settings or files fail here, and
         # the first query of a process loads the database here (`setup_s`, not retrieval time).
-        _, retriever, prepared = _prepare(kind, problem_scene, checker, db_path, model_path, config)
+        checker, retriever, prepared = _prepare(kind, problem_scene, checker, db_path, model_path, config)
         self.started = time.perf_counter()  # a query's time counts from here
         self._future: Future = _worker().submit(_retrieve, kind, retriever, checker, start, goal, config, prepared)
 
