@@ -96,7 +96,12 @@ def test_experiment_errors(tmp_path):
             "sigma2 must be positive"),
            ({**base, "samplers": [{"name": "uniform", "concurrent": True}]}, "concurrent is for fire"),
            ({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "concurrent": "yes"}]},
-            "concurrent must be true or false")]
+            "concurrent must be true or false"),
+           ({**base, "seed": "one"}, "seed must be a whole number"), ({**base, "seed": 1.5}, "whole number"),
+           ({**base, "plot_x": "group"}, "unknown key.s. plot_x"), ({**base, "plot": {"y": 1}}, "plot must be"),
+           ({**base, "quick": {"experience": {"path": "p", "epoch": 2}}}, "quick.experience: unknown key.s. epoch"),
+           ({**base, "quick": {"experience": {"path": "p", "ids": "1-x"}}}, "quick.experience.ids"),
+           ({**base, "quick": {"experience": {"path": "p", "epochs": "many"}}}, "epochs must be a number")]
     for data, message in bad:
         with pytest.raises(ExperimentError, match=message):
             Experiment.from_dict(data)
@@ -107,20 +112,20 @@ def test_experiment_errors(tmp_path):
     static = with_static(mix=0.9)
     assert static.samplers[1].retrieval_config().mix == 0.9 and static.samplers[1].retrieval_config().sigma2 == 0.2
     # A resumed output directory refuses a sampler whose mixture changed under the same name.
-    check_settings(static, tmp_path, overwrite=False)
+    check_settings(static, tmp_path)
     (tmp_path / "experiment.json").write_text(json.dumps(static.to_dict()))
-    check_settings(static, tmp_path, overwrite=False)
+    check_settings(static, tmp_path)
     with pytest.raises(BenchError, match="sampler 's' with other settings .mix 0.9 -> 0.7"):
-        check_settings(with_static(mix=0.7), tmp_path, overwrite=False)
+        check_settings(with_static(mix=0.7), tmp_path)
     with pytest.raises(BenchError, match="concurrent False -> True"):
-        check_settings(with_static(mix=0.9, concurrent=True), tmp_path, overwrite=False)
+        check_settings(with_static(mix=0.9, concurrent=True), tmp_path)
     assert with_static(concurrent=True).samplers[1].label == "static, concurrent"  # its own legend entry
     # Output of a version without the setting: its samplers ran sequentially (the default).
     old = static.to_dict()
     for sampler in old["samplers"]:
         del sampler["concurrent"]
     (tmp_path / "experiment.json").write_text(json.dumps(old))
-    check_settings(static, tmp_path, overwrite=False)
+    check_settings(static, tmp_path)
     # OMPL's planners run with the uniform sampler only.
     exp = Experiment.from_dict({**base, "planners": [{"name": "o", "planner": "ompl:rrtconnect"}],
                                 "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d.npz"}]})
@@ -279,3 +284,15 @@ def test_quick_small_experiment(shared_data, tmp_path, monkeypatch):
     assert "(concurrent)" in (tmp_path / "bench-c" / "summary.md").read_text()
     log = next((tmp_path / "bench-c" / "logs" / "small-mbm").glob("*.log")).read_text()
     assert "firewarp.concurrent_retrieval = 1" in log
+
+    # Trees too small for the problem: the search restarts with fresh trees, and the run says so.
+    full = tmp_path / "full.yaml"
+    full.write_text(yaml.safe_dump({
+        "name": "full", "time_limit": 0.3, "samplers": ["uniform"],
+        "planners": [{"name": "rrtc-8", "planner": "rrtc", "range": "tuned", "max_nodes": 8}],
+        "sets": [{"name": "thin-mbm", "path": str(shared_data / "mbm" / "problems" / "bookshelf_thin"), "ids": "1"}]}))
+    result = invoke(full, "--device", "cpu", "--out", tmp_path / "bench-full", "--no-progress")
+    assert result.exit_code == 0, result.output
+    with open(tmp_path / "bench-full" / "runs.csv") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["note"].startswith("trees full (8 nodes): restarted ") and row["status"] == "timeout"

@@ -41,6 +41,8 @@ from ..planning.samplers import SamplerSpec as PlanSamplerSpec
 KERNEL_PLANNERS = ("rrtc", "biest")
 SAMPLER_KINDS = ("uniform", "fire", "flame", "static")
 PLOT_X = ("planner", "group")
+YAML_KEYS = ("name", "description", "time_limit", "memory_limit", "seeds", "seed", "backend", "baseline", "plot",
+             "paper_time_limit", "planners", "samplers", "sets", "quick")
 DEFAULT_MAX_NODES = 1 << 19
 
 
@@ -55,8 +57,9 @@ class PlannerSpec:
     range: Any = None  # None (OMPL's default rule), "tuned" or a number
     dynamic_domain: bool = False  # rrtc only (off in the paper's settings)
     simplify: bool = True  # kernel planners: shortcut + dense re-validation
-    # Kernel planners: nodes per tree. A full tree ends the search (reported as a timeout), so it
-    # must not fill before the time limit: 2^19 holds ~20 s of RRT-Connect here (~40 us/iteration).
+    # Kernel planners: nodes per tree. Full trees restart the search with fresh ones (the run's note
+    # says how often), so they should not fill before the time limit: 2^19 holds ~20 s of
+    # RRT-Connect here (~40 us/iteration).
     max_nodes: int = DEFAULT_MAX_NODES
 
     @property
@@ -144,12 +147,6 @@ class Experiment:
     is_quick: bool = False
 
     # ------------------------------------------------------------------ derived
-    def planner(self, name: str) -> PlannerSpec:
-        return {p.name: p for p in self.planners}[name]
-
-    def sampler(self, name: str) -> SamplerSpec:
-        return {s.name: s for s in self.samplers}[name]
-
     def combos(self) -> list[tuple[PlannerSpec, SamplerSpec]]:
         """(planner, sampler) pairs that run: sampler-major (so retrievers switch least);
         OMPL's own planners only with the uniform sampler."""
@@ -191,10 +188,9 @@ class Experiment:
         where = source or "experiment"
         if not isinstance(data, dict):
             raise ExperimentError(f"{where}: expected a mapping at the top level")
-        known = {f.name for f in fields(cls)} | {"plot"}
-        unknown = sorted(set(data) - known - {"source", "root", "is_quick"})
+        unknown = sorted(set(data) - set(YAML_KEYS))
         if unknown:
-            raise ExperimentError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+            raise ExperimentError(f"{where}: unknown key(s) {', '.join(unknown)}; known: {', '.join(YAML_KEYS)}")
         for key in ("name", "planners", "samplers", "sets"):
             if not data.get(key):
                 raise ExperimentError(f"{where}: '{key}' is required")
@@ -202,12 +198,14 @@ class Experiment:
         samplers = tuple(_sampler(s, where) for s in _list(data["samplers"], "samplers", where))
         sets = tuple(_set(s, where) for s in _list(data["sets"], "sets", where))
         plot = data.get("plot") or {}
+        if not isinstance(plot, dict) or set(plot) - {"x", "xlabel"}:
+            raise ExperimentError(f"{where}: plot must be a mapping of x and xlabel, got {plot!r}")
         exp = cls(name=str(data["name"]), planners=planners, samplers=samplers, sets=sets,
                   description=str(data.get("description", "")).strip(),
                   time_limit=_positive(data.get("time_limit", 20.0), "time_limit", where),
                   memory_limit=_positive(data.get("memory_limit", 8192.0), "memory_limit", where),
                   seeds=int(_positive(data.get("seeds", 1), "seeds", where)),
-                  seed=int(data.get("seed", 1)), backend=str(data.get("backend", "primitives")),
+                  seed=_integer(data.get("seed", 1), "seed", where), backend=str(data.get("backend", "primitives")),
                   baseline=str(data.get("baseline", "uniform")), plot_x=str(plot.get("x", "planner")),
                   plot_xlabel=str(plot.get("xlabel", "")),
                   paper_time_limit=data.get("paper_time_limit"),
@@ -317,6 +315,12 @@ def _positive(value, key, where) -> float:
     return number
 
 
+def _integer(value, key, where) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, str)) or not str(value).strip().lstrip("-").isdigit():
+        raise ExperimentError(f"{where}: {key} must be a whole number, got {value!r}")
+    return int(value)
+
+
 def _mapping(item, what, where, allowed) -> dict:
     if isinstance(item, str):
         item = {"name": item}
@@ -416,9 +420,21 @@ def _quick(item, where) -> QuickSpec | None:
     if experience is not None:
         if not isinstance(experience, dict) or not experience.get("path"):
             raise ExperimentError(f"{where}: quick.experience needs a path (problems to build a tiny DB from)")
-        experience = ExperienceSpec(path=str(experience["path"]), ids=str(experience.get("ids", "1-6")),
-                                    epochs=int(experience.get("epochs", 3)),
-                                    solve_time_limit=float(experience.get("solve_time_limit", 5.0)))
+        unknown = sorted(set(experience) - {f.name for f in fields(ExperienceSpec)})
+        if unknown:
+            raise ExperimentError(f"{where}: quick.experience: unknown key(s) {', '.join(unknown)}")
+        from ..datasets.mbm import parse_ids
+
+        ids = str(experience.get("ids", "1-6"))
+        try:
+            parse_ids(ids)
+        except ValueError as exc:
+            raise ExperimentError(f"{where}: quick.experience.ids: {exc}") from None
+        experience = ExperienceSpec(
+            path=str(experience["path"]), ids=ids,
+            epochs=int(_positive(experience.get("epochs", 3), "quick.experience.epochs", where)),
+            solve_time_limit=_positive(experience.get("solve_time_limit", 5.0), "quick.experience.solve_time_limit",
+                                       where))
     return QuickSpec(time_limit=_positive(item.get("time_limit", 1.0), "quick.time_limit", where),
                      seeds=int(_positive(item.get("seeds", 1), "quick.seeds", where)),
                      planners=names("planners"), samplers=names("samplers"), sets=sets,

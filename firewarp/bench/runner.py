@@ -197,17 +197,6 @@ def pin_retrievers(exp: Experiment) -> float:
 
 
 # ---------------------------------------------------------------------------------- OMPL
-def _space_information(robot, checker):
-    from ..planning import ompl_kernel
-
-    try:
-        return ompl_kernel.space_information(robot, checker)
-    except AttributeError:  # OMPLPlanner exposes its SpaceInformation only as _si
-        from ..planning.ompl_planners import OMPLPlanner
-
-        return OMPLPlanner(robot, checker, edge_resolution="default").setup()._si
-
-
 def _bench_planner_class():
     from ompl import base as ob
 
@@ -333,6 +322,7 @@ def run_problem(task: ProblemTask) -> dict:
     from ..fire.retrieval import ConcurrentRetrieval, make_sampler
     from ..planning.factory import KERNEL_PLANNERS, resolve_range
     from ..planning.kernel_planner import KernelPlanner, KernelPlannerConfig
+    from ..planning.ompl_kernel import space_information
     from ..planning.samplers import Sampler
 
     t_start = time.perf_counter()
@@ -345,7 +335,7 @@ def run_problem(task: ProblemTask) -> dict:
     if any(samplers[s].kind != "uniform" for _, s, _ in task.todo):
         checker.occupancy  # the sensed workspace: an input of the query, built before timing
         pin_retrievers(exp)
-    si = _space_information(robot, checker)
+    si = space_information(robot, checker)
     setup = og.SimpleSetup(si)
     s_state, g_state = si.allocState(), si.allocState()
     for i in range(robot.dof):
@@ -458,9 +448,9 @@ def run_problem(task: ProblemTask) -> dict:
                    "iterations": stats.get("iterations"), "collision_checks": stats.get("checks"),
                    "gmm_components": info.get("gmm_components"), "time_limit": exp.time_limit,
                    "device": checker.device, "note": info.get("note", "")}
-            if (status == "timeout" and pspec.is_kernel and stats.get("tree_sizes")
-                    and max(stats["tree_sizes"]) >= pspec.max_nodes):
-                row["note"] = f"trees full ({pspec.max_nodes} nodes) before the time limit"
+            if stats.get("full_restarts"):
+                row["note"] = (f"trees full ({pspec.max_nodes} nodes): restarted {stats['full_restarts']} time(s)"
+                               + (f"; {row['note']}" if row["note"] else ""))
             rows_here.append(row)
             extras.setdefault(f"geometric_{name}", []).append(row)
 
@@ -630,9 +620,10 @@ def prepare_quick(exp: Experiment, out: Path, device: str, log: Callable[[str], 
 
 
 # ---------------------------------------------------------------------------------- the whole run
-def check_settings(exp: Experiment, out: Path, overwrite: bool) -> None:
+def check_settings(exp: Experiment, out: Path) -> None:
+    """Refuse to resume `out` with settings that change what its recorded times mean."""
     manifest = out / "experiment.json"
-    if manifest.exists() and not overwrite:
+    if manifest.exists():
         old = json.loads(manifest.read_text())
         changed = [k for k in PINNED_SETTINGS if old.get(k) != getattr(exp, k)]
         if changed or old.get("is_quick") != exp.is_quick:
@@ -663,7 +654,7 @@ def run_experiment(exp: Experiment, out: Path, device: str = "cpu", workers: int
         shutil.rmtree(out / "logs", ignore_errors=True)
         shutil.rmtree(out / "plots", ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
-    check_settings(exp, out, overwrite=False)
+    check_settings(exp, out)
     notes: list[str] = []
     if exp.is_quick:
         exp, notes = prepare_quick(exp, out, device, log)
