@@ -45,21 +45,12 @@ def _plain_warnings():
         warnings.showwarning = previous
 
 
-def parse_id_spec(spec: str | None) -> set[int] | None:
+def _ids_callback(ctx, param, value):
     """``"1-50"``, ``"1,3,7"``, ``"1-5,9"`` -> ids; None/``"all"`` -> None (every problem)."""
-    if spec is None:
-        return None
     from .datasets.mbm import parse_ids
 
-    ids = parse_ids(spec)
-    if ids is not None and not ids:
-        raise ValueError("no ids given")
-    return ids
-
-
-def _ids_callback(ctx, param, value):
     try:
-        return parse_id_spec(value)
+        return parse_ids(value)
     except ValueError as exc:
         raise click.BadParameter(str(exc), ctx=ctx, param=param) from None
 
@@ -316,9 +307,11 @@ def main(ctx: click.Context) -> None:
                    "'firewarp generate --sensed'); needs --backend voxels.")
 @click.option("--device", default=None, help="Warp device (cpu, cuda, cuda:N); default: CUDA if present.")
 @click.option("--simplify/--no-simplify", default=True, show_default=True,
-              help="Shortcut and smooth solutions with OMPL's PathSimplifier.")
+              help="Shorten solutions: the shortcut kernel (rrtc, biest; its result re-checked densely) or "
+                   "OMPL's PathSimplifier (ompl:*).")
 @click.option("--edge-step", type=click.FloatRange(min=0, min_open=True), default=0.01, show_default=True,
-              help="Largest sphere motion (m) between configurations checked along an edge.")
+              help="ompl:* planners: largest sphere motion (m) between configurations checked along an edge "
+                   "(rrtc and biest check at a joint-space resolution of 1/32 and re-check paths at 1 cm).")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Results file (JSON Lines). Problems already in it are skipped (resume).")
 @click.option("--overwrite", is_flag=True, help="Start the results file afresh instead of resuming.")

@@ -217,12 +217,6 @@ class RobotModel:
                                     f"{', '.join(self.joint_names)}")
         return np.array([float(mapping[j]) for j in self.joint_names])
 
-    def check_joint_names(self, names) -> None:
-        unknown = [n for n in names if n not in self.joint_names]
-        if unknown:
-            raise UnknownJointError(f"unknown joint(s) {', '.join(unknown)}; the group has "
-                                    f"{', '.join(self.joint_names)}")
-
     def prepare_state(self, q) -> np.ndarray:
         """Clamp values within 1e-4 of a limit (MBM stores roll goals at ±π); reject the rest."""
         q = np.asarray(q, np.float64)
@@ -296,9 +290,6 @@ class RobotModel:
             p = self.link_parent[i]
             frames[i] = local if p < 0 else frames[p] @ local
         return frames
-
-    def sphere_owner_names(self) -> list[str]:
-        return [self.link_names[i] for i in self.sphere_link]
 
 
 def _self_collision_pairs(order, link_parent, link_q, sphere_link, disabled) -> np.ndarray:

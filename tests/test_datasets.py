@@ -179,7 +179,7 @@ def _slab_depth(origin, dirs, lo, hi):
 
 
 def test_depth_image_matches_analytic_ray_box():
-    from firewarp.datasets.sensors import render_depth
+    from firewarp.datasets.sensors import depth_to_points, render_depth
     from firewarp.datasets.spec import CameraModel
 
     box = Primitive("box", "box", (0.4, 0.6, 0.3), np.array([1.2, 0.1, 0.8]))
@@ -198,6 +198,10 @@ def test_depth_image_matches_analytic_ray_box():
     assert np.abs(depth[hit] - ref[hit]).max() < 1e-4
     # The depth of the image centre is the analytic distance to the front face along the axis.
     assert depth[240, 320] == pytest.approx(ref[240, 320], abs=1e-5)
+    # Back-projected, every return lies on the box's surface.
+    points = depth_to_points(depth, pose, cam)
+    assert len(points) == hit.sum()
+    assert np.abs(np.max(np.abs(points - box.position) - np.asarray(box.dims) / 2, axis=1)).max() < 5e-4
 
 
 def test_remove_target_cuts_a_keyhole_only_around_the_gripper():

@@ -22,7 +22,6 @@ from pathlib import Path
 from .experiment import default_label
 from .runner import read_csv, run_key
 
-PLANNER_ARENA_TABLES = ("experiments", "plannerConfigs", "enums", "runs", "progress")
 COLORS = ("#7f7f7f", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf",
           "#bcbd22")
 

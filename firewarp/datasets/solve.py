@@ -7,7 +7,7 @@ and, for a sensed problem, against the exact primitives too). One JSON line per 
 to the output (a `PlanResult` record plus `id`, `valid`, `validation`, `path_length`, `backend`);
 lines are written whole by the parent process, so an interrupted run leaves at most a partial last
 line, which the next run drops before resuming with the problems not yet recorded. Problems run in
-parallel worker processes (one per core by default).
+parallel worker processes (by default one per core, at most 2).
 """
 
 from __future__ import annotations

@@ -34,7 +34,6 @@ from .ik import PoseRegion, pose_matrix
 
 DATASETS = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "table_under_pick", "cage",
             "box", "table_pick")
-FIRE_DATASETS = ("bookshelf_small", "bookshelf_tall", "bookshelf_thin", "table_under_pick", "cage")
 WORLD = "World"
 
 

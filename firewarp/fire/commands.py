@@ -1,6 +1,6 @@
 """Click commands of FIRE: `mine`, `train` and the `db` group (`db info`).
 
-Plain click objects; the `firewarp` group registers them (``main.add_command(mine)`` etc.).
+Plain click objects, loaded on first use through `firewarp.cli.LAZY_COMMANDS`.
 """
 
 from __future__ import annotations
@@ -224,6 +224,3 @@ def info(db_path: Path, as_json: bool) -> None:
                                "version": database.meta.get("version")}))
     else:
         click.echo("\n".join(database.info_lines()))
-
-
-COMMANDS = (mine, train, db)

@@ -32,7 +32,7 @@ class DatabaseFormatError(ValueError):
 
 
 _ARRAYS = {
-    # name: (dtype, trailing shape key)
+    # name: dtype (the shapes: `empty` in __post_init__)
     "problem_ids": np.int64, "problem_target": np.float64, "problem_target_is_goal": np.bool_,
     "samples": np.float64, "sample_problem": np.int32, "sample_waypoint": np.int32,
     "entry_problem": np.int32, "entry_key": np.int32, "entry_code": np.uint64, "entry_proj": np.int16,
@@ -186,9 +186,9 @@ class FireDatabase:
         return h.hexdigest()[:16]
 
     def info_lines(self) -> list[str]:
-        unique_grids = len({(tuple(k), int(c)) for k, c in zip(self.entry_key[:100000].tolist(),
-                                                                self.entry_code[:100000].tolist())}) \
-            if self.num_entries else 0
+        grids = np.column_stack([np.asarray(self.entry_key, np.int64).reshape(self.num_entries, -1),
+                                 np.asarray(self.entry_code, np.uint64).view(np.int64)])
+        unique_grids = len(np.unique(grids, axis=0)) if self.num_entries else 0
         per_proj = np.bincount(self.entry_proj.astype(np.int64), minlength=self.num_projections) \
             if self.num_entries else np.zeros(self.num_projections, int)
         goal = int(self.problem_target_is_goal.sum())

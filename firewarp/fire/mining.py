@@ -63,8 +63,7 @@ def choose_target(checker, start, goal, cfg: MiningConfig, rng: np.random.Genera
     return (np.asarray(goal, np.float64) if is_goal else np.asarray(start, np.float64)), is_goal
 
 
-def process_experience(checker, start, goal, path, cfg: MiningConfig, rng: np.random.Generator,
-                       projector: Projector | None = None) -> dict:
+def process_experience(checker, start, goal, path, cfg: MiningConfig, rng: np.random.Generator) -> dict:
     """Alg. 1 for one problem: returns target, target_is_goal, samples (W, D), entries (columns)."""
     from ..planning.shortcut import PathShortcutter
 
@@ -75,7 +74,7 @@ def process_experience(checker, start, goal, path, cfg: MiningConfig, rng: np.ra
     samples = PathShortcutter(checker, cfg.shortcut_rounds, verify=False)(path, seed)
     target, is_goal = choose_target(checker, np.asarray(start, np.float64), np.asarray(goal, np.float64), cfg, rng)
     grids = decompose(checker.occupancy, cfg.side_voxels)
-    projector = projector or Projector(checker)
+    projector = Projector(checker)
     points = projector(samples)  # (W, P, 3)
     inside = contains(grids.centers, points, grids.side, device=checker.device)  # (G, W, P)
     g, w, p = np.nonzero(inside)

@@ -17,7 +17,6 @@ from .samplers import SamplerSpec
 from .status import PlanResult
 
 KERNEL_PLANNERS = {"rrtc": Algorithm.RRT_CONNECT, "biest": Algorithm.BIEST}
-SAMPLERS = ("uniform", "fire", "flame", "static")
 
 
 def tuned_range(planner: str) -> float:

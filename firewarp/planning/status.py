@@ -35,11 +35,6 @@ class PlanStatus(enum.Enum):
         """True only for an exact solution (an approximate one does not reach the goal)."""
         return self is PlanStatus.EXACT_SOLUTION
 
-    @property
-    def invalid_input(self) -> bool:
-        """True when the query itself is bad (start or goal invalid)."""
-        return self in (PlanStatus.INVALID_START, PlanStatus.INVALID_GOAL)
-
     @classmethod
     def parse(cls, value: "str | PlanStatus") -> "PlanStatus":
         """From a snake_case string (or a member name, any case)."""
