@@ -197,7 +197,8 @@ def summary_markdown(out: Path, rows: list[dict], manifest: dict, plots: list[Pa
     paper = manifest.get("paper_time_limit")
     lines += [f"- time limit {limit:g} s per run" + (f" (the paper: {paper:g} s; see scripts/experiments/README.md)"
                                                      if paper else "") + ", retrieval included; "
-              f"{manifest.get('seeds', 1)} seed(s) per (problem, planner, sampler); device {manifest.get('device')}, "
+              f"{manifest.get('seeds', 1)} seed(s) per (problem, planner, sampler), kernel seeds from base seed "
+              f"{manifest.get('seed', 1)}; device {manifest.get('device')}, "
               f"backend {manifest.get('backend')}" + ("; **--quick**" if manifest.get("is_quick") else ""),
               "- times: median and mean over all runs with unsolved runs counted at the limit (as the box "
               f"plots); ratios: this sampler's time ÷ {baseline}'s with the same planner (< 1 is faster)"]
