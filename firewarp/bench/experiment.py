@@ -36,10 +36,10 @@ from typing import Any
 
 import yaml
 
+from ..planning.samplers import SAMPLER_KINDS
 from ..planning.samplers import SamplerSpec as PlanSamplerSpec
 
 KERNEL_PLANNERS = ("rrtc", "biest")
-SAMPLER_KINDS = ("uniform", "fire", "flame", "static")
 PLOT_X = ("planner", "group")
 YAML_KEYS = ("name", "description", "time_limit", "memory_limit", "seeds", "seed", "backend", "baseline", "plot",
              "paper_time_limit", "planners", "samplers", "sets", "quick")

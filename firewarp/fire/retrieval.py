@@ -24,11 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..planning.samplers import Sampler, check_mixture
+from ..planning.samplers import SAMPLER_KINDS, Sampler, check_mixture
 from .database import FireDatabase
 from .primitives import Projector, decompose, x_proj
 
-SAMPLER_KINDS = ("fire", "flame", "static", "uniform")
 APPROXIMATE_EPS = 3.0  # radius union's first pass: neighbours within (1 + eps) x the nearest's distance
 
 

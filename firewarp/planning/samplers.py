@@ -43,12 +43,15 @@ class Sampler:
         return len(self.centers) == 0 or self.mix == 0
 
 
+SAMPLER_KINDS = ("uniform", "fire", "flame", "static")  # SamplerSpec.kind
+
+
 @dataclass(frozen=True)
 class SamplerSpec:
     """Which sampler a kernel planner uses, the experience files it needs and the mixture made of
     them (`firewarp plan`'s options; experiment files add a name and plot labels)."""
 
-    kind: str = "uniform"  # uniform | fire | flame | static
+    kind: str = "uniform"  # one of SAMPLER_KINDS
     db: str | None = None  # experience database ('firewarp mine')
     model: str | None = None  # encoder checkpoint ('firewarp train'), fire only
     mix: float | None = None  # lambda, the GMM's share of samples; None: the paper's 0.5
