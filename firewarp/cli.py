@@ -347,6 +347,13 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
                                  param_hint="--sampler")
     spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model), mix, sigma2,
                        concurrent_retrieval)
+    if sampler != "uniform":  # a damaged database or model stops here, before any problem is planned
+        from .fire.retrieval import preload
+
+        try:
+            preload(sampler, spec.db, spec.model, spec.retrieval_config())
+        except (OSError, ValueError) as exc:
+            raise _fail(f"cannot load the experience for --sampler {sampler}: {exc}") from None
     selected = _select_problems(problems_dir, ids)
     if out.exists() and out.is_dir():
         raise _fail(f"--out {out} is a directory")

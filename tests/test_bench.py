@@ -15,7 +15,7 @@ import yaml
 from click.testing import CliRunner
 
 from firewarp.bench.experiment import Experiment, ExperimentError
-from firewarp.bench.runner import ROW_FIELDS, BenchError, augment_log, check_settings, kernel_seed
+from firewarp.bench.runner import ROW_FIELDS, BenchError, augment_log, check_settings, kernel_seed, run_experiment
 
 REPO = Path(__file__).resolve().parents[1]
 EXPERIMENTS = REPO / "scripts" / "experiments"
@@ -130,6 +130,13 @@ def test_experiment_errors(tmp_path):
     exp = Experiment.from_dict({**base, "planners": [{"name": "o", "planner": "ompl:rrtconnect"}],
                                 "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d.npz"}]})
     assert exp.planners[0].planner == "ompl:RRTConnect" and [s.name for _, s in exp.combos()] == ["uniform"]
+    # A damaged database stops the run before anything is planned or written.
+    (tmp_path / "bad.npz").write_bytes(b"not a database")
+    damaged = Experiment.from_dict({**base, "samplers": ["uniform", {"name": "s", "kind": "static",
+                                                                     "db": str(tmp_path / "bad.npz")}]})
+    with pytest.raises(BenchError, match="cannot load the experiment's experience files.*not a FIRE database"):
+        run_experiment(damaged, tmp_path / "out", log=lambda m: None)
+    assert not (tmp_path / "out" / "experiment.json").exists()
 
 
 def test_paths_resolve_against_the_repository(monkeypatch, tmp_path):

@@ -209,3 +209,13 @@ def test_concurrent_retrieval_needs_an_experience_sampler(problems, tmp_path):
                                   "--concurrent-retrieval"])
     assert r.exit_code != 0 and "--concurrent-retrieval are for fire, flame or static" in r.output, r.output
     assert not (tmp_path / "o.jsonl").exists()
+
+
+def test_damaged_experience_files_stop_plan_before_planning(problems, tmp_path):
+    (tmp_path / "db.npz").write_bytes(b"not a database")
+    (tmp_path / "model.pt").write_bytes(b"not a model")
+    for argv in (["--sampler", "static", "--db", tmp_path / "db.npz"],
+                 ["--sampler", "fire", "--db", tmp_path / "db.npz", "--model", tmp_path / "model.pt"]):
+        r = invoke("plan", "--problems", problems, "--out", tmp_path / "o.jsonl", *argv)
+        assert r.exit_code != 0 and "cannot load the experience" in r.output and "not a FIRE database" in r.output
+        assert "Traceback" not in r.output and not (tmp_path / "o.jsonl").exists()

@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from firewarp.fire.database import FireDatabase
-from firewarp.fire.encoder import EncoderConfig, FireEncoder, InferenceEncoder, contrastive_loss, load_model
+from firewarp.fire.encoder import (EncoderConfig, FireEncoder, InferenceEncoder, ModelFormatError, contrastive_loss,
+                                   load_model)
 from firewarp.fire.primitives import NUM_BITS, bits_code
 from firewarp.fire.train import TrainConfig, TrainingError, train
 
@@ -90,3 +91,17 @@ def test_training_is_deterministic_and_resumable(tmp_path):
         assert torch.equal(x, y), name
     with pytest.raises(TrainingError):  # other settings: refuses to resume
         train(db, tmp_path / "b.pt", TrainConfig(epochs=6, batch_size=16, seed=3), progress=False, log=lambda m: None)
+    # A damaged checkpoint: a clear error, for loading and for resuming, and the file is left as it was.
+    whole = (tmp_path / "b.pt").read_bytes()
+    (tmp_path / "b.pt").write_bytes(whole[: len(whole) // 2])
+    with pytest.raises(ModelFormatError, match="not a readable FIRE model checkpoint"):
+        load_model(tmp_path / "b.pt")
+    with pytest.raises(TrainingError, match="cannot resume.*--overwrite"):
+        train(db, tmp_path / "b.pt", TrainConfig(epochs=6, batch_size=32, seed=3), progress=False, log=lambda m: None)
+    assert (tmp_path / "b.pt").read_bytes() == whole[: len(whole) // 2]
+    torch.save({"format": "something-else"}, tmp_path / "c.pt")
+    with pytest.raises(ModelFormatError, match="not a FIRE model checkpoint"):
+        load_model(tmp_path / "c.pt")
+    torch.save({**pa, "state_dict": {}}, tmp_path / "d.pt")
+    with pytest.raises(ModelFormatError, match="damaged FIRE model checkpoint"):
+        load_model(tmp_path / "d.pt")

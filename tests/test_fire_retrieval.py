@@ -215,3 +215,14 @@ def test_a_retrieval_failing_after_the_search_keeps_the_path(setup, monkeypatch)
     assert result.status.value == "exact_solution" and result.time_s < 0.5  # solved with uniform samples
     assert result.stats["retrieval_error"] == "RuntimeError: database vanished"
     assert retrieval._worker().submit(lambda: 1).result(timeout=0.05) == 1  # the worker is free again
+
+
+def test_a_damaged_model_is_refused_when_loaded(setup, tmp_path):
+    from firewarp.fire.encoder import ModelFormatError
+    from firewarp.fire.retrieval import preload
+
+    _, _, _, db_path, model_path, _ = setup
+    damaged = tmp_path / "model.pt"
+    damaged.write_bytes(model_path.read_bytes()[:500])
+    with pytest.raises(ModelFormatError, match="not a readable FIRE model checkpoint"):
+        preload("fire", db_path, damaged)

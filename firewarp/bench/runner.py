@@ -664,6 +664,10 @@ def run_experiment(exp: Experiment, out: Path, device: str = "cpu", workers: int
             lines = "\n".join(f"  {s} {what}: {p}" for s, what, p in missing)
             raise BenchError(f"experience files missing:\n{lines}\n(build them as scripts/experiments/README.md "
                              f"describes, or run with --quick)")
+    try:
+        pin_retrievers(exp)  # a damaged database or model stops the run here, not problem by problem
+    except (OSError, ValueError) as exc:
+        raise BenchError(f"cannot load the experiment's experience files: {exc}") from None
     manifest = {**exp.to_dict(), "device": device, "notes": notes}
     (out / "experiment.json").write_text(json.dumps(manifest, indent=1, default=str))
     chosen = select_problems(exp, out, device, log)

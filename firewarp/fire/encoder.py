@@ -191,11 +191,33 @@ def save_model(path, model: FireEncoder, extra: dict | None = None) -> None:
         raise
 
 
-def load_model(path) -> tuple[FireEncoder, dict]:
-    payload = torch.load(path, map_location="cpu", weights_only=False)
+class ModelFormatError(ValueError):
+    """A file that is not a readable FIRE model checkpoint."""
+
+
+def read_checkpoint(path) -> dict:
+    """The payload `save_model` wrote, loaded with `weights_only` (tensors and plain data, no code)."""
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"FIRE model {path} does not exist")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch reports a damaged file as RuntimeError, UnpicklingError, EOFError, ...
+        raise ModelFormatError(f"{path}: not a readable FIRE model checkpoint ({type(exc).__name__}: "
+                               f"{str(exc).splitlines()[0] if str(exc) else ''})") from None
     if not isinstance(payload, dict) or payload.get("format") != "firewarp-fire-model":
-        raise ValueError(f"{path}: not a FIRE model checkpoint")
-    model = FireEncoder(EncoderConfig.from_dict(payload["config"]))
-    model.load_state_dict(payload["state_dict"])
+        raise ModelFormatError(f"{path}: not a FIRE model checkpoint")
+    return payload
+
+
+def load_model(path) -> tuple[FireEncoder, dict]:
+    payload = read_checkpoint(path)
+    try:
+        model = FireEncoder(EncoderConfig.from_dict(payload["config"]))
+        model.load_state_dict(payload["state_dict"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+        raise ModelFormatError(f"{path}: a damaged FIRE model checkpoint ({type(exc).__name__}: {exc})") from None
     model.eval()
     return model, payload

@@ -16,7 +16,8 @@ import numpy as np
 import torch
 
 from .database import FireDatabase
-from .encoder import MARGIN, RETRIEVAL_FRACTION, EncoderConfig, FireEncoder, contrastive_loss, save_model
+from .encoder import (MARGIN, RETRIEVAL_FRACTION, EncoderConfig, FireEncoder, ModelFormatError, contrastive_loss,
+                      read_checkpoint, save_model)
 
 
 @dataclass(frozen=True)
@@ -128,7 +129,10 @@ def _train(db: FireDatabase, out: Path, cfg: TrainConfig, resume: bool, progress
     digest = db.digest()
     start_epoch, history, elapsed = 0, [], 0.0
     if resume and out.exists():
-        payload = torch.load(out, map_location="cpu", weights_only=False)
+        try:
+            payload = read_checkpoint(out)
+        except ModelFormatError as exc:
+            raise TrainingError(f"cannot resume: {exc}; pass --overwrite to start afresh") from None
         same = {k: v for k, v in (payload.get("train_config") or {}).items() if k != "epochs"} == \
             {k: v for k, v in cfg.to_dict().items() if k != "epochs"}
         if not same or payload.get("db_digest") != digest:
