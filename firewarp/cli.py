@@ -55,6 +55,12 @@ def _ids_callback(ctx, param, value):
         raise click.BadParameter(str(exc), ctx=ctx, param=param) from None
 
 
+def _device_callback(ctx, param, value):
+    from .device import device_option_callback  # (numpy and Warp load only when a command runs)
+
+    return device_option_callback(ctx, param, value)
+
+
 def _planner_callback(ctx, param, value):
     from .planning.factory import is_kernel_planner
     from .planning.ompl_planners import UnknownPlannerError, canonical_name
@@ -68,30 +74,11 @@ def _planner_callback(ctx, param, value):
 
 
 def read_results(path: Path) -> tuple[list[dict[str, Any]], int, list[str]]:
-    """Parse a results file written by ``firewarp plan``.
+    """Parse a results file written by ``firewarp plan``: (records, good_bytes, notes), as
+    `jsonl.read_jsonl`; a file holding no results raises `NotJsonLinesError`."""
+    from .jsonl import read_jsonl
 
-    Returns (records, good_bytes, problems): the complete, parseable lines in order; the length of
-    the file's prefix that ends with its last complete line (a trailing partial line, e.g. from an
-    interrupted write, lies beyond it); human-readable notes on skipped lines.
-    """
-    data = path.read_bytes() if path.exists() else b""
-    end = data.rfind(b"\n") + 1  # bytes after the last newline are an unfinished line
-    notes = []
-    if end < len(data):
-        notes.append(f"{path}: dropping an unfinished last line ({len(data) - end} bytes)")
-    records = []
-    for lineno, raw in enumerate(data[:end].split(b"\n")[:-1], start=1):
-        if not raw.strip():
-            continue
-        try:
-            rec = json.loads(raw)
-            if not isinstance(rec, dict) or "problem" not in rec or "status" not in rec:
-                raise ValueError("not a result record")
-        except ValueError as exc:
-            notes.append(f"{path}:{lineno}: ignoring unreadable line ({exc})")
-            continue
-        records.append(rec)
-    return records, end, notes
+    return read_jsonl(path, ("problem", "status"), "plan results")
 
 
 def _latest_by_problem(records: Iterable[dict[str, Any]]) -> dict[Any, dict[str, Any]]:
@@ -109,36 +96,12 @@ def _problem_key(value: Any) -> Any:
 
 
 def _select_problems(problems_dir: Path, ids: set[int] | None):
-    from .datasets.mbm import list_problems
+    from .datasets.mbm import select_problems
 
-    if not problems_dir.exists():
-        raise _fail(f"problem directory {problems_dir} does not exist")
-    if not problems_dir.is_dir():
-        raise _fail(f"{problems_dir} is not a directory")
     try:
-        files = list_problems(problems_dir)
+        return select_problems(problems_dir, ids)
     except (FileNotFoundError, ValueError) as exc:
         raise _fail(str(exc)) from None
-    if ids is None:
-        return files
-    by_id = {f.id: f for f in files}
-    missing = sorted(ids - set(by_id))
-    if missing:
-        raise _fail(f"problem id(s) {_format_ids(missing)} not in {problems_dir} "
-                    f"(it has {_format_ids(sorted(by_id))})")
-    return [by_id[i] for i in sorted(ids)]
-
-
-def _format_ids(ids: list[int]) -> str:
-    """[1,2,3,7] -> '1-3,7'."""
-    parts, i = [], 0
-    while i < len(ids):
-        j = i
-        while j + 1 < len(ids) and ids[j + 1] == ids[j] + 1:
-            j += 1
-        parts.append(str(ids[i]) if i == j else f"{ids[i]}-{ids[j]}")
-        i = j + 1
-    return ",".join(parts)
 
 
 def _load(files, robot, sensed: bool = False):
@@ -155,11 +118,16 @@ def _load(files, robot, sensed: bool = False):
         from .datasets.generate import load_sensed_cloud, sensed_cloud_path
         from .scene import Scene
 
-        cloud = load_sensed_cloud(files)
+        try:
+            cloud = load_sensed_cloud(files)
+            if cloud is not None:
+                problem.scene = Scene.from_points(cloud)
+        except (OSError, ValueError) as exc:  # (not an .npy of points, or not N x 3 finite values)
+            raise _fail(f"problem {files.id}: unreadable sensed cloud "
+                        f"{sensed_cloud_path(files.scene.parent, files.id)}: {exc}") from None
         if cloud is None:
             raise _fail(f"problem {files.id} has no sensed cloud {sensed_cloud_path(files.scene.parent, files.id)} "
                         f"(make one with 'firewarp generate --sensed')")
-        problem.scene = Scene.from_points(cloud)
     return problem
 
 
@@ -305,7 +273,8 @@ def main(ctx: click.Context) -> None:
 @click.option("--sensed", is_flag=True,
               help="Plan against the depth cameras' cloud of each problem (scene_sensedNNNN.npy, from "
                    "'firewarp generate --sensed'); needs --backend voxels.")
-@click.option("--device", default=None, help="Warp device (cpu, cuda, cuda:N); default: CUDA if present.")
+@click.option("--device", default=None, callback=_device_callback,
+              help="Warp device (cpu, cuda, cuda:N); default: CUDA if present.")
 @click.option("--simplify/--no-simplify", default=True, show_default=True,
               help="Shorten solutions: the shortcut kernel (rrtc, biest; its result re-checked densely) or "
                    "OMPL's PathSimplifier (ompl:*).")
@@ -357,13 +326,13 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
     selected = _select_problems(problems_dir, ids)
     if out.exists() and out.is_dir():
         raise _fail(f"--out {out} is a directory")
+    from .jsonl import NotJsonLinesError
+
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        if overwrite and out.exists():
-            out.unlink()
-        records, good_bytes, notes = read_results(out)
-    except OSError as exc:
-        raise _fail(f"cannot use --out {out}: {exc}") from None
+        records, good_bytes, notes = ([], 0, []) if overwrite else read_results(out)
+    except (OSError, NotJsonLinesError) as exc:
+        raise _fail(f"cannot use --out {out}: {exc}" + ("" if isinstance(exc, OSError) else
+                                                          " (--overwrite replaces it)")) from None
     for note in notes:
         click.echo(f"warning: {note}", err=True)
     done = {k: r for k, r in _latest_by_problem(records).items() if r["status"] != "crash"}
@@ -379,8 +348,9 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
     click.echo(f"planning {len(todo)} problem(s) from {problems_dir} with {planner}"
                + (f" ({skipped} already in {out})" if skipped else ""), err=True)
 
-    try:
-        fh = open(out, "r+b" if out.exists() else "wb")
+    try:  # with --overwrite the old file is replaced only now, once every input has been read
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(out, "r+b" if out.exists() and not overwrite else "wb")
     except OSError as exc:
         raise _fail(f"cannot write {out}: {exc}") from None
     with fh:
@@ -440,7 +410,7 @@ def _plan_one(robot, problem, planner: str, time_limit: float, range_, seed, bac
 @click.option("--backend", type=click.Choice(BACKENDS), default="primitives", show_default=True,
               help="Collision backend for the re-check.")
 @click.option("--sensed", is_flag=True, help="Re-check against the sensed clouds (as 'plan --sensed').")
-@click.option("--device", default=None, help="Warp device; default: CUDA if present.")
+@click.option("--device", default=None, callback=_device_callback, help="Warp device; default: CUDA if present.")
 @click.option("--max-step", type=click.FloatRange(min=0, min_open=True), default=0.01, show_default=True,
               help="Largest sphere motion (m) between re-checked configurations.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
@@ -456,7 +426,12 @@ def validate(problems_dir: Path, results: Path, ids, backend: str, sensed: bool,
     backend = _sensed_backend(sensed, backend)
     if not results.exists():
         raise _fail(f"results file {results} does not exist")
-    records, _, notes = read_results(results)
+    from .jsonl import NotJsonLinesError
+
+    try:
+        records, _, notes = read_results(results)
+    except (OSError, NotJsonLinesError) as exc:
+        raise _fail(f"cannot read --results {results}: {exc}") from None
     for note in notes:
         click.echo(f"warning: {note}", err=True)
     latest = _latest_by_problem(records)
@@ -481,10 +456,16 @@ def validate(problems_dir: Path, results: Path, ids, backend: str, sensed: bool,
             if key not in files:
                 failures.append((key, f"problem {key} is not in {problems_dir}"))
                 continue
-            path = np.asarray(rec.get("path") or [], dtype=np.float64)
+            try:
+                path = np.asarray(rec.get("path") or [], dtype=np.float64)
+            except (TypeError, ValueError):
+                path = None
             names = tuple(rec.get("joint_names") or robot.joint_names)
+            if path is None or path.ndim != 2 or path.shape[1] != len(names):
+                failures.append((key, f"the path is not an N x {len(names)} array of joint values"))
+                continue
             if names != tuple(robot.joint_names):
-                if sorted(names) != sorted(robot.joint_names) or path.ndim != 2 or path.shape[1] != len(names):
+                if sorted(names) != sorted(robot.joint_names):
                     failures.append((key, f"joint_names {list(names)} do not match the robot's group"))
                     continue
                 path = path[:, [names.index(j) for j in robot.joint_names]]

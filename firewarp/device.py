@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -26,12 +27,19 @@ def init_warp():
 
 
 def resolve_device(name: str | None = None) -> str:
-    """`None`/"auto" -> CUDA when present, else CPU; "cpu", "cuda", "cuda:N" as given."""
+    """`None`/"auto" -> CUDA when present, else CPU; "cpu", "cuda", "cuda:N" as given. Other names
+    raise ValueError; a CUDA device Warp cannot see raises RuntimeError."""
+    if name not in (None, "auto", "cpu", "cuda") and re.fullmatch(r"cuda:\d+", str(name)) is None:
+        raise ValueError(f"unknown device {name!r}: use cpu, cuda or cuda:N")
     wp = init_warp()
     if name in (None, "auto"):
         return "cuda:0" if wp.is_cuda_available() else "cpu"
-    if name.startswith("cuda") and not wp.is_cuda_available():
-        raise RuntimeError(f"device {name!r} requested but Warp found no CUDA device")
+    if name.startswith("cuda"):
+        count = wp.get_cuda_device_count() if wp.is_cuda_available() else 0
+        index = 0 if name == "cuda" else int(name.split(":")[1])
+        if index >= count:
+            raise RuntimeError(f"device {name!r} requested but Warp found "
+                               + (f"{count} CUDA device(s)" if count else "no CUDA device"))
     return "cuda:0" if name == "cuda" else name
 
 
@@ -97,3 +105,13 @@ class RecordedLaunch:
         if self.views is not None:
             return self.views[key][:n]
         return self.io[key].numpy()[:n]
+
+
+def device_option_callback(ctx, param, value):
+    """click callback for a --device option: the resolved device, or a usage error naming why."""
+    import click
+
+    try:
+        return resolve_device(value)
+    except (ValueError, RuntimeError) as exc:
+        raise click.BadParameter(str(exc), ctx=ctx, param=param) from None

@@ -102,10 +102,11 @@ class Scene:
             data = yaml.safe_load(path.read_text())
         except (OSError, yaml.YAMLError) as exc:
             raise SceneFormatError(f"{path}: cannot read scene YAML: {exc}") from exc
-        try:
-            objects = (data.get("world") or {}).get("collision_objects") or []
-        except AttributeError as exc:
-            raise SceneFormatError(f"{path}: not a MoveIt planning scene (no 'world' mapping)") from exc
+        if not isinstance(data, dict) or not isinstance(data.get("world"), dict):  # (a cut file often lacks it)
+            raise SceneFormatError(f"{path}: not a MoveIt planning scene (no 'world' mapping)")
+        objects = data["world"].get("collision_objects") or []
+        if not isinstance(objects, list):
+            raise SceneFormatError(f"{path}: world.collision_objects must be a list")
         prims = []
         for obj in objects:
             try:

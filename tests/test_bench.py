@@ -101,7 +101,8 @@ def test_experiment_errors(tmp_path):
            ({**base, "plot_x": "group"}, "unknown key.s. plot_x"), ({**base, "plot": {"y": 1}}, "plot must be"),
            ({**base, "quick": {"experience": {"path": "p", "epoch": 2}}}, "quick.experience: unknown key.s. epoch"),
            ({**base, "quick": {"experience": {"path": "p", "ids": "1-x"}}}, "quick.experience.ids"),
-           ({**base, "quick": {"experience": {"path": "p", "epochs": "many"}}}, "epochs must be a number")]
+           ({**base, "quick": {"experience": {"path": "p", "epochs": "many"}}}, "epochs must be a whole number"),
+           ({**base, "seeds": 1.5}, "seeds must be a whole number"), ({**base, "seeds": 0}, "seeds must be at least 1")]
     for data, message in bad:
         with pytest.raises(ExperimentError, match=message):
             Experiment.from_dict(data)
@@ -132,11 +133,19 @@ def test_experiment_errors(tmp_path):
     assert exp.planners[0].planner == "ompl:RRTConnect" and [s.name for _, s in exp.combos()] == ["uniform"]
     # A damaged database stops the run before anything is planned or written.
     (tmp_path / "bad.npz").write_bytes(b"not a database")
-    damaged = Experiment.from_dict({**base, "samplers": ["uniform", {"name": "s", "kind": "static",
-                                                                     "db": str(tmp_path / "bad.npz")}]})
+    damaged = Experiment.from_dict({**base, "sets": [{"name": "s", "path": str(tmp_path)}],
+                                    "samplers": ["uniform", {"name": "s", "kind": "static",
+                                                             "db": str(tmp_path / "bad.npz")}]})
     with pytest.raises(BenchError, match="cannot load the experiment's experience files.*not a FIRE database"):
         run_experiment(damaged, tmp_path / "out", log=lambda m: None)
     assert not (tmp_path / "out" / "experiment.json").exists()
+    # --overwrite removes an earlier run only once the new one's inputs have been checked.
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "runs.csv").write_text("earlier runs\n")
+    missing_set = Experiment.from_dict({**base, "sets": [{"name": "s", "path": str(tmp_path / "nowhere")}]})
+    with pytest.raises(BenchError, match="problem directory .* does not exist"):
+        run_experiment(missing_set, tmp_path / "out", overwrite=True, log=lambda m: None)
+    assert (tmp_path / "out" / "runs.csv").read_text() == "earlier runs\n"
 
 
 def test_paths_resolve_against_the_repository(monkeypatch, tmp_path):

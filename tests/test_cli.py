@@ -219,3 +219,69 @@ def test_damaged_experience_files_stop_plan_before_planning(problems, tmp_path):
         r = invoke("plan", "--problems", problems, "--out", tmp_path / "o.jsonl", *argv)
         assert r.exit_code != 0 and "cannot load the experience" in r.output and "not a FIRE database" in r.output
         assert "Traceback" not in r.output and not (tmp_path / "o.jsonl").exists()
+
+
+def test_plan_keeps_its_results_file_when_inputs_are_bad(problems, tmp_path):
+    out = tmp_path / "keep.jsonl"
+    assert plan(problems, out, "--ids", "1").exit_code == 0
+    kept = out.read_bytes()
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    for f in problems.glob("*000[12].yaml"):
+        (broken / f.name).write_text(f.read_text())
+    (broken / "scene0002.yaml").write_text("world:\n  collision_objects: [\n")
+    r = CliRunner().invoke(main, ["plan", "--problems", str(broken), "--out", str(out), "--overwrite"])
+    assert r.exit_code != 0 and "malformed problem 2" in r.output
+    assert out.read_bytes() == kept  # --overwrite replaces it only once every input has been read
+    # A file that is not a results file is never appended to (nor read as one by validate).
+    other = tmp_path / "db.npz"
+    other.write_bytes(b"PK\x03\x04 binary\n\x00\xff\n")
+    for argv in (["plan", "--problems", str(problems), "--out", str(other)],
+                 ["validate", "--problems", str(problems), "--results", str(other)]):
+        r = CliRunner().invoke(main, argv)
+        assert r.exit_code != 0 and "holds no plan results" in r.output and "Traceback" not in r.output
+        assert r.output.count("warning") == 0
+    assert other.read_bytes() == b"PK\x03\x04 binary\n\x00\xff\n"
+
+
+def test_scene_without_world_and_unknown_device_are_refused(problems, tmp_path):
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    for f in problems.glob("*0001.yaml"):
+        (cut / f.name).write_text(f.read_text())
+    (cut / "scene0001.yaml").write_text("name: plate\nrobot_state: {}\n")  # cut before its world
+    r = CliRunner().invoke(main, ["plan", "--problems", str(cut), "--out", str(tmp_path / "o.jsonl")])
+    assert r.exit_code != 0 and "no 'world' mapping" in r.output
+    for device, needle in (("foo", "unknown device 'foo'"), ("cuda:7", "requested but Warp found")):
+        r = CliRunner().invoke(main, ["plan", "--problems", str(problems), "--out", str(tmp_path / "o.jsonl"),
+                                      "--device", device])
+        assert r.exit_code == 2 and needle in r.output and not (tmp_path / "o.jsonl").exists()
+
+
+def test_validate_reports_a_malformed_path_as_invalid(problems, tmp_path):
+    robot = RobotModel.fetch()
+    results = tmp_path / "r.jsonl"
+    good = {"status": "exact_solution", "joint_names": robot.joint_names}
+    results.write_text("\n".join(json.dumps({**good, "problem": i, "path": path}) for i, path in (
+        (1, [[0.1] * 5, [0.2] * 5]), (2, [[0.1] * 8, ["abc"] * 8]))) + "\n")
+    r = CliRunner().invoke(main, ["validate", "--problems", str(problems), "--results", str(results)])
+    assert r.exit_code == 1 and "Traceback" not in r.output, r.output
+    assert r.output.count("the path is not an N x 8 array of joint values") == 2
+
+
+def test_a_damaged_sensed_cloud_is_a_clear_error(problems, tmp_path):
+    d = tmp_path / "sensed"
+    d.mkdir()
+    for f in problems.glob("*0001.yaml"):
+        (d / f.name).write_text(f.read_text())
+    from firewarp.datasets.generate import sensed_cloud_path
+
+    for content in (b"\x93NUMPY garbage", None):
+        path = sensed_cloud_path(d, 1)
+        if content is None:
+            np.save(path, np.zeros((5, 2)))
+        else:
+            path.write_bytes(content)
+        r = CliRunner().invoke(main, ["plan", "--problems", str(d), "--sensed", "--backend", "voxels",
+                                      "--out", str(tmp_path / "o.jsonl")])
+        assert r.exit_code != 0 and "unreadable sensed cloud" in r.output and "Traceback" not in r.output

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -39,6 +41,32 @@ def test_packaged_definitions_equal_mbm_configs(name, shared_data):
     assert ours.fingerprint() == theirs.fingerprint()
     assert ours.default_state["torso_lift_joint"] == pytest.approx(0.1)
     assert (len(ours.start_queries) > 0) == (name == "table_under_pick")
+
+
+def test_custom_dataset_values_of_the_wrong_kind_are_named(tmp_path):
+    import shutil
+
+    from firewarp.datasets.spec import DatasetSpecError
+
+    packaged = Path(str(resources.files("firewarp.assets") / "scenes" / "bookshelf_small"))
+    for file, old, new, needle in (
+            ("dataset.yaml", None, "samples: abc\n", "invalid literal"),
+            ("variation.yaml", "position: [0.1 , 0.1, 0.4]", "position: abc", "position must be 3 numbers"),
+            ("scene.yaml", None, None, "positive dimensions")):
+        d = tmp_path / file.split(".")[0] / packaged.name
+        shutil.copytree(packaged, d)
+        for shared in packaged.parent.glob("*.yaml"):  # (files the datasets share, such as the robot's)
+            shutil.copy(shared, d.parent)
+        text = (d / file).read_text()
+        if file == "scene.yaml":  # a box with a negative side
+            i = text.index("dimensions:")
+            j = text.index("[", i)
+            text = text[:j + 1] + "-" + text[j + 1:]
+        else:
+            text = text.replace(old, new) if old else text + new
+        (d / file).write_text(text)
+        with pytest.raises(DatasetSpecError, match=needle):
+            DatasetSpec.load(d)
 
 
 def test_variation_draws_stay_within_bounds(small):
@@ -275,3 +303,22 @@ def test_solve_directory_appends_resumes_and_validates(tmp_path):
     summary = json.loads(r.output)
     assert summary["recorded"] == 2 and summary["valid"] == 2
     assert len(paths.read_text().splitlines()) == 2
+    # An unreadable problem is reported (exit 1) and tried again once fixed; unknown ids are an error.
+    scene = (out / "scene0002.yaml").read_text()
+    (out / "scene0002.yaml").write_text("world: [unclosed\n")
+    fresh = tmp_path / "fresh.jsonl"
+    r = CliRunner().invoke(solve, [str(out), "--out", str(fresh), "--time-limit", "20", "--workers", "1",
+                                   "--no-progress"])
+    assert r.exit_code == 1 and "could not be solved as given" in r.output and '"aborted"' in r.output
+    (out / "scene0002.yaml").write_text(scene)
+    r = CliRunner().invoke(solve, [str(out), "--out", str(fresh), "--time-limit", "20", "--workers", "1",
+                                   "--no-progress"])
+    assert r.exit_code == 0 and json.loads(r.output)["valid"] == 2, r.output
+    r = CliRunner().invoke(solve, [str(out), "--ids", "9", "--no-progress"])
+    assert r.exit_code != 0 and "problem id(s) 9 not in" in r.output
+    # Another kind of file as --out is refused and left as it was.
+    other = tmp_path / "db.npz"
+    other.write_bytes(b"PK\x03\x04\n\x00\xff")
+    r = CliRunner().invoke(solve, [str(out), "--out", str(other), "--no-progress"])
+    assert r.exit_code != 0 and "holds no solved-path records" in r.output
+    assert other.read_bytes() == b"PK\x03\x04\n\x00\xff"

@@ -105,3 +105,16 @@ def test_training_is_deterministic_and_resumable(tmp_path):
     torch.save({**pa, "state_dict": {}}, tmp_path / "d.pt")
     with pytest.raises(ModelFormatError, match="damaged FIRE model checkpoint"):
         load_model(tmp_path / "d.pt")
+
+
+def test_train_refuses_to_write_over_its_database(tmp_path):
+    from click.testing import CliRunner
+
+    from firewarp.fire.commands import train as train_command
+
+    db_path = tmp_path / "db.npz"
+    toy_db(40, seed=1).save(db_path)
+    before = db_path.read_bytes()
+    r = CliRunner().invoke(train_command, [str(db_path), "--out", str(db_path), "--overwrite", "--epochs", "1"])
+    assert r.exit_code != 0 and "is the input database" in r.output
+    assert db_path.read_bytes() == before

@@ -169,6 +169,21 @@ def test_database_round_trip_and_append(robot, problems, tmp_path):
     np.savez(bad, x=np.zeros(3))
     with pytest.raises(DatabaseFormatError):
         FireDatabase.load(bad)
+    whole = (tmp_path / "db.npz").read_bytes()
+    for name, content in (("truncated.npz", whole[: len(whole) // 2]), ("empty.npz", b"")):
+        (tmp_path / name).write_bytes(content)
+        with pytest.raises(DatabaseFormatError, match="not a FIRE database"):
+            FireDatabase.load(tmp_path / name)
+    # Arrays that do not fit together (samples dropped, an index out of range): refused on loading.
+    with np.load(tmp_path / "db.npz") as data:
+        arrays = dict(data)
+    np.savez(tmp_path / "nosamples.npz", **{k: v for k, v in arrays.items() if k != "samples"})
+    arrays["entry_sample"] = arrays["entry_sample"] + len(arrays["samples"])
+    np.savez(tmp_path / "badindex.npz", **arrays)
+    with pytest.raises(DatabaseFormatError, match="not a valid FIRE database .sample_problem has shape"):
+        FireDatabase.load(tmp_path / "nosamples.npz")
+    with pytest.raises(DatabaseFormatError, match="entry_sample holds indices outside"):
+        FireDatabase.load(tmp_path / "badindex.npz")
     assert not list(tmp_path.glob("*.tmp"))
 
 

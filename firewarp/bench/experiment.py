@@ -204,7 +204,7 @@ class Experiment:
                   description=str(data.get("description", "")).strip(),
                   time_limit=_positive(data.get("time_limit", 20.0), "time_limit", where),
                   memory_limit=_positive(data.get("memory_limit", 8192.0), "memory_limit", where),
-                  seeds=int(_positive(data.get("seeds", 1), "seeds", where)),
+                  seeds=_count(data.get("seeds", 1), "seeds", where),
                   seed=_integer(data.get("seed", 1), "seed", where), backend=str(data.get("backend", "primitives")),
                   baseline=str(data.get("baseline", "uniform")), plot_x=str(plot.get("x", "planner")),
                   plot_xlabel=str(plot.get("xlabel", "")),
@@ -315,6 +315,14 @@ def _positive(value, key, where) -> float:
     return number
 
 
+def _count(value, key, where) -> int:
+    """A whole number >= 1."""
+    number = _integer(value, key, where)
+    if number < 1:
+        raise ExperimentError(f"{where}: {key} must be at least 1, got {number}")
+    return number
+
+
 def _integer(value, key, where) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, str)) or not str(value).strip().lstrip("-").isdigit():
         raise ExperimentError(f"{where}: {key} must be a whole number, got {value!r}")
@@ -356,7 +364,7 @@ def _planner(item, where) -> PlannerSpec:
     return PlannerSpec(name=str(item["name"]), planner=planner, range=rng,
                        dynamic_domain=bool(item.get("dynamic_domain", False)),
                        simplify=bool(item.get("simplify", True)),
-                       max_nodes=int(_positive(item.get("max_nodes", DEFAULT_MAX_NODES), "max_nodes", where)))
+                       max_nodes=_count(item.get("max_nodes", DEFAULT_MAX_NODES), "max_nodes", where))
 
 
 def _sampler(item, where) -> SamplerSpec:
@@ -402,7 +410,7 @@ def _set(item, where) -> ProblemSet:
             raise ExperimentError(f"{where}: set {item['name']!r}: {exc}") from None
     count = item.get("count")
     return ProblemSet(name=str(item["name"]), path=str(item["path"]), ids=None if ids is None else str(ids),
-                   count=None if count is None else int(_positive(count, "count", where)))
+                   count=None if count is None else _count(count, "count", where))
 
 
 def _quick(item, where) -> QuickSpec | None:
@@ -432,11 +440,11 @@ def _quick(item, where) -> QuickSpec | None:
             raise ExperimentError(f"{where}: quick.experience.ids: {exc}") from None
         experience = ExperienceSpec(
             path=str(experience["path"]), ids=ids,
-            epochs=int(_positive(experience.get("epochs", 3), "quick.experience.epochs", where)),
+            epochs=_count(experience.get("epochs", 3), "quick.experience.epochs", where),
             solve_time_limit=_positive(experience.get("solve_time_limit", 5.0), "quick.experience.solve_time_limit",
                                        where))
     return QuickSpec(time_limit=_positive(item.get("time_limit", 1.0), "quick.time_limit", where),
-                     seeds=int(_positive(item.get("seeds", 1), "quick.seeds", where)),
+                     seeds=_count(item.get("seeds", 1), "quick.seeds", where),
                      planners=names("planners"), samplers=names("samplers"), sets=sets,
-                     count=None if item.get("count") is None else int(_positive(item["count"], "quick.count", where)),
+                     count=None if item.get("count") is None else _count(item["count"], "quick.count", where),
                      experience=experience)

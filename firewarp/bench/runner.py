@@ -151,12 +151,9 @@ def select_problems(exp: Experiment, out: Path, device: str, log: Callable[[str]
     chosen: dict[str, list] = {}
     for pset in exp.sets:
         directory = exp.resolve(pset.path)
-        if not directory.is_dir():
-            if exp.is_quick:
-                log(f"note: set {pset.name}: {directory} does not exist; skipped in --quick")
-                continue
-            raise BenchError(f"set {pset.name}: problem directory {directory} does not exist "
-                             f"(see scripts/experiments/README.md for how to generate it)")
+        if not directory.is_dir():  # only in --quick: check_inputs refuses it otherwise
+            log(f"note: set {pset.name}: {directory} does not exist; skipped in --quick")
+            continue
         try:
             files = set_files(exp, pset)
         except FileNotFoundError as exc:
@@ -640,12 +637,35 @@ def check_settings(exp: Experiment, out: Path) -> None:
                                  f"rename the sampler, use another --out or --overwrite")
 
 
+def check_inputs(exp: Experiment) -> None:
+    """Refuse an experiment whose test sets or experience files are missing or unreadable (quick
+    variants skip missing sets), loading the latter for the runs (`pin_retrievers`)."""
+    missing = exp.missing_files()
+    if missing:
+        lines = "\n".join(f"  {s} {what}: {p}" for s, what, p in missing)
+        raise BenchError(f"experience files missing:\n{lines}\n(build them as scripts/experiments/README.md "
+                         f"describes, or run with --quick)")
+    for pset in exp.sets:
+        directory = exp.resolve(pset.path)
+        if not directory.is_dir() and not exp.is_quick:
+            raise BenchError(f"set {pset.name}: problem directory {directory} does not exist "
+                             f"(see scripts/experiments/README.md for how to generate it)")
+    try:
+        pin_retrievers(exp)  # a damaged database or model stops the run here, not problem by problem
+    except (OSError, ValueError) as exc:
+        raise BenchError(f"cannot load the experiment's experience files: {exc}") from None
+
+
 def run_experiment(exp: Experiment, out: Path, device: str = "cpu", workers: int = 1, overwrite: bool = False,
                    log: Callable[[str], None] = print, progress: bool = False) -> dict:
     """Run every missing (set, problem, planner, sampler, seed) of `exp`; returns counts."""
     from tqdm import tqdm
 
     out = Path(out)
+    if not overwrite:
+        check_settings(exp, out)
+    if not exp.is_quick:  # what can be checked is, before --overwrite removes anything
+        check_inputs(exp)
     if overwrite and out.exists():
         for name in ("runs.csv", "problems.csv", "experiment.json", "benchmark.db", "summary.md"):
             (out / name).unlink(missing_ok=True)
@@ -654,20 +674,10 @@ def run_experiment(exp: Experiment, out: Path, device: str = "cpu", workers: int
         shutil.rmtree(out / "logs", ignore_errors=True)
         shutil.rmtree(out / "plots", ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
-    check_settings(exp, out)
     notes: list[str] = []
     if exp.is_quick:
         exp, notes = prepare_quick(exp, out, device, log)
-    else:
-        missing = exp.missing_files()
-        if missing:
-            lines = "\n".join(f"  {s} {what}: {p}" for s, what, p in missing)
-            raise BenchError(f"experience files missing:\n{lines}\n(build them as scripts/experiments/README.md "
-                             f"describes, or run with --quick)")
-    try:
-        pin_retrievers(exp)  # a damaged database or model stops the run here, not problem by problem
-    except (OSError, ValueError) as exc:
-        raise BenchError(f"cannot load the experiment's experience files: {exc}") from None
+        check_inputs(exp)
     manifest = {**exp.to_dict(), "device": device, "notes": notes}
     (out / "experiment.json").write_text(json.dumps(manifest, indent=1, default=str))
     chosen = select_problems(exp, out, device, log)

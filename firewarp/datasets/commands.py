@@ -84,6 +84,9 @@ def solve(directory: Path, out, time_limit: float, planner: str, range_: float, 
     try:
         summary = solve_directory(directory, out, options, workers=workers or _default_workers(), ids=id_set,
                                   progress=_progress(progress))
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, ValueError) as exc:  # (ValueError: unknown ids, --out not a paths file)
         raise click.ClickException(str(exc)) from None
     click.echo(json.dumps(summary, indent=1))
+    if summary.get("aborted"):
+        raise click.ClickException(f"{len(summary['aborted'])} problem(s) could not be solved as given (see "
+                                   "\"aborted\"); fix them and rerun: they are tried again")

@@ -90,6 +90,34 @@ def load_problem(files: ProblemFiles, robot: RobotModel) -> Problem:
                    joint_names=robot.joint_names, files=files)
 
 
+def select_problems(directory: str | Path, ids: set[int] | None = None) -> list[ProblemFiles]:
+    """The problems of `directory` with these ids (all when None); an id it lacks is an error."""
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise FileNotFoundError(f"{directory} is not a directory")
+    files = list_problems(directory)
+    if ids is None:
+        return files
+    by_id = {f.id: f for f in files}
+    missing = sorted(ids - set(by_id))
+    if missing:
+        raise ValueError(f"problem id(s) {format_ids(missing)} not in {directory} "
+                         f"(it has {format_ids(sorted(by_id))})")
+    return [by_id[i] for i in sorted(ids)]
+
+
+def format_ids(ids: list[int]) -> str:
+    """[1, 2, 3, 7] -> '1-3,7' (the inverse of `parse_ids`)."""
+    parts, i = [], 0
+    while i < len(ids):
+        j = i
+        while j + 1 < len(ids) and ids[j + 1] == ids[j] + 1:
+            j += 1
+        parts.append(str(ids[i]) if i == j else f"{ids[i]}-{ids[j]}")
+        i = j + 1
+    return ",".join(parts)
+
+
 def parse_ids(spec: str | None) -> set[int] | None:
     """'1-50', '1,3,7' or '1-5,9' -> a set of ids; None -> all."""
     if spec is None or spec.strip() in ("", "all"):

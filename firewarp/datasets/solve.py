@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..robot import RobotModel
-from .mbm import ProblemFiles, list_problems, load_problem
+from .mbm import ProblemFiles, load_problem, select_problems
 
 PLANNERS = ("rrtc", "biest")
 
@@ -40,23 +40,14 @@ class SolveOptions:
 
 
 def read_records(path: Path) -> list[dict]:
-    """Complete records of a results file; a trailing partial line is cut off the file."""
-    if not path.exists():
-        return []
-    data = path.read_bytes()
-    end = data.rfind(b"\n") + 1
-    if end < len(data):
+    """Complete records of a paths file; a trailing partial line is cut off the file. A file that
+    holds no records (another kind of file) raises `jsonl.NotJsonLinesError`, left as it is."""
+    from ..jsonl import read_jsonl
+
+    records, end, _ = read_jsonl(path, ("id",), "solved-path records")
+    if path.exists() and end < path.stat().st_size:
         with open(path, "r+b") as f:
             f.truncate(end)
-    records = []
-    for raw in data[:end].split(b"\n"):
-        if raw.strip():
-            try:
-                rec = json.loads(raw)
-            except json.JSONDecodeError:
-                continue
-            if isinstance(rec, dict) and "id" in rec:
-                records.append(rec)
     return records
 
 
@@ -122,10 +113,11 @@ def solve_directory(directory: str | Path, out: str | Path | None = None, option
     directory = Path(directory)
     out = Path(out) if out else directory / "paths.jsonl"
     out.parent.mkdir(parents=True, exist_ok=True)
-    files = [f for f in list_problems(directory) if ids is None or f.id in ids]
+    files = select_problems(directory, ids)
     if limit is not None:
         files = files[:limit]
-    done = {int(r["id"]) for r in read_records(out)}
+    latest = {int(r["id"]): r for r in read_records(out)}
+    done = {i for i, r in latest.items() if r.get("status") != "abort"}  # unreadable ones: retried
     todo = [f for f in files if f.id not in done]
     workers = workers or min(os.cpu_count() or 1, 2)
     fd = os.open(out, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
@@ -168,6 +160,9 @@ def summarize(records: list[dict], total: int | None = None, time_limit: float |
            "success_rate": len(valid) / n if n else 0.0,
            "median_time_s": float(np.median(times)) if times else None,
            "mean_time_s": float(np.mean(times)) if times else None, "statuses": statuses}
+    aborted = {int(r["id"]): "; ".join(r.get("reason") or []) for r in recs if r.get("status") == "abort"}
+    if aborted:
+        out["aborted"] = aborted  # problems that could not be read or set up, and why
     if time_limit is not None and recs:
         censored = [float(r.get("time_s", 0.0)) if r.get("valid") else time_limit for r in recs]
         out["median_time_all_s"] = float(np.median(censored))

@@ -49,7 +49,10 @@ def _read_yaml(path: Path):
 
 
 def _vec(value, n: int, what: str, path) -> np.ndarray:
-    arr = np.asarray(value, np.float64).reshape(-1)
+    try:
+        arr = np.asarray(value, np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
     if arr.shape != (n,) or not np.all(np.isfinite(arr)):
         raise DatasetSpecError(f"{path}: {what} must be {n} numbers, got {value!r}")
     return arr
@@ -248,6 +251,17 @@ class DatasetSpec:
     @classmethod
     def _build(cls, name, scene_path, variation_path, queries_path, sensors_path, robot_doc, doc, source,
                resolve=None) -> "DatasetSpec":
+        try:
+            return cls._assemble(name, scene_path, variation_path, queries_path, sensors_path, robot_doc, doc,
+                                 source, resolve)
+        except DatasetSpecError:
+            raise
+        except (KeyError, TypeError, ValueError) as exc:  # a value of the wrong type or shape, a bad scene
+            raise DatasetSpecError(f"{source}: {type(exc).__name__}: {exc}") from None
+
+    @classmethod
+    def _assemble(cls, name, scene_path, variation_path, queries_path, sensors_path, robot_doc, doc, source,
+                  resolve) -> "DatasetSpec":
         nominal = Scene.from_mbm_yaml(scene_path)
         nominal.name = name
         names = {p.name for p in nominal.primitives}

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import click
 
+from ..device import device_option_callback
+
 
 def _fail(message: str) -> click.ClickException:
     return click.ClickException(message)
@@ -42,7 +44,8 @@ def _progress_enabled(flag) -> bool:
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--backend", type=click.Choice(("primitives", "voxels")), default="primitives", show_default=True,
               help="Collision backend for shortcutting, TARGET and VALID.")
-@click.option("--device", default=None, help="Warp device (cpu, cuda, cuda:N); default: CUDA if present.")
+@click.option("--device", default=None, callback=device_option_callback,
+              help="Warp device (cpu, cuda, cuda:N); default: CUDA if present.")
 @click.option("--progress/--no-progress", default=None, help="Progress bars (default: on a terminal).")
 def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, pair_problems, near_draws,
          target_samples, sigma2, seed: int, backend: str, device, progress) -> None:
@@ -178,20 +181,21 @@ def train(db_path: Path, out: Path, epochs: int, batch_size: int, lr: float, val
     from .train import TrainConfig, TrainingError
     from .train import train as run_training
 
+    if out.resolve() == db_path.resolve():
+        raise _fail(f"--out {out} is the input database; name another file for the model")
     try:
         db = FireDatabase.load(db_path)
     except (DatabaseFormatError, FileNotFoundError) as exc:
         raise _fail(str(exc)) from None
     if out.exists() and out.is_dir():
         raise _fail(f"--out {out} is a directory")
-    if overwrite and out.exists():
-        out.unlink()
     cfg = TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, val_fraction=val_fraction, max_pairs=max_pairs,
                       seed=seed)
     t0 = time.perf_counter()
     try:
         metrics = run_training(db, out, cfg, progress=_progress_enabled(progress),
-                               log=lambda m: click.echo(m, err=True), threads=threads)
+                               log=lambda m: click.echo(m, err=True), threads=threads,
+                               resume=not overwrite)  # (--overwrite: the old file is replaced at the first epoch)
     except TrainingError as exc:
         raise _fail(str(exc)) from None
     click.echo(f"trained {metrics.get('epoch', 0)} epochs in {time.perf_counter() - t0:.1f} s -> {out}")

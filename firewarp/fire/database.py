@@ -18,6 +18,7 @@ import json
 import os
 import tempfile
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -164,17 +165,43 @@ class FireDatabase:
             with np.load(path, allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"]))
                 arrays = {name: data[name] for name in _ARRAYS if name in data.files}
-        except (OSError, ValueError, KeyError) as exc:
-            raise DatabaseFormatError(f"{path}: not a FIRE database ({exc})") from None
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:  # (EOFError: an empty file)
+            raise DatabaseFormatError(f"{path}: not a FIRE database ({type(exc).__name__}: {exc})") from None
         if meta.get("format") != FORMAT:
             raise DatabaseFormatError(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
         if int(meta.get("version", -1)) > VERSION:
             raise DatabaseFormatError(f"{path}: format version {meta.get('version')} is newer than this "
                                       f"firewarp reads ({VERSION})")
         sources = meta.pop("problem_sources", [])
-        db = cls(dof=int(meta["dof"]), num_projections=int(meta["num_projections"]), side=float(meta["side"]),
-                 problem_sources=sources, meta=meta, **arrays)
+        try:
+            db = cls(dof=int(meta["dof"]), num_projections=int(meta["num_projections"]), side=float(meta["side"]),
+                     problem_sources=sources, meta=meta, **arrays)
+            db.check()
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DatabaseFormatError(f"{path}: not a valid FIRE database ({exc})") from None
         return db
+
+    def check(self) -> None:
+        """Raise ValueError unless every array has its row count and every index is in range."""
+        P, S, E = self.num_problems, len(self.samples), self.num_entries
+        rows = {"problem_target": (P, self.dof), "problem_target_is_goal": (P,), "samples": (S, self.dof),
+                "sample_problem": (S,), "sample_waypoint": (S,), "entry_key": (E, 3), "entry_code": (E,),
+                "entry_proj": (E,), "entry_x_proj": (E, self.num_projections), "entry_sample": (E,),
+                "entry_prev": (E,), "entry_next": (E,)}
+        for name, shape in rows.items():
+            if getattr(self, name).shape != shape:
+                raise ValueError(f"{name} has shape {getattr(self, name).shape}, expected {shape}")
+        if len(self.problem_sources) != P:
+            raise ValueError(f"{len(self.problem_sources)} problem sources for {P} problems")
+        bounds = {"sample_problem": P, "entry_problem": P, "pair_problems": P, "entry_sample": S, "entry_prev": S,
+                  "entry_next": S, "entry_proj": self.num_projections, "similar": E, "dissimilar": E}
+        for name, limit in bounds.items():
+            values = getattr(self, name)
+            if values.size and (values.min() < 0 or values.max() >= limit):
+                raise ValueError(f"{name} holds indices outside [0, {limit})")
+        for name in ("similar", "dissimilar"):
+            if getattr(self, name).ndim != 2 or getattr(self, name).shape[1] != 2:
+                raise ValueError(f"{name} must be (N, 2) entry pairs, got shape {getattr(self, name).shape}")
 
     def digest(self) -> str:
         """A short content hash (entries, samples, pairs): ties a trained model to its database."""
