@@ -70,7 +70,8 @@ def _planner_callback(ctx, param, value):
     try:
         return canonical_name(value)
     except UnknownPlannerError as exc:
-        raise click.BadParameter(str(exc), ctx=ctx, param=param) from None
+        raise click.BadParameter(f"{exc} (or firewarp's kernel planners rrtc, biest)", ctx=ctx,
+                                 param=param) from None
 
 
 def read_results(path: Path) -> tuple[list[dict[str, Any]], int, list[str]]:
