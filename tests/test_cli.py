@@ -113,6 +113,7 @@ def test_read_results_tolerates_garbage(tmp_path):
     (("--ids", "7"), "not in"),
     (("--planner", "ompl:Nope"), "ompl:RRTConnect"),
     (("--planner", "ompl:Nope"), "unknown planner"),
+    (("--planner", "rrt-connect"), "kernel planners rrtc, biest"),
     (("--mix", "0.9"), "are for fire, flame or static"),
     (("--sampler", "static", "--db", __file__, "--mix", "1"), "0<x<1"),
 ])
