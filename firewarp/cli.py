@@ -26,6 +26,18 @@ BACKENDS = ("primitives", "voxels")
 
 
 # ---------------------------------------------------------------------------------------- helpers
+class FiniteFloatRange(click.FloatRange):
+    """click.FloatRange that also refuses nan and inf (nan passes every range comparison)."""
+
+    def convert(self, value, param, ctx):
+        import math
+
+        number = super().convert(value, param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return number
+
+
 def _fail(message: str) -> click.ClickException:
     return click.ClickException(message)
 
@@ -241,7 +253,7 @@ def main(ctx: click.Context) -> None:
 @click.option("--planner", default=DEFAULT_PLANNER, show_default=True, callback=_planner_callback,
               help="rrtc or biest (firewarp's Warp kernel planners, any --sampler), or "
                    "'ompl:<OMPL geometric planner>' (e.g. ompl:RRTConnect, ompl:KPIECE1, ompl:PRM).")
-@click.option("--time-limit", type=click.FloatRange(min=0, min_open=True), default=10.0,
+@click.option("--time-limit", type=FiniteFloatRange(min=0, min_open=True), default=10.0,
               show_default=True, help="Planning time per problem (s).")
 @click.option("--range", "range_", default=None, metavar="R|tuned",
               help="Planner range (max. extension, joint-space units) for planners that have one, or "
@@ -253,10 +265,10 @@ def main(ctx: click.Context) -> None:
               help="Experience database written by 'firewarp mine'.")
 @click.option("--model", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Encoder checkpoint written by 'firewarp train' (for --sampler fire).")
-@click.option("--mix", type=click.FloatRange(0, 1, min_open=True, max_open=True), default=None,
+@click.option("--mix", type=FiniteFloatRange(0, 1, min_open=True, max_open=True), default=None,
               help="fire/flame/static: lambda, the probability of sampling the GMM (else uniform). "
                    "Default: the paper's 0.5.")
-@click.option("--sigma2", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--sigma2", type=FiniteFloatRange(min=0, min_open=True), default=None,
               help="fire/flame/static: the GMM's variance sigma^2. Default: the paper's 0.2.")
 @click.option("--concurrent-retrieval", is_flag=True,
               help="fire/flame/static: retrieve on a second thread while the planner starts with uniform "
@@ -279,7 +291,7 @@ def main(ctx: click.Context) -> None:
 @click.option("--simplify/--no-simplify", default=True, show_default=True,
               help="Shorten solutions: the shortcut kernel (rrtc, biest; its result re-checked densely) or "
                    "OMPL's PathSimplifier (ompl:*).")
-@click.option("--edge-step", type=click.FloatRange(min=0, min_open=True), default=0.01, show_default=True,
+@click.option("--edge-step", type=FiniteFloatRange(min=0, min_open=True), default=0.01, show_default=True,
               help="ompl:* planners: largest sphere motion (m) between configurations checked along an edge "
                    "(rrtc and biest check at a joint-space resolution of 1/32 and re-check paths at 1 cm).")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
@@ -412,7 +424,7 @@ def _plan_one(robot, problem, planner: str, time_limit: float, range_, seed, bac
               help="Collision backend for the re-check.")
 @click.option("--sensed", is_flag=True, help="Re-check against the sensed clouds (as 'plan --sensed').")
 @click.option("--device", default=None, callback=_device_callback, help="Warp device; default: CUDA if present.")
-@click.option("--max-step", type=click.FloatRange(min=0, min_open=True), default=0.01, show_default=True,
+@click.option("--max-step", type=FiniteFloatRange(min=0, min_open=True), default=0.01, show_default=True,
               help="Largest sphere motion (m) between re-checked configurations.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
 def validate(problems_dir: Path, results: Path, ids, backend: str, sensed: bool, device, max_step: float,

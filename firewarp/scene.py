@@ -48,9 +48,12 @@ class Primitive:
         if self.kind not in expected:
             raise SceneFormatError(f"{self.name}: unknown primitive type {self.kind!r}; "
                                    f"supported: {', '.join(PRIMITIVE_KINDS)}")
-        if len(self.dims) != expected[self.kind] or min(self.dims) <= 0:
+        if len(self.dims) != expected[self.kind] or not all(np.isfinite(d) and d > 0 for d in self.dims):
             raise SceneFormatError(f"{self.name}: {self.kind} needs {expected[self.kind]} positive "
                                    f"dimensions, got {list(self.dims)}")
+        position = np.asarray(self.position, np.float64)
+        if position.shape != (3,) or not np.isfinite(position).all():
+            raise SceneFormatError(f"{self.name}: position must be 3 finite numbers, got {list(position.ravel())}")
         if not np.isfinite(np.linalg.norm(self.quaternion)) or np.linalg.norm(self.quaternion) < 1e-9:
             raise SceneFormatError(f"{self.name}: orientation {list(self.quaternion)} is not a rotation")
 

@@ -15,7 +15,8 @@ import yaml
 from click.testing import CliRunner
 
 from firewarp.bench.experiment import Experiment, ExperimentError
-from firewarp.bench.runner import ROW_FIELDS, BenchError, augment_log, check_settings, kernel_seed, run_experiment
+from firewarp.bench.runner import (ROW_FIELDS, BenchError, augment_log, check_settings, kernel_seed, read_csv,
+                                   run_experiment)
 
 REPO = Path(__file__).resolve().parents[1]
 EXPERIMENTS = REPO / "scripts" / "experiments"
@@ -146,6 +147,22 @@ def test_experiment_errors(tmp_path):
     with pytest.raises(BenchError, match="problem directory .* does not exist"):
         run_experiment(missing_set, tmp_path / "out", overwrite=True, log=lambda m: None)
     assert (tmp_path / "out" / "runs.csv").read_text() == "earlier runs\n"
+    problems = tmp_path / "problems"
+    problems.mkdir()
+    for name in ("scene0001.yaml", "request0001.yaml"):
+        shutil.copy(REPO / "assets" / "scenes" / "demo" / name, problems / name)
+    (problems / "scene0002.yaml").write_text("world: [unclosed\n")
+    shutil.copy(problems / "request0001.yaml", problems / "request0002.yaml")
+    for sets, needle in (([{"name": "s", "path": str(problems), "ids": "7"}], "problem id.s. 7 not in"),
+                         ([{"name": "s", "path": str(problems)}], "1 malformed problem")):
+        with pytest.raises(BenchError, match=needle):
+            run_experiment(Experiment.from_dict({**base, "sets": sets}), tmp_path / "out", overwrite=True,
+                           log=lambda m: None)
+        assert (tmp_path / "out" / "runs.csv").read_text() == "earlier runs\n"
+    # A row that is not one of runs.csv's (a hand edit gone wrong) is named, not a traceback.
+    (tmp_path / "out" / "runs.csv").write_text("set,problem\nthin,1\ngarbage\n")
+    with pytest.raises(BenchError, match="runs.csv:3 is not a row of this file"):
+        read_csv(tmp_path / "out" / "runs.csv")
 
 
 def test_paths_resolve_against_the_repository(monkeypatch, tmp_path):

@@ -114,6 +114,8 @@ def test_read_results_tolerates_garbage(tmp_path):
     (("--planner", "ompl:Nope"), "ompl:RRTConnect"),
     (("--planner", "ompl:Nope"), "unknown planner"),
     (("--planner", "rrt-connect"), "kernel planners rrtc, biest"),
+    (("--time-limit", "nan"), "not a finite number"),
+    (("--ids", "1-100000000"), "spans more than 1,000,000 ids"),
     (("--mix", "0.9"), "are for fire, flame or static"),
     (("--sampler", "static", "--db", __file__, "--mix", "1"), "0<x<1"),
 ])
@@ -253,6 +255,11 @@ def test_scene_without_world_and_unknown_device_are_refused(problems, tmp_path):
     (cut / "scene0001.yaml").write_text("name: plate\nrobot_state: {}\n")  # cut before its world
     r = CliRunner().invoke(main, ["plan", "--problems", str(cut), "--out", str(tmp_path / "o.jsonl")])
     assert r.exit_code != 0 and "no 'world' mapping" in r.output
+    text = (problems / "scene0001.yaml").read_text()
+    at = text.index("position:")
+    (cut / "scene0001.yaml").write_text(text[:at] + text[at:].replace("- ", "- .nan #", 1))  # an obstacle nowhere
+    r = CliRunner().invoke(main, ["plan", "--problems", str(cut), "--out", str(tmp_path / "o.jsonl")])
+    assert r.exit_code != 0 and "must be 3 finite numbers" in r.output, r.output
     for device, needle in (("foo", "unknown device 'foo'"), ("cuda:7", "requested but Warp found")):
         r = CliRunner().invoke(main, ["plan", "--problems", str(problems), "--out", str(tmp_path / "o.jsonl"),
                                       "--device", device])

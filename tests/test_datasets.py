@@ -322,3 +322,9 @@ def test_solve_directory_appends_resumes_and_validates(tmp_path):
     r = CliRunner().invoke(solve, [str(out), "--out", str(other), "--no-progress"])
     assert r.exit_code != 0 and "holds no solved-path records" in r.output
     assert other.read_bytes() == b"PK\x03\x04\n\x00\xff"
+    # A damaged sensed cloud is that problem's abort, named, not the end of the run.
+    from firewarp.datasets.generate import sensed_cloud_path
+
+    sensed_cloud_path(out, 1).write_bytes(b"\x93NUMPY garbage")
+    r = CliRunner().invoke(solve, [str(out), "--sensed", "--out", str(tmp_path / "sensed.jsonl"), "--no-progress"])
+    assert r.exit_code == 1 and "unreadable sensed cloud" in r.output and "no sensed cloud" in r.output, r.output

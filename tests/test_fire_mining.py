@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -195,3 +196,29 @@ def test_problem_without_entries_is_stored(tmp_path):
     assert db.num_problems == 1 and len(db.samples) == 3 and db.entry_x_proj.shape == (0, 10)
     db.save(tmp_path / "db.npz")
     assert FireDatabase.load(tmp_path / "db.npz").num_problems == 1
+
+
+def test_mine_names_bad_paths_and_keeps_its_inputs(tmp_path):
+    """`firewarp mine` on a paths file with a malformed record: a one-line error naming it."""
+    import json
+    import shutil
+
+    from click.testing import CliRunner
+
+    from firewarp.fire.commands import mine
+
+    problems = tmp_path / "problems"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "assets" / "scenes" / "demo", problems)
+    paths = problems / "paths.jsonl"
+    good = {"problem": 1, "status": "exact_solution", "valid": True}
+    for record, needle in (({**good, "path": [[0.1] * 5] * 3}, "not N >= 2 waypoints of 8"),
+                           ({**good, "path": [[0.1] * 8]}, "not N >= 2 waypoints"),
+                           ({**good, "problem": "x", "path": [[0.1] * 8] * 2}, "problem must be a problem id")):
+        paths.write_text(json.dumps(record) + "\n")
+        r = CliRunner().invoke(mine, [str(problems), "--out", str(tmp_path / "db.npz"), "--device", "cpu"])
+        assert r.exit_code == 1 and needle in r.output, r.output
+        assert isinstance(r.exception, SystemExit)  # a ClickException, not a crash
+        assert not (tmp_path / "db.npz").exists()
+    before = paths.read_bytes()
+    r = CliRunner().invoke(mine, [str(problems), "--out", str(paths), "--overwrite"])
+    assert r.exit_code != 0 and "is the paths file" in r.output and paths.read_bytes() == before

@@ -71,7 +71,13 @@ def read_csv(path: Path) -> list[dict]:
     text = path.read_text()
     if text and not text.endswith("\n"):
         text = text[: text.rfind("\n") + 1]
-    return list(csv.DictReader(io.StringIO(text)))
+    reader = csv.DictReader(io.StringIO(text))
+    rows = list(reader)
+    for lineno, row in enumerate(rows, start=2):
+        if None in row or None in row.values():  # more or fewer fields than the header
+            raise BenchError(f"{path}:{lineno} is not a row of this file ({len(reader.fieldnames or ())} fields "
+                             "expected); mend or remove it")
+    return rows
 
 
 def append_csv(path: Path, fieldnames, rows: list[dict]) -> None:
@@ -110,18 +116,13 @@ def _safe(name: str) -> str:
 
 # ---------------------------------------------------------------------------------- problems
 def set_files(exp: Experiment, pset: ProblemSet):
-    """The set's problem files (ids filter applied), or raises FileNotFoundError."""
-    from ..datasets.mbm import list_problems, parse_ids
+    """The set's problem files (ids filter applied), or raises BenchError."""
+    from ..datasets.mbm import parse_ids, select_problems
 
-    directory = exp.resolve(pset.path)
-    files = list_problems(directory)
-    ids = parse_ids(pset.ids) if pset.ids else None
-    if ids is not None:
-        missing = sorted(ids - {f.id for f in files})
-        if missing:
-            raise FileNotFoundError(f"set {pset.name}: problem id(s) {missing[:10]} not in {directory}")
-        files = [f for f in files if f.id in ids]
-    return files
+    try:
+        return select_problems(exp.resolve(pset.path), parse_ids(pset.ids) if pset.ids else None)
+    except (FileNotFoundError, ValueError) as exc:
+        raise BenchError(f"set {pset.name}: {exc}") from None
 
 
 def check_problem(exp: Experiment, files, device: str) -> tuple[bool, str]:
@@ -154,10 +155,7 @@ def select_problems(exp: Experiment, out: Path, device: str, log: Callable[[str]
         if not directory.is_dir():  # only in --quick: check_inputs refuses it otherwise
             log(f"note: set {pset.name}: {directory} does not exist; skipped in --quick")
             continue
-        try:
-            files = set_files(exp, pset)
-        except FileNotFoundError as exc:
-            raise BenchError(str(exc)) from None
+        files = set_files(exp, pset)
         picked, new_rows, invalid = [], [], []
         for f in files:
             if pset.count is not None and len(picked) >= pset.count:
@@ -559,8 +557,11 @@ def build_tiny_experience(exp: Experiment, out: Path, device: str, log: Callable
     robot = RobotModel.fetch_shared()
     ids = parse_ids(spec.ids)
     paths_file = out / "paths.jsonl"
-    solve_directory(directory, paths_file, SolveOptions(time_limit=spec.solve_time_limit, device=device),
-                    workers=1, ids=ids, progress=False)
+    try:
+        solve_directory(directory, paths_file, SolveOptions(time_limit=spec.solve_time_limit, device=device),
+                        workers=1, ids=ids, progress=False)
+    except (FileNotFoundError, ValueError) as exc:  # (ids it lacks, a paths file of another kind)
+        raise BenchError(f"quick.experience: {exc}") from None
     records = sorted(read_paths(paths_file), key=lambda r: int(r["problem"]))
     if not records:
         raise BenchError(f"quick.experience: none of {directory} {spec.ids} was solved")
@@ -640,20 +641,35 @@ def check_settings(exp: Experiment, out: Path) -> None:
 def check_inputs(exp: Experiment) -> None:
     """Refuse an experiment whose test sets or experience files are missing or unreadable (quick
     variants skip missing sets), loading the latter for the runs (`pin_retrievers`)."""
+    from ..datasets.mbm import ProblemFormatError, read_request
+    from ..scene import Scene
+
     missing = exp.missing_files()
     if missing:
         lines = "\n".join(f"  {s} {what}: {p}" for s, what, p in missing)
         raise BenchError(f"experience files missing:\n{lines}\n(build them as scripts/experiments/README.md "
                          f"describes, or run with --quick)")
-    for pset in exp.sets:
-        directory = exp.resolve(pset.path)
-        if not directory.is_dir() and not exp.is_quick:
-            raise BenchError(f"set {pset.name}: problem directory {directory} does not exist "
-                             f"(see scripts/experiments/README.md for how to generate it)")
     try:
         pin_retrievers(exp)  # a damaged database or model stops the run here, not problem by problem
     except (OSError, ValueError) as exc:
         raise BenchError(f"cannot load the experiment's experience files: {exc}") from None
+    robot = RobotModel.fetch_shared()
+    for pset in exp.sets:
+        directory = exp.resolve(pset.path)
+        if not directory.is_dir():
+            if exp.is_quick:
+                continue
+            raise BenchError(f"set {pset.name}: problem directory {directory} does not exist "
+                             f"(see scripts/experiments/README.md for how to generate it)")
+        malformed = []
+        for files in set_files(exp, pset):  # readable files (a colliding start is the problem's, not an error)
+            try:
+                Scene.from_mbm_yaml(files.scene)
+                read_request(files.request, robot)
+            except (ProblemFormatError, ValueError) as exc:
+                malformed.append(f"  {exc}")
+        if malformed:
+            raise BenchError(f"set {pset.name}: {len(malformed)} malformed problem(s):\n" + "\n".join(malformed[:10]))
 
 
 def run_experiment(exp: Experiment, out: Path, device: str = "cpu", workers: int = 1, overwrite: bool = False,

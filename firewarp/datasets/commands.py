@@ -9,6 +9,8 @@ from pathlib import Path
 
 import click
 
+from ..cli import FiniteFloatRange
+
 
 def _default_workers() -> int:
     return max(1, min(os.cpu_count() or 1, 2))
@@ -29,7 +31,7 @@ def _progress(flag):
 @click.option("--first-id", type=click.IntRange(min=1), default=1, show_default=True,
               help="Id of the first problem.")
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="Processes (default: cores, at most 2).")
-@click.option("--check-solvable", type=click.FloatRange(min=0), default=30.0, show_default=True,
+@click.option("--check-solvable", type=FiniteFloatRange(min=0), default=30.0, show_default=True,
               help="Time cap (s) of the uniform RRT-Connect run a kept problem must be solved by (MBM "
                    "keeps only problems its planner solves); 0 turns the check off.")
 @click.option("--check-iterations", type=click.IntRange(min=1), default=2_000_000, show_default=True,
@@ -62,9 +64,9 @@ def generate(dataset: str, count: int, out: Path, seed: int, sensed: bool, first
 @click.argument("directory", type=click.Path(file_okay=False, exists=True, path_type=Path))
 @click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Results (JSON Lines; default DIRECTORY/paths.jsonl); resumed if present.")
-@click.option("--time-limit", type=click.FloatRange(min=0, min_open=True), default=60.0, show_default=True)
+@click.option("--time-limit", type=FiniteFloatRange(min=0, min_open=True), default=60.0, show_default=True)
 @click.option("--planner", type=click.Choice(["rrtc", "biest"]), default="rrtc", show_default=True)
-@click.option("--range", "range_", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True)
+@click.option("--range", "range_", type=FiniteFloatRange(min=0, min_open=True), default=1.0, show_default=True)
 @click.option("--sensed", is_flag=True, help="Plan against scene_sensedNNNN.npy (voxel backend).")
 @click.option("--ids", default=None, metavar="SPEC", help="Problem ids, e.g. 1-50 or 1,3,7.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)

@@ -118,6 +118,9 @@ def format_ids(ids: list[int]) -> str:
     return ",".join(parts)
 
 
+MAX_ID_SPAN = 1_000_000  # ids one range may name (a set of them is built)
+
+
 def parse_ids(spec: str | None) -> set[int] | None:
     """'1-50', '1,3,7' or '1-5,9' -> a set of ids; None -> all."""
     if spec is None or spec.strip() in ("", "all"):
@@ -134,6 +137,8 @@ def parse_ids(spec: str | None) -> set[int] | None:
             lo, hi = int(m.group(1)), int(m.group(2))
             if lo > hi:
                 raise ValueError(f"bad id range {part!r}: {lo} > {hi}")
+            if hi - lo >= MAX_ID_SPAN:
+                raise ValueError(f"id range {part!r} spans more than {MAX_ID_SPAN:,} ids")
             ids.update(range(lo, hi + 1))
     return ids
 

@@ -72,11 +72,17 @@ def solve_problem(files: ProblemFiles, options: SolveOptions) -> dict:
     exact = Checker(robot, problem.scene, device=options.device)
     checker, backend = exact, "primitives"
     if options.sensed:
-        cloud = load_sensed_cloud(files)
-        if cloud is None:
+        try:
+            cloud = load_sensed_cloud(files)
+            sensed = None if cloud is None else Scene.from_points(cloud)
+        except (OSError, ValueError) as exc:  # not an .npy of points, or not N x 3 finite values
+            sensed, why = None, f"unreadable sensed cloud: {type(exc).__name__}: {exc}"
+        else:
+            why = "no sensed cloud (generate with --sensed)"
+        if sensed is None:
             return {**record, "problem": files.id, "status": PlanStatus.ABORT.value, "time_s": 0.0, "path": [],
-                    "reason": ["no sensed cloud (generate with --sensed)"], "valid": False, "planner": options.planner}
-        checker, backend = Checker(robot, Scene.from_points(cloud), backend="voxels", device=options.device), "voxels"
+                    "reason": [why], "valid": False, "planner": options.planner}
+        checker, backend = Checker(robot, sensed, backend="voxels", device=options.device), "voxels"
     seed = zlib.crc32(f"{options.seed}:{files.id}".encode()) & 0x7FFFFFFF
     config = KernelPlannerConfig(algorithm=Algorithm(options.planner), range=options.range,
                                  dynamic_domain=options.dynamic_domain, balance=options.balance, seed=seed)

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import click
 
+from ..cli import FiniteFloatRange
+
 from ..device import device_option_callback
 
 
@@ -39,7 +41,7 @@ def _progress_enabled(flag) -> bool:
               help="Alg. 2's N: draws x_near ~ N(x_j, sigma^2) per candidate pair (default 100).")
 @click.option("--target-samples", type=click.IntRange(min=1), default=None,
               help="TARGET's samples near each of x_g and x_s (default 100).")
-@click.option("--sigma2", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--sigma2", type=FiniteFloatRange(min=0, min_open=True), default=None,
               help="sigma^2 of the Gaussian draws (default 0.2).")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--backend", type=click.Choice(("primitives", "voxels")), default="primitives", show_default=True,
@@ -68,6 +70,8 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
         raise _fail(f"{out} exists; pass --append to add experiences or --overwrite to replace it")
     if append and overwrite:
         raise _fail("--append and --overwrite exclude each other")
+    if out.resolve() == paths_file.resolve():
+        raise _fail(f"--out {out} is the paths file; name another file for the database")
     try:
         files = {f.id: f for f in list_problems(directory)}
         records = read_paths(paths_file)
@@ -165,8 +169,8 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
               help="Model file (checkpointed every epoch; an unfinished one is resumed).")
 @click.option("--epochs", type=click.IntRange(min=1), default=200, show_default=True)
 @click.option("--batch-size", type=click.IntRange(min=1), default=256, show_default=True)
-@click.option("--lr", type=click.FloatRange(min=0, min_open=True), default=1e-3, show_default=True)
-@click.option("--val-fraction", type=click.FloatRange(0, 1, max_open=True), default=0.1, show_default=True)
+@click.option("--lr", type=FiniteFloatRange(min=0, min_open=True), default=1e-3, show_default=True)
+@click.option("--val-fraction", type=FiniteFloatRange(0, 1, max_open=True), default=0.1, show_default=True)
 @click.option("--max-pairs", type=click.IntRange(min=1), default=None,
               help="Use at most this many similar (and as many dissimilar) pairs.")
 @click.option("--seed", type=int, default=0, show_default=True)

@@ -354,16 +354,25 @@ def read_paths(path) -> list[dict]:
             raise ValueError(f"{path}:{lineno}: not JSON ({exc})") from None
         if not isinstance(rec, dict) or "problem" not in rec or "status" not in rec:
             raise ValueError(f"{path}:{lineno}: a record needs 'problem' and 'status'")
+        if isinstance(rec["problem"], bool) or not str(rec["problem"]).isdigit():
+            raise ValueError(f"{path}:{lineno}: problem must be a problem id, got {rec['problem']!r}")
         records.append(rec)
     latest = {}
     for rec in records:  # the last record of a problem wins (resumed runs)
-        latest[rec["problem"]] = rec
-    return [r for r in latest.values() if r["status"] == "exact_solution" and r.get("path")]
+        latest[int(rec["problem"])] = rec
+    # Solved and, where `firewarp solve` re-checked it densely, valid: Alg. 1 learns from valid paths only.
+    return [r for r in latest.values() if r["status"] == "exact_solution" and r.get("path") and r.get("valid", True)]
 
 
 def record_path(rec: dict, robot) -> np.ndarray:
-    path = np.asarray(rec["path"], np.float64)
+    try:
+        path = np.asarray(rec["path"], np.float64)
+    except (TypeError, ValueError):
+        path = np.zeros(0)
     names = tuple(rec.get("joint_names") or robot.joint_names)
+    if path.ndim != 2 or path.shape[1] != len(names) or len(path) < 2 or not np.isfinite(path).all():
+        raise ValueError(f"problem {rec['problem']}: the path is not N >= 2 waypoints of {len(names)} finite "
+                         f"joint values")
     if names != tuple(robot.joint_names):
         if sorted(names) != sorted(robot.joint_names):
             raise ValueError(f"problem {rec['problem']}: joint_names {list(names)} do not match the robot")
