@@ -345,7 +345,7 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
         records, good_bytes, notes = ([], 0, []) if overwrite else read_results(out)
     except (OSError, NotJsonLinesError) as exc:
         raise _fail(f"cannot use --out {out}: {exc}" + ("" if isinstance(exc, OSError) else
-                                                          " (--overwrite replaces it)")) from None
+                                                          "; not appending to it (--overwrite replaces it)")) from None
     for note in notes:
         click.echo(f"warning: {note}", err=True)
     done = {k: r for k, r in _latest_by_problem(records).items() if r["status"] != "crash"}

@@ -39,5 +39,5 @@ def read_jsonl(path: Path, required: tuple[str, ...], what: str) -> tuple[list[d
         records.append(rec)
     only_torn_record = end == 0 and data.lstrip().startswith(b"{")  # interrupted during its first write
     if data.strip() and not records and not only_torn_record:
-        raise NotJsonLinesError(f"{path} holds no {what} (is it another kind of file?); refusing to append to it")
+        raise NotJsonLinesError(f"{path} holds no {what} (is it another kind of file?)")
     return records, end, notes
