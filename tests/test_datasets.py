@@ -183,6 +183,21 @@ def test_generate_valid_deterministic_resumable(tmp_path, robot):
         generate_dataset("bookshelf_small", a, 3, GeneratorOptions(seed=8, check_solvable=0), progress=False)
 
 
+def test_generate_refuses_a_folder_of_other_problems(tmp_path):
+    import shutil
+
+    from click.testing import CliRunner
+
+    from firewarp.datasets.commands import generate
+
+    out = tmp_path / "theirs"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "assets" / "scenes" / "demo", out)
+    before = sorted(p.name for p in out.iterdir())
+    r = CliRunner().invoke(generate, ["cage", "--count", "2", "--out", str(out), "--workers", "1", "--no-progress"])
+    assert r.exit_code != 0 and "did not make" in r.output, r.output
+    assert sorted(p.name for p in out.iterdir()) == before
+
+
 def test_table_under_pick_starts_from_ik_under_the_table(tmp_path, robot):
     from firewarp.datasets.generate import GeneratorOptions, ProblemGenerator
 

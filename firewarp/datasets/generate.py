@@ -308,7 +308,10 @@ def _done_ids(directory: Path, sensed: bool) -> set[int]:
 def _check_manifest(directory: Path, manifest: dict) -> None:
     path = directory / MANIFEST
     if path.exists():
-        old = json.loads(path.read_text())
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise GenerationError(f"{path}: unreadable ({exc}); use another --out directory") from None
         keys = ("dataset", "fingerprint", "seed", "sensed")
         diff = [k for k in keys if old.get(k) != manifest.get(k)]
         if diff:
@@ -316,6 +319,9 @@ def _check_manifest(directory: Path, manifest: dict) -> None:
                                   f"({', '.join(f'{k}: {old.get(k)!r} != {manifest.get(k)!r}' for k in diff)}); "
                                   "use another --out directory")
         return  # resuming: keep the record of the first run's settings
+    if any(directory.glob("scene*.yaml")):
+        raise GenerationError(f"{directory} holds problems that 'firewarp generate' did not make (no {MANIFEST}); "
+                              "use another --out directory")
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(manifest, indent=1))
     os.replace(tmp, path)
