@@ -44,7 +44,7 @@ class PlannerParams:
     dd_radius: float
     dd_alpha: float
     dd_min_radius: float
-    neighbor_range: float  # BiEST: density neighbourhood and connection radius (OMPL: range / 2)
+    neighbor_range: float  # BiEST: density neighbourhood and connection radius (OMPL: range / 3 and range)
     simd_scan: int  # CPU: nearest neighbours by a SIMD scan of `node_columns` instead of the kd-tree
     kd_tree: int  # 1: the kd-tree arrays are in use (thread kernels without the SIMD scan); else 1-row stubs
     retreat: float  # RRT-Connect + dynamic domain: step fraction a stuck node retries (0: off)

@@ -56,7 +56,10 @@ class KernelPlannerConfig:
     # (thousands of blocked extensions, e.g. a goal deep in a thin shelf) retries a blocked extension
     # at this fraction of the step. Without it such a goal tree can stall for the whole time limit.
     retreat: float = 0.25
-    neighbor_fraction: float = 0.5  # BiEST: neighbourhood = 0.5 x range (OMPL)
+    # BiEST: density neighbourhood and connection radius = 0.5 x range. OMPL's BiEST counts density
+    # within range / 3 and tries every node of the other tree within the whole range; ours is one
+    # radius for both (set here, not measured against OMPL's pair).
+    neighbor_fraction: float = 0.5
     chunk_seconds: float = 0.002  # target duration of one launch
     # RRT-Connect with a warp of threads per tree pair (kernels/planners_lanes.py); None: on CUDA.
     # On the CPU it runs with one lane (no SIMD scan, no kd-tree): for tests, not speed.
