@@ -220,8 +220,8 @@ class RobotModel:
     def prepare_state(self, q) -> np.ndarray:
         """Clamp values within 1e-4 of a limit (MBM stores roll goals at ±π); reject the rest."""
         q = np.asarray(q, np.float64)
-        if q.shape[-1] != self.dof:
-            raise ValueError(f"state has {q.shape[-1]} values, the group has {self.dof} joints")
+        if q.ndim == 0 or q.shape[-1] != self.dof:
+            raise ValueError(f"state has {q.shape[-1] if q.ndim else 1} value(s), the group has {self.dof} joints")
         clamped = np.minimum(np.maximum(q, self.lower), self.upper)
         if (np.abs(clamped - q) <= LIMIT_TOLERANCE).all():  # false for NaN too
             return clamped

@@ -353,3 +353,14 @@ def test_a_pending_sampler_is_installed_between_chunks(toy):
 
     with pytest.raises(RuntimeError, match="retrieval failed"):
         KernelPlanner(checker, Sampler.uniform(2)).solve(start, goal, time_limit=10, pending_sampler=failing)
+
+
+def test_ranges_and_states_of_the_wrong_kind_are_value_errors():
+    from firewarp.planning.factory import resolve_range
+
+    for bad in (-1.0, 0.0, float("nan"), float("inf"), "-2", "wide"):
+        with pytest.raises(ValueError, match="range must be"):
+            resolve_range(bad, "rrtc")
+    assert resolve_range(1.5, "rrtc") == 1.5 and resolve_range(None, "rrtc") is None
+    with pytest.raises(ValueError, match="state has 1 value"):
+        RobotModel.fetch().prepare_state(0.5)

@@ -30,7 +30,8 @@ def tuned_range(planner: str) -> float:
 
 
 def resolve_range(value, planner: str) -> float | None:
-    if value is None or isinstance(value, float):
+    """None (the planner's default rule), "tuned" or a positive number -> the range, or ValueError."""
+    if value is None:
         return value
     if str(value).lower() == "tuned":
         return tuned_range(planner)
@@ -38,8 +39,8 @@ def resolve_range(value, planner: str) -> float | None:
         number = float(value)
     except ValueError:
         raise ValueError(f"range must be a positive number or 'tuned', got {value!r}") from None
-    if not number > 0:
-        raise ValueError(f"range must be positive, got {number}")
+    if not (number > 0 and number != float("inf")):
+        raise ValueError(f"range must be positive and finite, got {number}")
     return number
 
 

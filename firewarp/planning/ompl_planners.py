@@ -230,6 +230,8 @@ class OMPLPlanner:
         if edge_resolution is not None:
             edge_step = None
             edge_resolution = None if edge_resolution == "default" else float(edge_resolution)
+            if edge_resolution is not None and not (math.isfinite(edge_resolution) and edge_resolution > 0):
+                raise ValueError(f"edge_resolution must be a positive joint-space distance, got {edge_resolution}")
             self._edge_mode = "checker-default" if edge_resolution is None else f"joint {edge_resolution:g}"
         elif edge_step is not None:
             edge_step = float(edge_step)
