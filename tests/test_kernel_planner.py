@@ -364,3 +364,39 @@ def test_ranges_and_states_of_the_wrong_kind_are_value_errors():
     assert resolve_range(1.5, "rrtc") == 1.5 and resolve_range(None, "rrtc") is None
     with pytest.raises(ValueError, match="state has 1 value"):
         RobotModel.fetch().prepare_state(0.5)
+
+
+def test_samplers_and_batches_of_the_wrong_shape_are_value_errors():
+    from firewarp.collision import Checker
+    from firewarp.planning.kernel_planner import KernelPlanner, plan_batch
+    from firewarp.planning.samplers import Sampler
+    from firewarp.scene import Scene
+
+    robot = RobotModel.fetch()
+    checker = Checker(robot, Scene([]), device="cpu")
+    with pytest.raises(ValueError, match="7-joint centres; the robot plans 8 joints"):
+        KernelPlanner(checker).setup().set_sampler(Sampler.gmm(np.zeros((5, 7))))
+    q = np.zeros((1, robot.dof))
+    with pytest.raises(ValueError, match="1 checkers but 1 starts, 2 goals"):
+        plan_batch(robot, [checker], q, np.zeros((2, robot.dof)))
+    with pytest.raises(ValueError, match="at least one problem"):
+        plan_batch(robot, [], q[:0], q[:0])
+
+
+def test_a_concurrently_installed_sampler_lasts_one_query():
+    from firewarp.collision import Checker
+    from firewarp.planning.kernel_planner import KernelPlanner
+    from firewarp.planning.samplers import Sampler
+    from firewarp.scene import Scene
+
+    robot = RobotModel.fetch()
+    planner = KernelPlanner(Checker(robot, Scene([]), device="cpu")).setup()
+    start = (robot.lower + robot.upper) / 2
+    goal = np.clip(start + 0.4, robot.lower, robot.upper)
+    retrieved = Sampler.gmm(np.stack([start, goal]), mix=0.5)
+    first = planner.solve(start, goal, 5.0, pending_sampler=lambda: retrieved)
+    assert first.solved and "sampler_installed_s" in first.stats and planner.sampler is retrieved
+    assert planner.solve(start, goal, 5.0).solved and planner.sampler.is_uniform  # not inherited
+    planner.set_sampler(retrieved)  # chosen by the caller: kept
+    planner.solve(start, goal, 5.0, pending_sampler=lambda: Sampler.uniform(robot.dof))
+    assert planner.solve(start, goal, 5.0).solved and planner.sampler is retrieved

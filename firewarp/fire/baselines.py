@@ -3,8 +3,9 @@
 FLAME (Chamzas et al. 2021): primitives are the local grids lw alone; two are similar iff they have
 the same position and the same 64-bit occupancy code, so retrieval is a hash lookup of every
 non-empty grid of the new workspace. Nothing retrieved: uniform sampling.
-STATIC (Iversen 2016, Lehner 2017 as emulated in the paper): every stored critical sample, whatever
-the problem.
+STATIC (Iversen 2016, Lehner 2017 as emulated in the paper): every critical sample of the database
+(a waypoint some entry refers to: one of its projections lies in an occupied local grid), whatever
+the problem. Waypoints near no obstacle, such as the tuck start, are stored but are not critical.
 """
 
 from __future__ import annotations

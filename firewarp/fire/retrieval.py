@@ -149,6 +149,11 @@ def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
     retrieves, so samplers that differ only there share it. -> (retriever, seconds spent loading)."""
     from .baselines import FlameRetriever, StaticRetriever
 
+    if kind == "fire" and model_path is None:
+        raise ValueError("--sampler fire needs --model (a model trained by 'firewarp train')")
+    for what, path in (("database", db_path), ("model", model_path)):
+        if path is not None and not Path(path).is_file():
+            raise FileNotFoundError(f"experience {what} {path} does not exist")
     with _CACHE_LOCK:
         paths = [Path(p).resolve() for p in (db_path, model_path) if p is not None]
         key = (kind, tuple((str(p), p.stat().st_mtime_ns) for p in paths), config.radius, config.unique)
@@ -158,8 +163,6 @@ def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
             return hit, 0.0
         t0 = time.perf_counter()
         if kind == "fire":
-            if model_path is None:
-                raise ValueError("--sampler fire needs --model (a model trained by 'firewarp train')")
             retriever = FireRetriever.from_files(db_path, model_path, config)
         elif kind == "flame":
             retriever = FlameRetriever(FireDatabase.load(db_path), config)

@@ -20,7 +20,7 @@ import numpy as np
 from ..collision import Checker, upload_environments
 from ..device import RecordedLaunch
 from ..robot import JointLimitError, RobotModel
-from .samplers import Sampler, upload_samplers
+from .samplers import Sampler, check_width, upload_samplers
 from .shortcut import PathShortcutter
 from .status import PlanResult, PlanStatus
 from .validate import validate_path
@@ -377,6 +377,7 @@ class KernelPlanner:
         self._engine: _Engine | None = None
         self._shortcutter: PathShortcutter | None = None
         self._attempt = 0
+        self._before_pending: Sampler | None = None  # the sampler a concurrent retrieval replaced
 
     @property
     def name(self) -> str:
@@ -397,6 +398,8 @@ class KernelPlanner:
     def set_sampler(self, sampler: Sampler) -> None:
         """Swap the sampler (e.g. FIRE's per-problem GMM) without re-allocating the trees; also
         between chunks of a solve (the trees are kept)."""
+        check_width(sampler, self.robot.dof)
+        self._before_pending = None  # a sampler chosen here is the one the next query uses
         unchanged = sampler.is_uniform and self.sampler.is_uniform
         self.sampler = sampler
         if self._engine is not None and not unchanged and not self._engine.write_sampler(sampler):
@@ -419,7 +422,12 @@ class KernelPlanner:
         `pending_sampler()`, if given, is polled between chunks until it returns a sampler, which is
         then installed for the rest of the query with the trees kept (a retrieval running
         concurrently: `fire.retrieval.ConcurrentRetrieval`); exceptions it raises end the solve.
+        The next solve starts again with the sampler the planner had before (unless `set_sampler`
+        chose another in between): a query does not inherit the previous query's retrieval.
         """
+        if self._before_pending is not None:  # (before the clock starts)
+            self.set_sampler(self._before_pending)
+        own = self.sampler
         engine = self.setup()._engine  # allocation and kernel loading are not planning time
         t0 = time.perf_counter()
         deadline = t0 + time_limit
@@ -433,6 +441,7 @@ class KernelPlanner:
             sampler = pending_sampler()
             if sampler is not None:
                 self.set_sampler(sampler)
+                self._before_pending = own  # restored by the next solve
                 stats["sampler_installed_s"] = time.perf_counter() - t0
                 stats["iterations_before_sampler"] = stats.get("iterations", 0) + engine.problem_stats(0)["iterations"]
 
@@ -485,6 +494,12 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
 
     config = config or KernelPlannerConfig()
     t0 = time.perf_counter()
+    if not checkers:
+        raise ValueError("plan_batch needs at least one problem (checker)")
+    sizes = {"starts": len(starts), "goals": len(goals), **({"samplers": len(samplers)} if samplers else {})}
+    if any(n != len(checkers) for n in sizes.values()):
+        raise ValueError(f"plan_batch: {len(checkers)} checkers but "
+                         + ", ".join(f"{n} {what}" for what, n in sizes.items()))
     first = checkers[0]
     device = device or first.device
     wp = first.wp

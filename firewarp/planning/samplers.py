@@ -1,7 +1,7 @@
 """Samplers handed to the kernel planners as data: uniform, or a GMM mixed with uniform.
 
 FIRE retrieves critical samples and plans with a GMM over them (sigma^2 = 0.2, lambda = 0.5, seed
-paper Sec. IV-E); STATIC is the same mixture over every stored sample.
+paper Sec. IV-E); STATIC is the same mixture over every critical sample of the database.
 """
 
 from __future__ import annotations
@@ -43,6 +43,13 @@ class Sampler:
         return len(self.centers) == 0 or self.mix == 0
 
 
+def check_width(sampler: Sampler, dof: int) -> None:
+    """A GMM's centres must have one value per joint of the planning group (the kernels read `dof`)."""
+    if not sampler.is_uniform and sampler.centers.shape[1] != dof:
+        raise ValueError(f"sampler {sampler.name!r} has {sampler.centers.shape[1]}-joint centres; the robot "
+                         f"plans {dof} joints (an experience database of another robot or group?)")
+
+
 SAMPLER_KINDS = ("uniform", "fire", "flame", "static")  # SamplerSpec.kind
 
 
@@ -74,6 +81,8 @@ def upload_samplers(wp, sampling_module, samplers: list[Sampler], dof: int, devi
     """
     arrays = sampling_module.SamplerArrays()
     mixtures = [s for s in samplers if not s.is_uniform]
+    for s in mixtures:
+        check_width(s, dof)
     if len({(s.sigma2, s.mix) for s in mixtures}) > 1:
         raise ValueError("samplers planned in one batch must share sigma2 and mix")
     centers = [s.centers if not s.is_uniform else np.zeros((0, dof)) for s in samplers]
