@@ -57,8 +57,8 @@ class KernelPlannerConfig:
     # at this fraction of the step. Without it such a goal tree can stall for the whole time limit.
     retreat: float = 0.25
     # BiEST: density neighbourhood and connection radius = 0.5 x range. OMPL's BiEST counts density
-    # within range / 3 and tries every node of the other tree within the whole range; ours is one
-    # radius for both (set here, not measured against OMPL's pair).
+    # within range / 3 and tries every node of the other tree within the whole range; one radius
+    # for both is kept so that the README's BiEST results stay what this code computes.
     neighbor_fraction: float = 0.5
     chunk_seconds: float = 0.002  # target duration of one launch
     # RRT-Connect with a warp of threads per tree pair (kernels/planners_lanes.py); None: on CUDA.
