@@ -128,19 +128,16 @@ def _load(files, robot, sensed: bool = False):
     except (OSError, ValueError, KeyError) as exc:
         raise _fail(f"cannot read problem {files.id} ({files.scene.name}, {files.request.name}): {exc}") from None
     if sensed:
-        from .datasets.generate import load_sensed_cloud, sensed_cloud_path
-        from .scene import Scene
+        from .datasets.generate import load_sensed_scene, sensed_cloud_path
 
         try:
-            cloud = load_sensed_cloud(files)
-            if cloud is not None:
-                problem.scene = Scene.from_points(cloud)
-        except (OSError, ValueError) as exc:  # (not an .npy of points, or not N x 3 finite values)
-            raise _fail(f"problem {files.id}: unreadable sensed cloud "
-                        f"{sensed_cloud_path(files.scene.parent, files.id)}: {exc}") from None
-        if cloud is None:
+            sensed_scene = load_sensed_scene(files)
+        except ValueError as exc:
+            raise _fail(f"problem {files.id}: {exc}") from None
+        if sensed_scene is None:
             raise _fail(f"problem {files.id} has no sensed cloud {sensed_cloud_path(files.scene.parent, files.id)} "
                         f"(make one with 'firewarp generate --sensed')")
+        problem.scene = sensed_scene
     return problem
 
 

@@ -641,8 +641,7 @@ def check_settings(exp: Experiment, out: Path) -> None:
 def check_inputs(exp: Experiment) -> None:
     """Refuse an experiment whose test sets or experience files are missing or unreadable (quick
     variants skip missing sets), loading the latter for the runs (`pin_retrievers`)."""
-    from ..datasets.mbm import ProblemFormatError, read_request
-    from ..scene import Scene
+    from ..datasets.mbm import load_problem
 
     missing = exp.missing_files()
     if missing:
@@ -664,9 +663,8 @@ def check_inputs(exp: Experiment) -> None:
         malformed = []
         for files in set_files(exp, pset):  # readable files (a colliding start is the problem's, not an error)
             try:
-                Scene.from_mbm_yaml(files.scene)
-                read_request(files.request, robot)
-            except (ProblemFormatError, ValueError) as exc:
+                load_problem(files, robot)
+            except ValueError as exc:  # (ProblemFormatError, and anything else a bad file raises)
                 malformed.append(f"  {exc}")
         if malformed:
             raise BenchError(f"set {pset.name}: {len(malformed)} malformed problem(s):\n" + "\n".join(malformed[:10]))

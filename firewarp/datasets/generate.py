@@ -55,9 +55,16 @@ def sensed_cloud_path(directory: str | Path, problem_id: int, full: bool = False
     return Path(directory) / f"scene_sensed{'_full' if full else ''}{problem_id:04d}.npy"
 
 
-def load_sensed_cloud(files: ProblemFiles, full: bool = False) -> np.ndarray | None:
-    path = sensed_cloud_path(files.scene.parent, files.id, full)
-    return np.load(path) if path.exists() else None
+def load_sensed_scene(files: ProblemFiles) -> Scene | None:
+    """The problem's sensed planning scene (its cloud as points), None where it has no cloud; a
+    damaged file (not an .npy of N x 3 finite values) raises ValueError naming it."""
+    path = sensed_cloud_path(files.scene.parent, files.id)
+    if not path.exists():
+        return None
+    try:
+        return Scene.from_points(np.load(path))
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"unreadable sensed cloud {path}: {type(exc).__name__}: {exc}") from None
 
 
 def pose_params(m: np.ndarray) -> list[float]:

@@ -58,8 +58,7 @@ def solve_problem(files: ProblemFiles, options: SolveOptions) -> dict:
     from ..planning.samplers import Sampler
     from ..planning.status import PlanResult, PlanStatus
     from ..planning.validate import validate_path
-    from ..scene import Scene
-    from .generate import load_sensed_cloud
+    from .generate import load_sensed_scene
 
     robot = RobotModel.fetch_shared()
     t0 = time.perf_counter()
@@ -73,12 +72,9 @@ def solve_problem(files: ProblemFiles, options: SolveOptions) -> dict:
     checker, backend = exact, "primitives"
     if options.sensed:
         try:
-            cloud = load_sensed_cloud(files)
-            sensed = None if cloud is None else Scene.from_points(cloud)
-        except (OSError, ValueError) as exc:  # not an .npy of points, or not N x 3 finite values
-            sensed, why = None, f"unreadable sensed cloud: {type(exc).__name__}: {exc}"
-        else:
-            why = "no sensed cloud (generate with --sensed)"
+            sensed, why = load_sensed_scene(files), "no sensed cloud (generate with --sensed)"
+        except ValueError as exc:
+            sensed, why = None, str(exc)
         if sensed is None:
             return {**record, "problem": files.id, "status": PlanStatus.ABORT.value, "time_s": 0.0, "path": [],
                     "reason": [why], "valid": False, "planner": options.planner}

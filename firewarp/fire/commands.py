@@ -13,7 +13,6 @@ from pathlib import Path
 import click
 
 from ..cli import FiniteFloatRange
-
 from ..device import device_option_callback
 
 
