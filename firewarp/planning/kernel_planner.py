@@ -23,6 +23,7 @@ from ..robot import JointLimitError, RobotModel
 from ..upload import check_width, put_robot, put_samplers, put_scenes
 from .samplers import CONNECT_COMPONENTS, Experience, Sampler
 from .shortcut import PathShortcutter
+from .solve_loop import solve_loop
 from .status import PlanResult, PlanStats, PlanStatus
 from .validate import validate_path
 
@@ -155,6 +156,8 @@ class _Engine:
         self.chunk = FIRST_CHUNK
         self._cpu = str(device) == "cpu"
         self._views: dict[int, np.ndarray] = {}  # CPU: host views of the arrays above, by id
+        self._host_copies: dict[int, np.ndarray] = {}  # CUDA: host copies as of the last reset or search
+        self._winner = np.full(problems, -1)  # per problem, its solving instance in the last search
         if self._cpu:  # create the views now (~10 us each): set-up, not planning time
             for array in (self.status, t.nodes, t.parent, t.count, self.connection, self.stats, self.checks):
                 self._numpy(array)
@@ -239,28 +242,30 @@ class _Engine:
         kernel = P.rrt_connect_kernel if self.config.algorithm is Algorithm.RRT_CONNECT else P.biest_kernel
         return self._recorded(kernel, io, models + state, [])
 
-    def reset(self, starts: np.ndarray, goals: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    def start_attempt(self, starts: np.ndarray, goals: np.ndarray, seeds: np.ndarray,
+                      active: np.ndarray) -> np.ndarray:
         """Fresh trees rooted at the problems' starts and goals; per problem, whether both are valid."""
         n, run = self.config.instances, self._reset_launch
         run.put("start", np.repeat(starts, n, axis=0).astype(np.float32))
         run.put("goal", np.repeat(goals, n, axis=0).astype(np.float32))
-        run.put("seed", seeds.astype(np.int32))
+        run.put("seed", seeds[:self.batch].astype(np.int32))
         run.launch()
+        self._host_copies = {}
         status = self._numpy(self.status).reshape(self.problems, n)
         return (status != self.planners.STATUS_INVALID_ENDPOINTS).all(axis=1)
 
-    def run(self, stop: Callable[[], bool], active: np.ndarray,
-            between_chunks: Callable[[], None] | None = None) -> np.ndarray:
+    def search(self, stop: Callable[[], bool], active: np.ndarray,
+               between_chunks: Callable[[], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Launch chunks until every active problem has a solved instance, trees fill, or stop().
 
         `between_chunks()` runs before each launch (it may swap the sampler: the trees are kept).
-        Returns, per problem, the index of its solving instance or -1; `found_s` holds, per problem,
-        the seconds into this call at which the chunk that solved it returned.
+        Returns, per problem, solved, and the seconds into this call at which the chunk that solved
+        it returned.
         """
         cfg, P = self.config, self.planners
         t_run = time.perf_counter()
-        winner = np.full(self.problems, -1)
-        self.found_s = np.full(self.problems, np.nan)
+        self._winner = winner = np.full(self.problems, -1)
+        found_s = np.full(self.problems, np.nan)
         status = self._numpy(self.status).copy()
         stopped = np.repeat(~active, cfg.instances)
         status[stopped] = P.STATUS_STOPPED
@@ -283,16 +288,18 @@ class _Engine:
             newly = (winner < 0) & active & (per_problem == P.STATUS_SOLVED).any(axis=1)
             if newly.any():
                 winner[newly] = np.argmax(per_problem[newly] == P.STATUS_SOLVED, axis=1)
-                self.found_s[newly] = time.perf_counter() - t_run
+                found_s[newly] = time.perf_counter() - t_run
                 per_problem[newly] = np.where(per_problem[newly] == P.STATUS_RUNNING, P.STATUS_STOPPED,
                                               per_problem[newly])
                 self._assign(self.status, per_problem.reshape(-1))
             if not (per_problem == P.STATUS_RUNNING).any():
                 break
-        return winner
+        self._host_copies = {}
+        return winner >= 0, found_s
 
-    def path(self, problem: int, instance: int) -> np.ndarray:
-        b, n = problem * self.config.instances + instance, self.config.max_nodes
+    def raw_path(self, problem: int) -> np.ndarray:
+        """The path through the trees of the problem's solving instance (start .. goal)."""
+        b, n = problem * self.config.instances + int(self._winner[problem]), self.config.max_nodes
         # Copy only this instance's two trees: on CUDA the whole batch's trees are gigabytes.
         base = int(2 * b * n)
         if self._cpu:
@@ -314,10 +321,19 @@ class _Engine:
 
     def problem_stats(self, problem: int) -> PlanStats:
         rows = slice(problem * self.config.instances, (problem + 1) * self.config.instances)
-        s, P = self._numpy(self.stats)[rows].sum(0), self.planners
+        s, P = self._host(self.stats)[rows].sum(0), self.planners
         return PlanStats(iterations=int(s[P.STAT_ITERATIONS]), mixture_samples=int(s[P.STAT_MIXTURE]),
-                         uniform_samples=int(s[P.STAT_UNIFORM]), checks=int(self._numpy(self.checks)[rows].sum()),
-                         tree_sizes=self._numpy(self.trees.count)[rows].sum(0).tolist())
+                         uniform_samples=int(s[P.STAT_UNIFORM]), checks=int(self._host(self.checks)[rows].sum()),
+                         tree_sizes=self._host(self.trees.count)[rows].sum(0).tolist())
+
+    def _host(self, array):
+        """Host values of `array` as of the last reset or search (on CUDA one copy per array, not per problem)."""
+        if self._cpu:
+            return self._numpy(array)
+        copy = self._host_copies.get(id(array))
+        if copy is None:
+            copy = self._host_copies[id(array)] = array.numpy()
+        return copy
 
     def _numpy(self, array):
         """Host values of `array`: on the CPU a cached zero-copy view (creating one costs ~10 us), else a copy."""
@@ -333,12 +349,6 @@ class _Engine:
             self._numpy(array)[...] = values
         else:
             array.assign(values)
-
-
-def _accumulate(stats: PlanStats, new: PlanStats) -> None:
-    for key in ("iterations", "mixture_samples", "uniform_samples", "checks"):
-        setattr(stats, key, (getattr(stats, key) or 0) + getattr(new, key))
-    stats.tree_sizes = new.tree_sizes
 
 
 def _endpoint_failure(robot: RobotModel, checker: Checker | None, start, goal):
@@ -490,31 +500,20 @@ class KernelPlanner:
         bad, reasons, start, goal = _endpoint_failure(self.robot, None, start, goal)  # limits
         if bad is not None:
             return result(bad, reason=reasons)
-        while not stop():
-            self._attempt += 1
-            seeds = _derived_seeds([self.config.seed, self._attempt], engine.batch + 1)  # the last: shortcutting's
-            if not engine.reset(start[None], goal[None], seeds[:-1])[0]:  # collisions: which endpoint, and why
-                bad, reasons, _, _ = _endpoint_failure(self.robot, self.checker, start, goal)
-                assert bad is not None, "the reset kernel and the checker disagree on the endpoints"
-                return result(bad, reason=reasons)
-            t_search = time.perf_counter()
-            winner = engine.run(stop, np.ones(1, bool), install_pending)[0]
-            stats.search_s += time.perf_counter() - t_search  # the kernel loop, without shortcutting
-            _accumulate(stats, engine.problem_stats(0))
-            if winner < 0:
-                if stop():
-                    break
-                # Every tree pair filled up without meeting: start over with fresh trees (a restart
-                # also cuts the heavy tail of RRT search times).
-                stats.full_restarts = (stats.full_restarts or 0) + 1
-                continue
-            path, failure = finish_path(self.checker, engine.path(0, winner), start, goal, self._shortcutter,
-                                        int(seeds[-1]))
-            if path is not None:
-                stats.waypoints = len(path)
-                return result(PlanStatus.EXACT_SOLUTION, path)
-            stats.restarts += 1  # a sub-resolution contact: search again with fresh trees
-            stats.dense_failures = [*(stats.dense_failures or []), failure]
+        first = self._attempt + 1
+        seeds = lambda a: _derived_seeds([self.config.seed, first + a], engine.batch + 1)  # noqa: E731 (last: shortcut's)
+        finish = lambda p, raw, s: finish_path(self.checker, raw, start, goal, self._shortcutter,  # noqa: E731
+                                               int(s[-1]))
+        outcome = solve_loop(engine, start[None], goal[None], np.ones(1, bool), stop, seeds, finish, [stats],
+                             install_pending)
+        self._attempt += outcome.attempts
+        stats.search_s = outcome.search_s
+        if outcome.invalid[0]:  # collisions: which endpoint, and why
+            bad, reasons, _, _ = _endpoint_failure(self.robot, self.checker, start, goal)
+            assert bad is not None, "the reset kernel and the checker disagree on the endpoints"
+            return result(bad, reason=reasons)
+        if outcome.paths[0] is not None:
+            return result(PlanStatus.EXACT_SOLUTION, outcome.paths[0])
         return result(PlanStatus.TIMEOUT, reason=[f"no solution within {time_limit:g} s"])
 
 
@@ -564,33 +563,28 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
         else:
             prepared_s[i], prepared_g[i] = s, g
     deadline = t0 + time_limit
-    active = np.array([r is None for r in results])
-    search_s, attempt = 0.0, 0
     shortcutters: dict[int, PathShortcutter] = {}
-    while active.any() and time.perf_counter() < deadline:
-        seeds = _derived_seeds([config.seed, attempt], engine.batch)
-        engine.reset(prepared_s, prepared_g, seeds)
-        searched_before, t_search = search_s, time.perf_counter()
-        winner = engine.run(lambda: time.perf_counter() >= deadline, active)
-        search_s += time.perf_counter() - t_search
-        for i in np.flatnonzero(active & (winner >= 0)):
-            shortcutter = None
-            if config.simplify:  # one per checker: batches repeat scenes (and retry unsolved problems)
-                if id(checkers[i]) not in shortcutters:
-                    shortcutters[id(checkers[i])] = PathShortcutter(checkers[i], config.shortcut_rounds)
-                shortcutter = shortcutters[id(checkers[i])]
-            path, failure = finish_path(checkers[i], engine.path(i, winner[i]), prepared_s[i], prepared_g[i],
-                                        shortcutter, int(_derived_seeds([config.seed, i, 1])[0]))
-            if path is None:
-                continue  # a sub-resolution contact: planned again in the next round
-            active[i] = False
-            results[i] = PlanResult(problem=i, status=PlanStatus.EXACT_SOLUTION,
-                                    time_s=searched_before + float(engine.found_s[i]),  # search time until found
-                                    joint_names=robot.joint_names, path=path, planner=f"{config.algorithm.value}:batch",
-                                    seed=config.seed, stats=engine.problem_stats(i))
-        attempt += 1  # unsolved problems (full trees or sub-resolution contacts) start over
-    for i in np.flatnonzero(active):
-        results[i] = PlanResult(problem=i, status=PlanStatus.TIMEOUT, time_s=search_s, joint_names=robot.joint_names,
-                                path=[], planner=f"{config.algorithm.value}:batch", seed=config.seed,
-                                reason=[f"no solution within {time_limit:g} s"], stats=engine.problem_stats(i))
+
+    def finish(i, raw, _seeds):
+        shortcutter = None
+        if config.simplify:  # one per checker: batches repeat scenes (and retry unsolved problems)
+            if id(checkers[i]) not in shortcutters:
+                shortcutters[id(checkers[i])] = PathShortcutter(checkers[i], config.shortcut_rounds)
+            shortcutter = shortcutters[id(checkers[i])]
+        return finish_path(checkers[i], raw, prepared_s[i], prepared_g[i], shortcutter,
+                           int(_derived_seeds([config.seed, i, 1])[0]))
+
+    outcome = solve_loop(engine, prepared_s, prepared_g, np.array([r is None for r in results]),
+                         lambda: time.perf_counter() >= deadline,
+                         lambda a: _derived_seeds([config.seed, a], engine.batch), finish)
+    search_s = outcome.search_s
+    for i in np.flatnonzero([r is None for r in results]):
+        assert not outcome.invalid[i], "the reset kernel and the checker disagree on the endpoints"
+        path = outcome.paths[i]
+        results[i] = PlanResult(problem=i, status=PlanStatus.EXACT_SOLUTION if path is not None else PlanStatus.TIMEOUT,
+                                time_s=float(outcome.found_s[i]) if path is not None else search_s,  # search until found
+                                joint_names=robot.joint_names, path=path if path is not None else [],
+                                planner=f"{config.algorithm.value}:batch", seed=config.seed,
+                                reason=[] if path is not None else [f"no solution within {time_limit:g} s"],
+                                stats=outcome.stats[i])
     return results, {"search_s": search_s, "total_s": time.perf_counter() - t0}

@@ -25,6 +25,7 @@ from ..upload import put_samplers, put_scenes
 from .kernel_planner import _derived_seeds, _endpoint_failure, check_batch, finish_path
 from .samplers import Sampler
 from .shortcut import PathShortcutter
+from .solve_loop import solve_loop
 from .specialized import robot_module
 from .status import PlanResult, PlanStats, PlanStatus
 
@@ -193,6 +194,22 @@ class _Engine:
             found[newly] = time.perf_counter() - t0
         return status, found
 
+    def start_attempt(self, starts: np.ndarray, goals: np.ndarray, seeds: np.ndarray,
+                      active: np.ndarray) -> np.ndarray:
+        """`reset`, keeping the statuses for `search`; per problem, whether both ends are valid."""
+        self._status = self.reset(starts, goals, seeds[:self.problems], active)
+        return self._status != self.K.STATUS_INVALID_ENDPOINTS
+
+    def search(self, stop: Callable[[], bool], active: np.ndarray,
+               between_chunks: Callable[[], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """`run` after `start_attempt`: per problem, solved, and when (seconds into this call)."""
+        assert between_chunks is None, "the parallel planner swaps no sampler during a search"
+        self._status, found = self.run(stop, self._status)
+        return self._status == self.K.STATUS_SOLVED, found
+
+    def raw_path(self, p: int) -> np.ndarray:
+        return self.path(p)
+
     def path(self, p: int) -> np.ndarray:
         """Problem p's raw path (start .. goal) after it was solved."""
         p = int(p)
@@ -227,12 +244,6 @@ def _cpu_checker(checker: Checker) -> Checker:
     if checker.device == "cpu":
         return checker
     return Checker(checker.robot, checker.scene, checker.backend, "cpu", replace(checker.config))
-
-
-def _accumulate(total: PlanStats, new: PlanStats) -> None:
-    for key in ("iterations", "mixture_samples", "uniform_samples", "checks"):
-        setattr(total, key, (getattr(total, key) or 0) + getattr(new, key))
-    total.tree_sizes = new.tree_sizes
 
 
 class ParallelPlanner:
@@ -280,7 +291,6 @@ class ParallelPlanner:
               problem=None) -> PlanResult:
         """Plan start -> goal until solved, `time_limit` seconds pass, or `terminate()` is true."""
         engine = self.setup()._engine
-        K = engine.K
         t0 = time.perf_counter()
         deadline = t0 + time_limit
         stop = lambda: time.perf_counter() >= deadline or bool(terminate and terminate())  # noqa: E731
@@ -296,31 +306,20 @@ class ParallelPlanner:
             bad, reasons, _, _ = _endpoint_failure(self.robot, self.finish_checker, start, goal)
         if bad is not None:
             return result(bad, reason=reasons)
-        while not stop():
-            self._attempt += 1
-            seeds = _derived_seeds([self.config.seed, self._attempt], 2)
-            t_search = time.perf_counter()
-            status = engine.reset(start[None], goal[None], seeds[:1])
-            if status[0] == K.STATUS_INVALID_ENDPOINTS:
-                bad, reasons, _, _ = _endpoint_failure(self.robot, self.finish_checker, start, goal)
-                if bad is None:  # the specialised check and the reference disagree on an end
-                    bad, reasons = PlanStatus.INVALID_START, ["the specialised check rejects the start or goal"]
-                return result(bad, reason=reasons)
-            status, _ = engine.run(stop, status)
-            stats.search_s += time.perf_counter() - t_search
-            _accumulate(stats, engine.problem_stats(0))
-            if status[0] != K.STATUS_SOLVED:
-                if stop():
-                    break
-                stats.full_restarts = (stats.full_restarts or 0) + 1  # a full tree: start over
-                continue
-            path, failure = finish_path(self.finish_checker, engine.path(0), start, goal, self._shortcutter,
-                                        int(seeds[-1]))
-            if path is not None:
-                stats.waypoints = len(path)
-                return result(PlanStatus.EXACT_SOLUTION, path)
-            stats.restarts += 1  # a sub-resolution contact: search again with fresh trees
-            stats.dense_failures = [*(stats.dense_failures or []), failure]
+        first = self._attempt + 1
+        seeds = lambda a: _derived_seeds([self.config.seed, first + a], 2)  # noqa: E731 (the last: shortcut's)
+        finish = lambda p, raw, s: finish_path(self.finish_checker, raw, start, goal, self._shortcutter,  # noqa: E731
+                                               int(s[-1]))
+        outcome = solve_loop(engine, start[None], goal[None], np.ones(1, bool), stop, seeds, finish, [stats])
+        self._attempt += outcome.attempts
+        stats.search_s = outcome.search_s
+        if outcome.invalid[0]:
+            bad, reasons, _, _ = _endpoint_failure(self.robot, self.finish_checker, start, goal)
+            if bad is None:  # the specialised check and the reference disagree on an end
+                bad, reasons = PlanStatus.INVALID_START, ["the specialised check rejects the start or goal"]
+            return result(bad, reason=reasons)
+        if outcome.paths[0] is not None:
+            return result(PlanStatus.EXACT_SOLUTION, outcome.paths[0])
         return result(PlanStatus.TIMEOUT, reason=[f"no solution within {time_limit:g} s"])
 
 
@@ -357,7 +356,6 @@ def plan_parallel_batch(robot: RobotModel, checkers: list[Checker], starts, goal
                             voxel_margin=first.config.voxel_margin, simd=False)
     robot_arrays = first.robot_arrays if first.device == device else put_robot(robot, device)
     engine = _Engine(robot, robot_arrays, env_arrays, put_samplers(samplers, robot.dof, device), P, config, device)
-    K = engine.K
     label = f"{NAME}:batch"
     results: list[PlanResult | None] = [None] * P
     s_all, g_all = np.zeros((P, robot.dof)), np.zeros((P, robot.dof))
@@ -369,38 +367,34 @@ def plan_parallel_batch(robot: RobotModel, checkers: list[Checker], starts, goal
         else:
             s_all[i], g_all[i] = s, g
     shortcutters: dict[int, PathShortcutter] = {}
+
+    def finish(i, raw, _seeds):
+        shortcutter = None
+        if config.simplify:  # one per checker: batches repeat scenes
+            if id(checkers[i]) not in shortcutters:
+                shortcutters[id(checkers[i])] = PathShortcutter(checkers[i], config.shortcut_rounds)
+            shortcutter = shortcutters[id(checkers[i])]
+        return finish_path(checkers[i], raw, s_all[i], g_all[i], shortcutter,
+                           int(_derived_seeds([config.seed, i, 1])[0]))
+
     setup_s = time.perf_counter() - t0
     deadline = time.perf_counter() + time_limit
-    stop = lambda: time.perf_counter() >= deadline  # noqa: E731
-    search_s = finish_s = 0.0
-    attempt = 0
-    active = np.array([r is None for r in results])
-    while active.any() and not stop():
-        seeds = _derived_seeds([config.seed, attempt], P)
-        searched_before, t_search = search_s, time.perf_counter()
-        status = engine.reset(s_all, g_all, seeds, active)
-        status, found = engine.run(stop, status)
-        search_s += time.perf_counter() - t_search
-        t_finish = time.perf_counter()
-        for i in np.flatnonzero(active & (status == K.STATUS_SOLVED)):
-            shortcutter = None
-            if config.simplify:  # one per checker: batches repeat scenes
-                if id(checkers[i]) not in shortcutters:
-                    shortcutters[id(checkers[i])] = PathShortcutter(checkers[i], config.shortcut_rounds)
-                shortcutter = shortcutters[id(checkers[i])]
-            path, _ = finish_path(checkers[i], engine.path(i), s_all[i], g_all[i], shortcutter,
-                                  int(_derived_seeds([config.seed, i, 1])[0]))
-            if path is None:
-                continue  # a sub-resolution contact: planned again in the next round
-            active[i] = False
-            results[i] = PlanResult(problem=i, status=PlanStatus.EXACT_SOLUTION, time_s=searched_before + found[i],
-                                    joint_names=robot.joint_names, path=path, planner=label, seed=config.seed,
-                                    stats=engine.problem_stats(i))
-        finish_s += time.perf_counter() - t_finish
-        attempt += 1
-    for i in np.flatnonzero(active):
-        results[i] = PlanResult(problem=i, status=PlanStatus.TIMEOUT, time_s=search_s, joint_names=robot.joint_names,
-                                path=[], planner=label, seed=config.seed,
-                                reason=[f"no solution within {time_limit:g} s"], stats=engine.problem_stats(i))
+    pending = [r is None for r in results]
+    outcome = solve_loop(engine, s_all, g_all, np.array(pending), lambda: time.perf_counter() >= deadline,
+                         lambda a: _derived_seeds([config.seed, a], P), finish)
+    for i in np.flatnonzero(pending):
+        path = outcome.paths[i]
+        if outcome.invalid[i]:  # the specialised check rejects an end the reference accepted
+            results[i] = PlanResult(problem=i, status=PlanStatus.INVALID_START, time_s=0.0,
+                                    joint_names=robot.joint_names, path=[], planner=label, seed=config.seed,
+                                    reason=["the specialised check rejects the start or goal"])
+            continue
+        results[i] = PlanResult(problem=i, status=PlanStatus.EXACT_SOLUTION if path is not None else PlanStatus.TIMEOUT,
+                                time_s=float(outcome.found_s[i]) if path is not None else outcome.search_s,
+                                joint_names=robot.joint_names, path=path if path is not None else [],
+                                planner=label, seed=config.seed,
+                                reason=[] if path is not None else [f"no solution within {time_limit:g} s"],
+                                stats=outcome.stats[i])
+    search_s, finish_s = outcome.search_s, outcome.finish_s
     return results, BatchTimings(search_s=search_s, finish_s=finish_s, total_s=time.perf_counter() - t0,
                                  setup_s=setup_s)

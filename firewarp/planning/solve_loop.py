@@ -1,0 +1,103 @@
+"""The restart loop every kernel planner shares: reset the trees, search, finish each found path.
+
+One loop serves one problem (`KernelPlanner.solve`, `ParallelPlanner.solve`) and P problems in one
+launch (`plan_batch`, `plan_parallel_batch`). A problem whose trees fill up without meeting, or
+whose found path fails the dense check, starts over with fresh trees and seeds within the time left.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from .status import PlanStats
+
+
+class SearchEngine(Protocol):
+    """The device side of one planner over P problems (`kernel_planner._Engine`, `parallel_planner._Engine`)."""
+
+    def start_attempt(self, starts: np.ndarray, goals: np.ndarray, seeds: np.ndarray,
+                      active: np.ndarray) -> np.ndarray:
+        """Fresh trees for the `active` problems; per problem, whether both ends are valid."""
+
+    def search(self, stop: Callable[[], bool], active: np.ndarray,
+               between_chunks: Callable[[], None] | None) -> tuple[np.ndarray, np.ndarray]:
+        """Chunks until every active problem is solved, none can grow, or stop(): per problem,
+        solved, and the seconds into this call at which its solving chunk returned."""
+
+    def raw_path(self, p: int) -> np.ndarray:
+        """Problem p's tree path (start .. goal) after `search` solved it."""
+
+    def problem_stats(self, p: int) -> PlanStats:
+        """Problem p's counters of the last attempt."""
+
+
+@dataclass
+class LoopOutcome:
+    paths: list[np.ndarray | None]  # per problem: the finished path, or None
+    found_s: np.ndarray  # per problem: search seconds (all attempts) until its path was found; nan if none
+    invalid: np.ndarray  # per problem: the engine rejected an end (the caller says which, and why)
+    stats: list[PlanStats]  # per problem, summed over its attempts
+    attempts: int
+    search_s: float  # resets and chunks
+    finish_s: float  # shortcutting and dense re-validation
+
+
+def _accumulate(total: PlanStats, new: PlanStats) -> None:
+    for key in ("iterations", "mixture_samples", "uniform_samples", "checks"):
+        setattr(total, key, (getattr(total, key) or 0) + (getattr(new, key) or 0))
+    total.tree_sizes = new.tree_sizes
+
+
+def solve_loop(engine: SearchEngine, starts: np.ndarray, goals: np.ndarray, active: np.ndarray,
+               stop: Callable[[], bool], seeds: Callable[[int], np.ndarray],
+               finish: Callable[[int, np.ndarray, np.ndarray], tuple[np.ndarray | None, str | None]],
+               stats: list[PlanStats] | None = None,
+               between_chunks: Callable[[], None] | None = None) -> LoopOutcome:
+    """Attempt the `active` problems until each has a finished path or stop() holds.
+
+    `seeds(a)` gives attempt a's engine seeds; `finish(p, raw, seeds)` shortcuts and densely checks
+    problem p's raw path, returning (path, None) or (None, why it failed). `stats` (one per problem,
+    default fresh) receive each attempt's counters, restarts and dense failures.
+    """
+    P = len(starts)
+    active = np.asarray(active, bool).copy()
+    stats = stats if stats is not None else [PlanStats(restarts=0) for _ in range(P)]
+    paths: list[np.ndarray | None] = [None] * P
+    found = np.full(P, np.nan)
+    invalid = np.zeros(P, bool)
+    search_s = finish_s = 0.0
+    attempt = 0
+    while active.any() and not stop():
+        attempt_seeds = seeds(attempt)
+        attempt += 1
+        searched_before, t_search = search_s, time.perf_counter()
+        valid = engine.start_attempt(starts, goals, attempt_seeds, active)
+        invalid |= active & ~valid
+        active &= valid
+        if not active.any():
+            break
+        t_run = time.perf_counter()
+        solved, found_s = engine.search(stop, active, between_chunks)
+        search_s += time.perf_counter() - t_search
+        t_finish = time.perf_counter()
+        for p in np.flatnonzero(active):
+            _accumulate(stats[p], engine.problem_stats(p))
+            if not solved[p]:
+                if not stop():  # every tree pair filled up without meeting: start over
+                    stats[p].full_restarts = (stats[p].full_restarts or 0) + 1
+                continue
+            path, failure = finish(int(p), engine.raw_path(p), attempt_seeds)
+            if path is None:  # a sub-resolution contact: search again with fresh trees
+                stats[p].restarts = (stats[p].restarts or 0) + 1
+                stats[p].dense_failures = [*(stats[p].dense_failures or []), failure]
+                continue
+            paths[p], active[p] = path, False
+            found[p] = searched_before + (t_run - t_search) + float(found_s[p])
+            stats[p].waypoints = len(path)
+        finish_s += time.perf_counter() - t_finish
+    return LoopOutcome(paths=paths, found_s=found, invalid=invalid, stats=stats, attempts=attempt,
+                       search_s=search_s, finish_s=finish_s)
