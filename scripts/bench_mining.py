@@ -63,7 +63,7 @@ def main() -> None:
     from firewarp.datasets.mbm import list_problems
     from firewarp.device import init_warp
     from firewarp.fire.database import FireDatabase
-    from firewarp.fire.mining import MiningConfig, ValidChecker, _edge_steps, candidate_pairs, near_draws
+    from firewarp.fire.mining import MiningConfig, MiningStats, ValidChecker, _edge_steps, candidate_pairs, near_draws
     from firewarp.robot import RobotModel
     from firewarp.scene import Scene
 
@@ -79,13 +79,13 @@ def main() -> None:
     # ---------------------------------------------------------------- candidate generation
     for name, source, r in (("db", db, rows), ("synthetic", synthetic(db, args.synthetic_entries), None)):
         r = np.arange(source.num_entries) if r is None else r
-        stats = {}
+        stats = MiningStats()
         t, pairs = _timed(lambda: candidate_pairs(source, r, cfg, stats=stats), args.repeat)
-        results[f"candidates_{name}"] = {"entries": int(len(r)), "lattice_candidates": stats["lattice_candidates"],
-                                         "candidates": stats["candidates"], "seconds": t,
-                                         "candidate_pairs_per_s": stats["lattice_candidates"] / t}
-        print(f"candidates ({name}, {len(r)} entries): {stats['lattice_candidates']} lattice candidates "
-              f"-> {stats['candidates']} in {t * 1e3:.2f} ms = {stats['lattice_candidates'] / t:,.0f} candidate pairs/s")
+        results[f"candidates_{name}"] = {"entries": int(len(r)), "lattice_candidates": stats.lattice_candidates,
+                                         "candidates": stats.candidates, "seconds": t,
+                                         "candidate_pairs_per_s": stats.lattice_candidates / t}
+        print(f"candidates ({name}, {len(r)} entries): {stats.lattice_candidates} lattice candidates "
+              f"-> {stats.candidates} in {t * 1e3:.2f} ms = {stats.lattice_candidates / t:,.0f} candidate pairs/s")
 
     # ---------------------------------------------------------------- VALID
     if args.problems is not None:

@@ -84,21 +84,21 @@ def test_pair_miner_matches_brute_force(robot, problems):
     scenes = {r: p.scene for r, p in enumerate(problems)}
     stats = mine_pairs(db, scenes, robot, cfg, device="cpu")
     expected, candidates = brute_force_similar(db, robot, [p.scene for p in problems], cfg)
-    assert stats["candidates"] == len(candidates) > 100
-    assert stats["similar_entry_pairs"] == len(expected)
+    assert stats.candidates == len(candidates) > 100
+    assert stats.similar_entry_pairs == len(expected)
     assert 0 < len(expected) < len(candidates)  # a mix of valid and invalid substitutes
     # Stored: the distinct unordered pairs of two different primitives (features) behind them.
     pid = primitive_ids(db)
     want = {tuple(sorted((int(pid[a]), int(pid[b])))) for a, b in expected if pid[a] != pid[b]}
     got = {tuple(map(int, p)) for p in db.similar}
-    assert len(got) == len(db.similar) == stats["similar"] == len(want) > 0  # no duplicates
+    assert len(got) == len(db.similar) == stats.similar == len(want) > 0  # no duplicates
     assert {tuple(sorted((int(pid[a]), int(pid[b])))) for a, b in got} == want
     assert all(a < b for a, b in got)
     assert len(db.dissimilar) == len(db.similar)
     dis = {tuple(map(int, p)) for p in db.dissimilar}
     dis_primitives = {tuple(sorted((int(pid[a]), int(pid[b])))) for a, b in dis}
     assert len(dis_primitives) == len(dis) and not (dis_primitives & want) and all(a < b for a, b in dis)
-    assert stats["valid_edge_checks"] >= stats["candidates"]
+    assert stats.valid_edge_checks >= stats.candidates
 
 
 def test_candidates_do_not_depend_on_chunking(robot, problems):

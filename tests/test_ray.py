@@ -20,6 +20,7 @@ from firewarp.cli import main  # noqa: E402
 from firewarp.datasets.mbm import list_problems  # noqa: E402
 from firewarp.datasets.solve import SolveOptions, SolveTask, read_records  # noqa: E402
 from firewarp.fire.database import FireDatabase  # noqa: E402
+from firewarp.fire.mining import MiningStats  # noqa: E402
 from firewarp.jsonl import JsonlAppender  # noqa: E402
 from firewarp.parallel import (Processes, RayCluster, Serial, Throughput, WorkerError,  # noqa: E402
                                map_tasks)
@@ -93,10 +94,10 @@ def test_mine_on_ray_equals_one_process(pipelines):
     for name in ("samples", "entry_problem", "entry_sample", "entry_prev", "entry_next", "entry_proj",
                  "similar", "dissimilar", "pair_problems"):
         np.testing.assert_array_equal(getattr(one, name), getattr(on_ray, name), err_msg=name)
-    stats_one, stats_ray = one.meta["pair_stats"], on_ray.meta["pair_stats"]
+    stats_one, stats_ray = (MiningStats.from_dict(d.meta["pair_stats"]) for d in (one, on_ray))
     for key in ("candidates", "similar", "valid_config_checks", "valid_edge_checks"):
-        assert stats_one[key] == stats_ray[key], key
-    assert stats_ray["partitions"] >= 2 and "partition(s) by problem" in pipelines["ray"][4]
+        assert getattr(stats_one, key) == getattr(stats_ray, key), key
+    assert stats_ray.partitions >= 2 and "partition(s) by problem" in pipelines["ray"][4]
 
 
 def test_partitioned_mining_equals_one_launch(shared_data):
@@ -116,11 +117,10 @@ def test_partitioned_mining_equals_one_launch(shared_data):
     cfg, scenes = MiningConfig(near_draws=4, seed=3), {r: p.scene for r, p in enumerate(problems)}
     a = mine_pairs(one, scenes, robot, cfg, device="cpu")
     b = mine_pairs(parted, scenes, robot, cfg, device="cpu", executor=Serial())
-    assert 0 < a["similar"] < a["candidates"] and 1 < b["partitions"] <= len(problems)
+    assert 0 < a.similar < a.candidates and 1 < b.partitions <= len(problems)
     for name in ("similar", "dissimilar", "pair_problems"):
         np.testing.assert_array_equal(getattr(one, name), getattr(parted, name), err_msg=name)
-    assert {k: a[k] for k in ("valid_config_checks", "valid_edge_checks")} == \
-        {k: b[k] for k in ("valid_config_checks", "valid_edge_checks")}
+    assert (a.valid_config_checks, a.valid_edge_checks) == (b.valid_config_checks, b.valid_edge_checks)
 
 
 @dataclass(frozen=True)

@@ -183,15 +183,15 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
         finally:
             pbar.close()
         t_pairs = time.perf_counter() - t0 - t_db
-        click.echo(f"Alg. 2 on {stats['device']}: {stats['lattice_candidates']} lattice candidates -> "
-                   f"{stats['candidates']} within 10 sigma^2 -> {stats['similar_entry_pairs']} VALID entry pairs -> "
-                   f"{stats['similar']} similar primitive pairs ({stats['similar_cross_problem']} of two problems; "
-                   f"{stats['primitives']} primitives), {stats['dissimilar']} dissimilar; {t_pairs:.1f} s "
-                   f"({stats.get('candidates_per_s', 0)} candidates/s, {stats.get('edge_checks_per_s', 0)} VALID "
+        click.echo(f"Alg. 2 on {stats.device}: {stats.lattice_candidates} lattice candidates -> "
+                   f"{stats.candidates} within 10 sigma^2 -> {stats.similar_entry_pairs} VALID entry pairs -> "
+                   f"{stats.similar} similar primitive pairs ({stats.similar_cross_problem} of two problems; "
+                   f"{stats.primitives} primitives), {stats.dissimilar} dissimilar; {t_pairs:.1f} s "
+                   f"({stats.candidates_per_s:.0f} candidates/s, {stats.edge_checks_per_s:.0f} VALID "
                    f"edge checks/s)", err=True)
         if executor is not None:
-            click.echo(f"Alg. 2's VALID checks in {stats['partitions']} partition(s) by problem:", err=True)
-            for line in throughput_lines(stats["workers"], "partition"):
+            click.echo(f"Alg. 2's VALID checks in {stats.partitions} partition(s) by problem:", err=True)
+            for line in throughput_lines(stats.workers, "partition"):
                 click.echo(f"  {line}", err=True)
     elif append:
         click.echo("pairs kept as they were (an appended database needs no retraining)", err=True)

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, fields
 from typing import Callable
 
 import numpy as np
@@ -51,6 +51,53 @@ CUBE_OFFSETS = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1) for c
 NEIGHBOURHOODS = {"face": NEIGHBOUR_OFFSETS, "cube": CUBE_OFFSETS}
 # Defaults of settings a database written before they existed was mined without.
 _LEGACY = {"path_step": 0.0, "neighbourhood": "face"}
+
+
+@dataclass
+class MiningStats:
+    """What one run of Alg. 2 found and where its time went (seconds); stored in `db.meta["pair_stats"]`."""
+
+    pair_problems: int = 0
+    entries: int = 0  # database entries of the pair problems
+    lattice_candidates: int = 0  # ordered entry pairs (i != j) in one neighbourhood of the lattice
+    candidates: int = 0  # ... of those within 10 sigma^2 in joint space
+    similar_entry_pairs: int = 0  # candidates VALID accepted
+    similar: int = 0  # distinct unordered pairs of two primitives (SIM)
+    similar_cross_problem: int = 0  # ... of two different problems
+    primitives: int = 0  # distinct primitives of the pair problems
+    dissimilar: int = 0
+    valid_config_checks: int = 0
+    valid_edge_checks: int = 0
+    candidate_s: float = 0.0
+    valid_s: float = 0.0
+    upload_s: float = 0.0
+    device: str = ""
+    partitions: int = 0  # VALID partitions by problem (0: one batch over every workspace)
+    workers: list[dict] = field(default_factory=list)  # per worker: parallel.Throughput.as_dicts()
+
+    @property
+    def candidates_per_s(self) -> float:
+        return self.lattice_candidates / self.candidate_s if self.candidate_s > 0 else 0.0
+
+    @property
+    def edge_checks_per_s(self) -> float:
+        return self.valid_edge_checks / self.valid_s if self.valid_s > 0 else 0.0
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "MiningStats":
+        """From `to_dict`'s form (a database's `meta["pair_stats"]`); the rates are recomputed."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in names})
+
+    def to_dict(self) -> dict:
+        """JSON-ready, with the rates (the form `db info` prints)."""
+        out = asdict(self)
+        for key in ("candidate_s", "valid_s", "upload_s"):
+            out[key] = round(out[key], 4)
+        out["candidates_per_s"] = round(self.candidates_per_s)
+        out["edge_checks_per_s"] = round(self.edge_checks_per_s)
+        out["config_checks_per_s"] = round(self.valid_config_checks / self.valid_s) if self.valid_s > 0 else 0
+        return out
 
 
 @dataclass(frozen=True)
@@ -190,14 +237,14 @@ def _edge_steps(a32: np.ndarray, b32: np.ndarray, resolution: float) -> np.ndarr
 
 
 def candidate_pairs(db: FireDatabase, rows: np.ndarray, cfg: MiningConfig, chunk: int = 1 << 20,
-                    stats: dict | None = None) -> np.ndarray:
+                    stats: MiningStats | None = None) -> np.ndarray:
     """(C, 2) entry pairs (i, j), i != j, among `rows` with SAME_PROJ, ||v_i - v_j||_1 <= lw_side (or
     the cube of 27 cells, `cfg.neighbourhood`) and ||x_i - x_j|| < distance_factor * sigma2; sorted
     by (i, j). stats: lattice_candidates (i != j pairs of the neighbourhood), candidates."""
     rows = np.asarray(rows, np.int64)
-    stats = stats if stats is not None else {}
+    stats = stats if stats is not None else MiningStats()
     if len(rows) < 2:
-        stats.update(lattice_candidates=0, candidates=0)
+        stats.lattice_candidates = stats.candidates = 0
         return np.zeros((0, 2), np.int64)
     keys = db.entry_key[rows].astype(np.int64)
     lo = keys.min(0) - 1
@@ -240,7 +287,7 @@ def candidate_pairs(db: FireDatabase, rows: np.ndarray, cfg: MiningConfig, chunk
             found.append(np.stack([rows[ia[keep]], rows[jb[keep]]], 1))
     pairs = np.concatenate(found) if found else np.zeros((0, 2), np.int64)
     pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
-    stats.update(lattice_candidates=int(lattice), candidates=int(len(pairs)))
+    stats.lattice_candidates, stats.candidates = int(lattice), int(len(pairs))
     return pairs
 
 
@@ -305,22 +352,22 @@ class ValidChecker:
 
 
 def mine_similar(db: FireDatabase, rows: np.ndarray, valid: ValidChecker, env_of_problem: np.ndarray,
-                 cfg: MiningConfig, stats: dict | None = None,
+                 cfg: MiningConfig, stats: MiningStats | None = None,
                  progress: Callable[[int, int], None] | None = None) -> np.ndarray:
     """Alg. 2: (Ns, 2) similar entry pairs (i, j) among `rows`, sorted.
 
     `env_of_problem[r]` is the environment index (in `valid`'s uploaded workspaces) of problem row r.
     """
-    stats = stats if stats is not None else {}
+    stats = stats if stats is not None else MiningStats()
     t0 = time.perf_counter()
     cand = candidate_pairs(db, rows, cfg, stats=stats)
-    stats["candidate_s"] = time.perf_counter() - t0
+    stats.candidate_s = time.perf_counter() - t0
     i, j = cand[:, 0], cand[:, 1]
     t1 = time.perf_counter()
     similar, checks, edges = valid_rounds(i, j, db.samples, db.entry_sample[j], db.entry_prev[i], db.entry_next[i],
                                           env_of_problem[db.entry_problem[i]], valid, cfg, progress)
-    stats.update(valid_s=time.perf_counter() - t1, valid_config_checks=checks, valid_edge_checks=edges,
-                 similar=int(similar.sum()))
+    stats.valid_s, stats.valid_config_checks, stats.valid_edge_checks = time.perf_counter() - t1, checks, edges
+    stats.similar_entry_pairs = int(similar.sum())
     return cand[similar]
 
 
@@ -424,7 +471,7 @@ def partition_candidates(db: FireDatabase, cand: np.ndarray, scenes: dict, parts
 
 def mine_similar_partitioned(db: FireDatabase, rows: np.ndarray, scenes: dict, robot, cfg: MiningConfig,
                              executor, backend: str = "primitives", device: str | None = None,
-                             stats: dict | None = None,
+                             stats: MiningStats | None = None,
                              progress: Callable[[int, int], None] | None = None) -> np.ndarray:
     """`mine_similar` with the VALID checks partitioned by problem and run on `executor`
     (`parallel`). Every draw is a function of (seed, i, j, k) and every check reads only its
@@ -433,10 +480,10 @@ def mine_similar_partitioned(db: FireDatabase, rows: np.ndarray, scenes: dict, r
     from ..collision import Checker
     from ..parallel import Throughput, map_tasks
 
-    stats = stats if stats is not None else {}
+    stats = stats if stats is not None else MiningStats()
     t0 = time.perf_counter()
     cand = candidate_pairs(db, rows, cfg, stats=stats)
-    stats["candidate_s"] = time.perf_counter() - t0
+    stats.candidate_s = time.perf_counter() - t0
     t1 = time.perf_counter()
     if not scenes:
         raise ValueError("VALID needs at least one workspace")
@@ -455,9 +502,10 @@ def mine_similar_partitioned(db: FireDatabase, rows: np.ndarray, scenes: dict, r
         throughput.add(finished)
         if progress:
             progress(n, len(parts))
-    stats.update(valid_s=time.perf_counter() - t1, valid_config_checks=checks, valid_edge_checks=edges,
-                 similar=int(similar.sum()), upload_s=upload_s, device=",".join(sorted(devices)) or first.device,
-                 partitions=len(parts), workers=throughput.as_dicts())
+    stats.valid_s, stats.valid_config_checks, stats.valid_edge_checks = time.perf_counter() - t1, checks, edges
+    stats.similar_entry_pairs, stats.upload_s = int(similar.sum()), upload_s
+    stats.device, stats.partitions = ",".join(sorted(devices)) or first.device, len(parts)
+    stats.workers = throughput.as_dicts()
     return cand[similar]
 
 
@@ -513,9 +561,10 @@ def sample_dissimilar(rows: np.ndarray, count: int, exclude: np.ndarray, seed: i
 
 def mine_pairs(db: FireDatabase, scenes: dict, robot, cfg: MiningConfig, backend: str = "primitives",
                device: str | None = None, progress: Callable[[str, int, int], None] | None = None,
-               executor=None) -> dict:
+               executor=None) -> MiningStats:
     """Mine similar (Alg. 2) and dissimilar pairs into `db` among the first `cfg.pair_problems`
-    problems. `scenes[row]` is the Scene of problem row `row`. Returns statistics.
+    problems. `scenes[row]` is the Scene of problem row `row`. Returns what it found (also in
+    `db.meta["pair_stats"]`).
 
     Without `executor`, VALID runs here over every workspace at once (`progress("draws", k,
     similar)`); with one (`parallel.Serial/Processes/RayCluster`), partitioned by problem on it
@@ -523,7 +572,7 @@ def mine_pairs(db: FireDatabase, scenes: dict, robot, cfg: MiningConfig, backend
     n = db.num_problems if cfg.pair_problems is None else min(cfg.pair_problems, db.num_problems)
     pair_rows = np.arange(n)
     rows = np.flatnonzero(np.isin(db.entry_problem, pair_rows))
-    stats = {"pair_problems": int(n), "entries": int(len(rows))}
+    stats = MiningStats(pair_problems=int(n), entries=int(len(rows)))
     if executor is not None:
         entry_pairs = mine_similar_partitioned(db, rows, {r: scenes[r] for r in pair_rows}, robot, cfg, executor,
                                                backend=backend, device=device, stats=stats,
@@ -535,8 +584,7 @@ def mine_pairs(db: FireDatabase, scenes: dict, robot, cfg: MiningConfig, backend
         t0 = time.perf_counter()
         valid = ValidChecker(robot, [scenes[r] for r in pair_rows], backend=backend, device=device,
                              resolution=cfg.resolution, batch=cfg.batch)
-        stats["upload_s"] = time.perf_counter() - t0
-        stats["device"] = valid.device
+        stats.upload_s, stats.device = time.perf_counter() - t0, valid.device
         entry_pairs = mine_similar(db, rows, valid, env_of_problem, cfg, stats,
                                    progress=(lambda k, s: progress("draws", k, s)) if progress else None)
     similar = primitive_pairs(db, entry_pairs)
@@ -548,17 +596,9 @@ def mine_pairs(db: FireDatabase, scenes: dict, robot, cfg: MiningConfig, backend
     db.similar, db.dissimilar = similar.astype(np.int32), dissimilar.astype(np.int32)
     db.pair_problems = pair_rows.astype(np.int32)
     cross = db.entry_problem[similar[:, 0]] != db.entry_problem[similar[:, 1]] if len(similar) else np.zeros(0, bool)
-    stats.update(similar_entry_pairs=stats["similar"], similar=int(len(similar)),
-                 similar_cross_problem=int(cross.sum()), primitives=int(len(primitives)),
-                 dissimilar=int(len(dissimilar)))
-    for key in ("candidate_s", "valid_s", "upload_s"):
-        stats[key] = round(stats[key], 4)
-    if stats["candidate_s"] > 0:
-        stats["candidates_per_s"] = round(stats["lattice_candidates"] / stats["candidate_s"])
-    if stats["valid_s"] > 0:
-        stats["edge_checks_per_s"] = round(stats["valid_edge_checks"] / stats["valid_s"])
-        stats["config_checks_per_s"] = round(stats["valid_config_checks"] / stats["valid_s"])
-    db.meta["pair_stats"] = stats
+    stats.similar, stats.similar_cross_problem = int(len(similar)), int(cross.sum())
+    stats.primitives, stats.dissimilar = int(len(primitives)), int(len(dissimilar))
+    db.meta["pair_stats"] = stats.to_dict()
     return stats
 
 
