@@ -12,7 +12,7 @@ import numpy as np
 
 from .device import RecordedLaunch, init_warp, resolve_device
 from .robot import RobotModel
-from .scene import OccupancyGrid, Scene, VoxelGrid, workspace_bounds
+from .scene import OccupancyGrid, PackedOccupancy, Scene, VoxelGrid, workspace_bounds
 from .upload import BACKEND_CODES, moving_links, put_robot, put_scenes
 
 BACKENDS = tuple(BACKEND_CODES)
@@ -50,6 +50,7 @@ class Checker:
         self.device = resolve_device(device)
         self.grid = VoxelGrid.covering(*workspace_bounds(robot))
         self._occupancy: OccupancyGrid | None = None
+        self._packed: PackedOccupancy | None = None
         self._scratch: dict[str, object] = {}
         self._moving = moving_links(robot)
         self._robot_arrays = put_robot(robot, self.device)
@@ -76,6 +77,14 @@ class Checker:
         if self._occupancy is None:
             self._occupancy = OccupancyGrid.from_scene(self.scene, self.grid)
         return self._occupancy
+
+    @property
+    def packed_occupancy(self) -> PackedOccupancy:
+        """The same grid as its non-empty 4^3-voxel blocks (FIRE's local grids), voxelised directly
+        (built on first use; no dense grid)."""
+        if self._packed is None:
+            self._packed = PackedOccupancy.from_scene(self.scene, self.grid)
+        return self._packed
 
     def _static_collisions(self) -> list[str]:
         """Spheres of links that never move (base, fixed torso) are tested once, here."""

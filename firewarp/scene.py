@@ -6,6 +6,7 @@ cut from it, and the `voxels` collision backend reads its distance field.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -57,9 +58,12 @@ class Primitive:
         if not np.isfinite(np.linalg.norm(self.quaternion)) or np.linalg.norm(self.quaternion) < 1e-9:
             raise SceneFormatError(f"{self.name}: orientation {list(self.quaternion)} is not a rotation")
 
-    @property
+    @functools.cached_property
     def rotation(self) -> np.ndarray:
-        return quat_to_matrix(self.quaternion)
+        """The 3x3 rotation of `quaternion` (read-only; computed once: voxelising a scene reads it often)."""
+        rot = quat_to_matrix(self.quaternion)
+        rot.flags.writeable = False
+        return rot
 
     def half_extents(self) -> np.ndarray:
         """Half sizes along the local axes (a bounding box in the primitive's frame)."""
@@ -252,17 +256,79 @@ def _upright(rot: np.ndarray) -> bool:
     return rot[2, 0] == rot[2, 1] == rot[0, 2] == rot[1, 2] == 0.0 and abs(rot[2, 2]) == 1.0
 
 
-def _fill_by_kernels(occ: np.ndarray, grid: VoxelGrid, upright_boxes: list, boxes: list, rounds: list,
-                     half: float) -> None:
-    """Boxes (upright or not), spheres and upright cylinders by `kernels/voxelize.py` into occ (a bool
-    view of uint8 memory the kernels write); the voxels the kernels list take `_overlaps_voxels`.
-    Each list holds (primitive, rotation, start, stop)."""
+class _DenseTarget:
+    """A bool (nx, ny, nz) grid the voxeliser fills (its kernels write the same memory as uint8)."""
+
+    def __init__(self, grid: VoxelGrid):
+        self.occupied = np.zeros(grid.shape, bool)
+        self.array = self.occupied.view(np.uint8)
+        self.offset = (0, 0, 0)
+
+    def set(self, index: np.ndarray) -> None:
+        self.occupied[tuple(np.asarray(index, np.int64).reshape(-1, 3).T)] = True
+
+
+class _PackedTarget:
+    """The grid in 4^3-voxel blocks of the world lattice (`PackedOccupancy`), one uint64 per block."""
+
+    SIDE = 4
+
+    def __init__(self, grid: VoxelGrid):
+        s = self.SIDE
+        g0 = np.round(np.asarray(grid.origin) / grid.size).astype(np.int64)  # world index of voxel 0
+        self.first = np.floor_divide(g0, s)  # the lattice index of block 0
+        self.offset = tuple(int(v) for v in g0 - self.first * s)  # voxel 0's place in block 0
+        self.array = np.zeros(tuple(int(n) for n in -(-(np.asarray(grid.shape) + self.offset) // s)), np.uint64)
+
+    def set(self, index: np.ndarray) -> None:
+        a = np.asarray(index, np.int64).reshape(-1, 3) + self.offset
+        block, local = np.divmod(a, self.SIDE)
+        bits = np.left_shift(np.uint64(1), (local[:, 0] * 16 + local[:, 1] * 4 + local[:, 2]).astype(np.uint64))
+        np.bitwise_or.at(self.array, tuple(block.T), bits)
+
+
+def _voxelize(scene: "Scene", grid: VoxelGrid, target) -> None:
+    """Mark in `target` (_DenseTarget or _PackedTarget) the voxels of the scene's points and those its
+    primitives overlap (`_overlaps_voxels`), as `OccupancyGrid.from_scene` documents."""
+    if scene.is_point_cloud:
+        idx = np.floor((scene.points - grid.origin) / grid.size).astype(int)
+        inside = np.all((idx >= 0) & (idx < grid.shape), axis=1)
+        target.set(idx[inside])
+    half = grid.size / 2
+    groups = {"upright": [], "box": [], "round": [], "tilted": []}
+    if scene.primitives:
+        rots = [prim.rotation for prim in scene.primitives]
+        extent = np.stack([np.abs(rot) @ prim.half_extents() for prim, rot in zip(scene.primitives, rots)])
+        position = np.stack([prim.position for prim in scene.primitives])  # world_aabb: position -/+ extent
+        start, stop = grid.index_range(position - extent, position + extent)  # elementwise: per row as alone
+        for prim, rot, a, b in zip(scene.primitives, rots, start, stop):
+            if np.any(b <= a):
+                continue
+            upright = _upright(rot)
+            kind = ("upright" if upright else "box") if prim.kind == "box" else \
+                "round" if prim.kind == "sphere" or upright else "tilted"
+            groups[kind].append((prim, rot, a, b))
+    _fill_by_kernels(target, grid, groups["upright"], groups["box"], groups["round"], half)
+    for prim, _, start, stop in groups["tilted"]:  # tilted cylinders: every voxel of the bounding box
+        ranges = [np.arange(a, b) for a, b in zip(start, stop)]
+        index = np.stack(np.meshgrid(*ranges, indexing="ij"), -1).reshape(-1, 3)
+        target.set(index[_overlaps_voxels(prim, grid.centers(index), half)])
+
+
+def _fill_by_kernels(target, grid: VoxelGrid, upright_boxes: list, boxes: list, rounds: list, half: float) -> None:
+    """Boxes (upright or not), spheres and upright cylinders by `kernels/voxelize.py` into the target's
+    array; the voxels the kernels list take `_overlaps_voxels`. Each list holds (primitive, rotation,
+    start, stop)."""
+    if not (upright_boxes or boxes or rounds):
+        return
     from .device import init_warp
     from .kernels import voxelize
 
     wp = init_warp()
-    target = wp.array(occ.view(np.uint8), dtype=wp.uint8, device="cpu", copy=False)
-    common = [wp.vec3d(*np.asarray(grid.origin, np.float64)), wp.float64(grid.size), wp.float64(half)]
+    dtype = wp.uint64 if target.array.dtype == np.uint64 else wp.uint8
+    array = wp.array(target.array, dtype=dtype, device="cpu", copy=False)
+    common = [wp.vec3d(*np.asarray(grid.origin, np.float64)), wp.float64(grid.size), wp.float64(half),
+              wp.vec3i(*target.offset)]
 
     def table(group, last, axis=False):  # per primitive: position, rotation, `last`; start, stop (, axis)
         rows = [np.concatenate([g[0].position, g[1].ravel(), last(g[0])]) for g in group]
@@ -271,8 +337,8 @@ def _fill_by_kernels(occ: np.ndarray, grid: VoxelGrid, upright_boxes: list, boxe
                 wp.array(np.stack(ranges).astype(np.int32), dtype=wp.int32, device="cpu")]
 
     if upright_boxes:
-        wp.launch(voxelize.upright_box_kernel, dim=len(upright_boxes),
-                  inputs=[*common, *table(upright_boxes, Primitive.half_extents)], outputs=[target], device="cpu")
+        wp.launch(voxelize.KERNELS[voxelize.upright_box_kernel.key, dtype], dim=len(upright_boxes),
+                  inputs=[*common, *table(upright_boxes, Primitive.half_extents)], outputs=[array], device="cpu")
     listed = []
     for kernel, group, last, axis in (
             (voxelize.box_kernel, boxes, Primitive.half_extents, True),
@@ -283,14 +349,14 @@ def _fill_by_kernels(occ: np.ndarray, grid: VoxelGrid, upright_boxes: list, boxe
         capacity = int(sum(np.prod(g[3] - g[2]) for g in group))
         edges = wp.empty((max(capacity, 1), 4), dtype=wp.int32, device="cpu")
         count = wp.zeros(1, dtype=wp.int32, device="cpu")
-        wp.launch(kernel, dim=len(group), inputs=[*common, wp.float64(_EDGE_TOL), *table(group, last, axis)],
-                  outputs=[target, edges, count], device="cpu")
+        wp.launch(voxelize.KERNELS[kernel.key, dtype], dim=len(group),
+                  inputs=[*common, wp.float64(_EDGE_TOL), *table(group, last, axis)],
+                  outputs=[array, edges, count], device="cpu")
         listed.append(([g[0] for g in group], edges.numpy()[:int(count.numpy()[0])]))
     for prims, edge in listed:
         for b in np.unique(edge[:, 0]):
             index = edge[edge[:, 0] == b, 1:].astype(np.int64)
-            hit = _overlaps_voxels(prims[b], grid.centers(index), half)
-            occ[tuple(index[hit].T)] = True
+            target.set(index[_overlaps_voxels(prims[b], grid.centers(index), half)])
 
 
 @dataclass
@@ -313,31 +379,9 @@ class OccupancyGrid:
         the interval where the test holds (the box's slabs; closed forms). Voxels within `_EDGE_TOL` of
         a computed end, the rare unclear column, and tilted cylinders take the per-voxel test itself.
         """
-        occ = np.zeros(grid.shape, bool)
-        if scene.is_point_cloud:
-            idx = np.floor((scene.points - grid.origin) / grid.size).astype(int)
-            inside = np.all((idx >= 0) & (idx < grid.shape), axis=1)
-            occ[tuple(idx[inside].T)] = True
-        half = grid.size / 2
-        groups = {"upright": [], "box": [], "round": [], "tilted": []}
-        if scene.primitives:
-            rots = [prim.rotation for prim in scene.primitives]
-            extent = np.stack([np.abs(rot) @ prim.half_extents() for prim, rot in zip(scene.primitives, rots)])
-            position = np.stack([prim.position for prim in scene.primitives])  # world_aabb: position -/+ extent
-            start, stop = grid.index_range(position - extent, position + extent)  # elementwise: per row as alone
-            for prim, rot, a, b in zip(scene.primitives, rots, start, stop):
-                if np.any(b <= a):
-                    continue
-                upright = _upright(rot)
-                kind = ("upright" if upright else "box") if prim.kind == "box" else \
-                    "round" if prim.kind == "sphere" or upright else "tilted"
-                groups[kind].append((prim, rot, a, b))
-        _fill_by_kernels(occ, grid, groups["upright"], groups["box"], groups["round"], half)
-        for prim, _, start, stop in groups["tilted"]:  # tilted cylinders: every voxel of the bounding box
-            ranges = [np.arange(a, b) for a, b in zip(start, stop)]
-            index = np.stack(np.meshgrid(*ranges, indexing="ij"), -1).reshape(-1, 3)
-            hit = _overlaps_voxels(prim, grid.centers(index), half)
-            occ[tuple(index[hit].T)] = True
+        target = _DenseTarget(grid)
+        _voxelize(scene, grid, target)
+        occ = target.occupied
         return cls(grid=grid, occupied=occ)
 
     def distance_field(self) -> np.ndarray:
@@ -352,3 +396,39 @@ class OccupancyGrid:
         outside = ndimage.distance_transform_edt(~self.occupied) * h
         inside = ndimage.distance_transform_edt(self.occupied) * h
         return np.where(self.occupied, -(inside - h / 2), outside - h / 2).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class PackedOccupancy:
+    """An occupancy grid as its non-empty 4^3-voxel blocks of the world lattice (8 cm at 2 cm voxels).
+
+    Block g spans world voxels keys[g] * 4 + [0, 4)^3 (world voxel n: [n, n + 1) * size); bit
+    i*16 + j*4 + k of codes[g] is its voxel (i, j, k). Voxels outside `grid` are empty. FIRE's local
+    grids (`fire.primitives.LocalGrids`) are these blocks.
+    """
+
+    grid: VoxelGrid
+    keys: np.ndarray  # (G, 3) int64, in C order of the lattice
+    codes: np.ndarray  # (G,) uint64, non-zero
+
+    @classmethod
+    def from_scene(cls, scene: Scene, grid: VoxelGrid) -> "PackedOccupancy":
+        """The blocks of `OccupancyGrid.from_scene(scene, grid)`, written by the voxeliser directly
+        (no dense grid, no decomposition)."""
+        target = _PackedTarget(grid)
+        _voxelize(scene, grid, target)
+        return cls._of(grid, target)
+
+    @classmethod
+    def from_dense(cls, occupancy: OccupancyGrid) -> "PackedOccupancy":
+        """The blocks of a dense grid."""
+        target = _PackedTarget(occupancy.grid)
+        target.set(np.argwhere(occupancy.occupied))
+        return cls._of(occupancy.grid, target)
+
+    @classmethod
+    def _of(cls, grid: VoxelGrid, target: _PackedTarget) -> "PackedOccupancy":
+        flat = target.array.reshape(-1)
+        nonempty = np.flatnonzero(flat)
+        keys = np.stack(np.unravel_index(nonempty, target.array.shape), axis=1).astype(np.int64) + target.first
+        return cls(grid=grid, keys=keys, codes=flat[nonempty])

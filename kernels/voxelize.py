@@ -9,7 +9,13 @@
   overlap region is one interval, in closed form from the column's distance to the solid across z.
   Voxels whose centre lies within `edge_tol` of an end, and every voxel of a column at the edge of that
   distance's range (where a square root's error is not small), are listed for the host's per-voxel test.
+
+Each kernel writes one of two targets (`mark`'s overloads): a dense grid of bytes (`OccupancyGrid`) or
+the grid packed in 4^3-voxel blocks of 64 bits (`PackedOccupancy`, FIRE's local grids), so a workspace's
+local grids come from its primitives without the dense grid and its decomposition.
 """
+
+from typing import Any
 
 import warp as wp
 
@@ -20,6 +26,23 @@ wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 def centre(origin: wp.float64, size: wp.float64, index: int) -> wp.float64:
     """A voxel centre's coordinate, as VoxelGrid.centers computes it."""
     return origin + (wp.float64(index) + wp.float64(0.5)) * size
+
+
+@wp.func
+def mark(occupied_inout: wp.array3d(dtype=wp.uint8), offset: wp.vec3i, i: int, j: int, k: int):
+    """A dense grid: voxel (i, j, k) occupied (`offset` unused)."""
+    occupied_inout[i, j, k] = wp.uint8(1)
+
+
+@wp.func
+def mark(occupied_inout: wp.array3d(dtype=wp.uint64), offset: wp.vec3i, i: int, j: int, k: int):  # noqa: F811
+    """Packed 4^3 blocks: voxel (i, j, k) + offset is bit (a % 4) * 16 + (b % 4) * 4 + c % 4 of block
+    (a, b, c) // 4. A read-modify-write: the kernels writing blocks run on the CPU (one thread)."""
+    a = i + offset[0]
+    b = j + offset[1]
+    c = k + offset[2]
+    bit = wp.uint64(1) << wp.uint64((a % 4) * 16 + (b % 4) * 4 + c % 4)
+    occupied_inout[a // 4, b // 4, c // 4] = occupied_inout[a // 4, b // 4, c // 4] | bit
 
 
 @wp.func
@@ -69,13 +92,14 @@ def upright_box_kernel(
     origin: wp.vec3d,
     size: wp.float64,
     half: wp.float64,
+    offset: wp.vec3i,
     # In
     prim_in: wp.array2d(dtype=wp.float64),
     range_in: wp.array2d(dtype=wp.int32),
     # Out
-    occupied_out: wp.array3d(dtype=wp.uint8),
+    occupied_inout: Any,
 ):
-    """occupied_out[voxel] = 1 where upright box b (this thread) overlaps a voxel of its index box.
+    """occupied_inout[voxel] = 1 where upright box b (this thread) overlaps a voxel of its index box.
 
     prim_in[b] = position (3), rotation (9, row-major), half extents (3); range_in[b] = the index box's
     start (3) and stop (3).
@@ -114,7 +138,7 @@ def upright_box_kernel(
                         inside = 0
             if inside != 0:
                 for k in range(first, last + 1):
-                    occupied_out[i, j, k] = wp.uint8(1)
+                    mark(occupied_inout, offset, i, j, k)
 
 
 @wp.func
@@ -129,7 +153,7 @@ def emit(edge_out: wp.array2d(dtype=wp.int32), edge_count_out: wp.array(dtype=wp
 
 
 @wp.func
-def fill_run(occupied_out: wp.array3d(dtype=wp.uint8), edge_out: wp.array2d(dtype=wp.int32),
+def fill_run(occupied_inout: Any, offset: wp.vec3i, edge_out: wp.array2d(dtype=wp.int32),
              edge_count_out: wp.array(dtype=wp.int32), b: int, column: wp.vec3i, axis: int, k0: int, k1: int,
              origin: wp.float64, size: wp.float64, e: wp.float64, lo: wp.float64, hi: wp.float64):
     """Voxels k0 <= k < k1 along `axis` through `column` whose centres lie in [lo, hi] set; one whose
@@ -143,7 +167,7 @@ def fill_run(occupied_out: wp.array3d(dtype=wp.uint8), edge_out: wp.array2d(dtyp
     index = column
     for k in range(wp.max(in_lo, k0), wp.min(in_hi, k1 - 1) + 1):
         index[axis] = k
-        occupied_out[index[0], index[1], index[2]] = wp.uint8(1)
+        mark(occupied_inout, offset, index[0], index[1], index[2])
     if edge_lo < in_lo and edge_lo >= k0 and edge_lo < k1:
         index[axis] = edge_lo
         emit(edge_out, edge_count_out, b, index)
@@ -158,12 +182,13 @@ def box_kernel(
     origin: wp.vec3d,
     size: wp.float64,
     half: wp.float64,
+    offset: wp.vec3i,
     edge_tol: wp.float64,
     # In
     prim_in: wp.array2d(dtype=wp.float64),
     range_in: wp.array2d(dtype=wp.int32),
     # Out
-    occupied_out: wp.array3d(dtype=wp.uint8),
+    occupied_inout: Any,
     edge_out: wp.array2d(dtype=wp.int32),
     edge_count_out: wp.array(dtype=wp.int32),
 ):
@@ -219,7 +244,7 @@ def box_kernel(
                     column[a] = k
                     emit(edge_out, edge_count_out, b, column)
             elif state == 0:
-                fill_run(occupied_out, edge_out, edge_count_out, b, column, a, start[a], stop[a], origin[a], size, e,
+                fill_run(occupied_inout, offset, edge_out, edge_count_out, b, column, a, start[a], stop[a], origin[a], size, e,
                          lo + p[a], hi + p[a])
 
 
@@ -229,12 +254,13 @@ def upright_round_kernel(
     origin: wp.vec3d,
     size: wp.float64,
     half: wp.float64,
+    offset: wp.vec3i,
     edge_tol: wp.float64,
     # In
     prim_in: wp.array2d(dtype=wp.float64),
     range_in: wp.array2d(dtype=wp.int32),
     # Out
-    occupied_out: wp.array3d(dtype=wp.uint8),
+    occupied_inout: Any,
     edge_out: wp.array2d(dtype=wp.int32),
     edge_count_out: wp.array(dtype=wp.int32),
 ):
@@ -277,5 +303,11 @@ def upright_round_kernel(
             if rest < zero:
                 continue
             w = wp.sqrt(rest) + extra
-            fill_run(occupied_out, edge_out, edge_count_out, b, wp.vec3i(i, j, 0), 2, start[2], stop[2], origin[2],
+            fill_run(occupied_inout, offset, edge_out, edge_count_out, b, wp.vec3i(i, j, 0), 2, start[2], stop[2], origin[2],
                      size, e, p[2] - w, p[2] + w)
+
+
+# Both targets: a dense grid of bytes (OccupancyGrid) and packed 4^3 blocks (PackedOccupancy). Launch
+# these (by target dtype): a generic kernel's launch would infer its overload every time (~0.1 ms).
+KERNELS = {(kernel.key, target): wp.overload(kernel, {"occupied_inout": wp.array3d(dtype=target)})
+           for kernel in (upright_box_kernel, box_kernel, upright_round_kernel) for target in (wp.uint8, wp.uint64)}

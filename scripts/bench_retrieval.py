@@ -5,7 +5,8 @@
 
 Per set (problems 1..count of <problems>/<set>), the medians of
 
-- occupancy: `OccupancyGrid.from_scene` of the problem's scene (cold: once per scene);
+- occupancy: the problem's workspace in local grids (`Checker.packed_occupancy`: FIRE's input, voxelised
+  from the primitives; cold: once per scene);
 - first: the first retrieval at that workspace, split as `RetrievalStats` reports it (primitives: the
   workspace's local grids and the encoder's grid part, then the two targets' projections; embed; query:
   the latent radius union, the entries and their distinct sample rows), and its total with the GMM;
@@ -135,7 +136,7 @@ def main() -> None:
                 retriever.retrieve(Checker(robot, problem.scene, device="cpu"), problem.start, problem.goal)
                 warm = True
             t = time.perf_counter()
-            checker.occupancy  # built here (the primitives backend has no use for it before)
+            checker.packed_occupancy  # built here (the primitives backend has no use for it before)
             rows["occ"].append(time.perf_counter() - t)
             stats, total = timed_retrieval(retriever, checker, problem.start, problem.goal, config)
             rows["first"].append(stats)

@@ -159,19 +159,33 @@ def _random_scene(rng, n: int, grid: VoxelGrid):
     return Scene(primitives=prims)
 
 
-def test_occupancy_matches_testing_every_voxel(shared_data):
-    """OccupancyGrid.from_scene sets exactly the voxels that testing every voxel of each primitive's
-    bounding box does (tests/reference.py): random scenes of every shape and orientation, lattice-aligned
-    faces, primitives leaving the grid, and MBM scenes of every set."""
+def _assert_occupancy(scene, grid, err_msg=""):
+    """Both voxelisers against testing every voxel (tests/reference.py): the dense grid voxel for voxel,
+    the packed one block for block against `decompose` of the reference."""
     from reference import occupancy_reference
 
-    from firewarp.scene import OccupancyGrid, Scene
+    from firewarp.scene import PackedOccupancy
+
+    want = occupancy_reference(scene, grid)
+    got = OccupancyGrid.from_scene(scene, grid).occupied
+    np.testing.assert_array_equal(got, want, err_msg=err_msg)
+    packed, blocks = PackedOccupancy.from_scene(scene, grid), decompose(OccupancyGrid(grid, want))
+    np.testing.assert_array_equal(packed.keys, blocks.keys, err_msg=err_msg)
+    np.testing.assert_array_equal(packed.codes, blocks.codes, err_msg=err_msg)
+    return got
+
+
+def test_occupancy_matches_testing_every_voxel(shared_data):
+    """OccupancyGrid.from_scene sets exactly the voxels that testing every voxel of each primitive's
+    bounding box does (tests/reference.py), and PackedOccupancy.from_scene the same voxels in 4^3
+    blocks: random scenes of every shape and orientation, lattice-aligned faces, primitives leaving the
+    grid, points, and MBM scenes of every set."""
+    from firewarp.scene import Scene
 
     grid = VoxelGrid(origin=np.array([-0.51, -0.3, 0.02]), shape=(40, 35, 30))
     rng = np.random.default_rng(7)
     for trial in range(8):
-        scene = _random_scene(rng, 15, grid)
-        np.testing.assert_array_equal(OccupancyGrid.from_scene(scene, grid).occupied, occupancy_reference(scene, grid))
+        _assert_occupancy(_random_scene(rng, 15, grid), grid)
     # Exact ties: binary fractions put faces and voxel faces on the same floats (a box face on a voxel
     # face overlaps it), upright (a half turn about z) and not (a half turn about x), with a sphere and
     # a cylinder touching voxel faces.
@@ -184,9 +198,8 @@ def test_occupancy_matches_testing_every_voxel(shared_data):
         Primitive("c", "box", (1.25, 0.75, 0.5), np.array([1.5, 3.0, 3.0]), np.array([1.0, 0.0, 0.0, 0.0])),
         Primitive("d", "sphere", (0.375,), np.array([3.0, 3.0, 1.0])),
         Primitive("e", "cylinder", (0.75, 0.375), np.array([3.0, 1.0, 3.0]))])
-    np.testing.assert_array_equal(OccupancyGrid.from_scene(tied, coarse).occupied, occupancy_reference(tied, coarse))
-    points = Scene.from_points(rng.uniform(-0.6, 0.4, (300, 3)))
-    np.testing.assert_array_equal(OccupancyGrid.from_scene(points, grid).occupied, occupancy_reference(points, grid))
+    _assert_occupancy(tied, coarse)
+    _assert_occupancy(Scene.from_points(rng.uniform(-0.6, 0.4, (300, 3))), grid)
     robot = RobotModel.fetch()
     from firewarp.scene import workspace_bounds
 
@@ -195,7 +208,6 @@ def test_occupancy_matches_testing_every_voxel(shared_data):
     for path in sorted((shared_data / "mbm" / "problems").iterdir()):
         for f in list_problems(path)[:4]:
             scene = load_problem(f, robot).scene
-            got = OccupancyGrid.from_scene(scene, workspace).occupied
-            np.testing.assert_array_equal(got, occupancy_reference(scene, workspace), err_msg=str(f))
+            got = _assert_occupancy(scene, workspace, str(f))
             checked += got.any()
     assert checked >= 28

@@ -224,7 +224,7 @@ class ProblemBench:
         self.checker = Checker(robot, self.problem.scene, backend=self.exp.backend, device=task.device)
         self.start, self.goal = robot.prepare_state(self.problem.start), robot.prepare_state(self.problem.goal)
         if any(pair.sampler.kind != "uniform" for pair in task.todo):
-            self.checker.occupancy  # the sensed workspace: an input of the query, built before timing
+            self.checker.packed_occupancy  # the sensed workspace: an input of the query, built before timing
             pin_retrievers(self.exp)
         self.si = space_information(robot, self.checker)
         self.setup = og.SimpleSetup(self.si)

@@ -30,7 +30,7 @@ class FlameRetriever:
 
     def retrieve(self, checker, start, goal) -> tuple[np.ndarray, RetrievalStats]:
         t0 = time.perf_counter()
-        grids = local_grids(checker.occupancy)  # kept for the workspace's next query
+        grids = local_grids(checker.packed_occupancy)  # kept for the workspace's next query
         t1 = time.perf_counter()
         found = [self.table.get((k[0], k[1], k[2], c)) for k, c in zip(grids.keys.tolist(), grids.codes.tolist())]
         found = [f for f in found if f is not None]

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..device import init_warp, resolve_device
-from ..scene import OccupancyGrid
+from ..scene import OccupancyGrid, PackedOccupancy
 
 LW_SIDE_VOXELS = 4  # octomap depth 14 of a depth-16 tree: 2^(16-14) voxels per side
 NUM_BITS = LW_SIDE_VOXELS ** 3
@@ -135,9 +135,16 @@ class ObjectCache:
 _LOCAL_GRIDS = ObjectCache(64)
 
 
-def local_grids(occupancy: OccupancyGrid) -> LocalGrids:
-    """`decompose(occupancy)`, once per occupancy grid (the retrievals of one workspace share it)."""
-    return _LOCAL_GRIDS.get(occupancy, decompose)
+def local_grids(occupancy: OccupancyGrid | PackedOccupancy) -> LocalGrids:
+    """The workspace's local grids, once per grid object (the retrievals of one workspace share them):
+    a packed grid's blocks as they are (`Checker.packed_occupancy`, the fast path), else `decompose`."""
+    return _LOCAL_GRIDS.get(occupancy, _local_grids)
+
+
+def _local_grids(occupancy: OccupancyGrid | PackedOccupancy) -> LocalGrids:
+    if isinstance(occupancy, PackedOccupancy):
+        return LocalGrids(keys=occupancy.keys, codes=occupancy.codes, side=LW_SIDE_VOXELS * occupancy.grid.size)
+    return decompose(occupancy)
 
 
 class Projector:

@@ -337,7 +337,7 @@ class FireRetriever:
                              f"{np.size(goal)}")
         with self._lock:
             t0 = time.perf_counter()
-            workspace = self._workspaces.get(checker.occupancy, self._workspace)
+            workspace = self._workspaces.get(checker.packed_occupancy, self._workspace)
             points = self.projector(checker)(targets) if workspace.num_grids else None
             t1 = time.perf_counter()
             n = 2 * workspace.num_grids
@@ -439,7 +439,7 @@ def _prepare(kind: str, problem_scene, checker, db_path, model_path, config: Ret
 
     init_warp().load_module(voxelize, device="cpu")  # the voxeliser's kernels: loaded, not timed
     t_occ = time.perf_counter()
-    checker.occupancy  # the sensed workspace W (an input, as the paper's octomap); built if needed
+    checker.packed_occupancy  # the sensed workspace W (an input, as the paper's octomap), in local grids
     t_occ = time.perf_counter() - t_occ
     if kind == "fire":
         from ..kernels import latent, primitives
