@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from .fire.retrieval import ConcurrentRetrieval, RetrievalConfig, make_sampler
+from .fire.retrieval import ConcurrentRetrieval, DeferredRetrieval, RetrievalConfig, make_sampler
 from .planning.factory import KERNEL_PLANNERS, is_kernel_planner, resolve_range
 from .planning.kernel_planner import KernelPlanner, KernelPlannerConfig
 from .planning.samplers import CONNECT_MIX, SAMPLER_KINDS, Experience, Sampler
@@ -28,6 +28,7 @@ class SamplerSpec:
     mix: float | None = None  # lambda, the GMM's share of samples; None: the paper's 0.5 (Experience.CONNECT: 0.8)
     sigma2: float | None = None  # the GMM's variance; None: the paper's 0.2
     concurrent: bool = False  # retrieve on a worker thread while planning starts uniformly (not the paper's)
+    defer: int = 0  # retrieve only after this many uniform iterations (not the paper's protocol)
 
     def retrieval_config(self, experience: Experience = Experience.GMM) -> RetrievalConfig:
         """What is retrieved and the mixture made of it; lambda defaults to the experience's."""
@@ -54,7 +55,8 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
     Building the problem's occupancy grid when the query had to (`occupancy_s`) is reported and counted.
     With `sampler.concurrent` the retrieval overlaps the search and the query's wall time is its
     time; a retrieval that fails after the search succeeded leaves the path and says why in
-    `stats.retrieval_error`.
+    `stats.retrieval_error`. With `sampler.defer` > 0 the query runs that many iterations uniformly
+    first and then retrieves (workspace included) within its time; solved before, it retrieves nothing.
     """
     range_ = resolve_range(range_, name)
     if is_kernel_planner(name):
@@ -71,6 +73,8 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
                     retrieval)
             if sampler.concurrent:
                 pending = ConcurrentRetrieval(*args)  # started after the set-up: the query's time counts from here
+            elif sampler.defer > 0:
+                pending = DeferredRetrieval(*args, after=sampler.defer)
             else:
                 retrieved = make_sampler(*args)
                 retrieval_s, info = retrieved.time_s, retrieved.plan_stats()
@@ -83,16 +87,21 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         else:  # the solve's wall time already covers the retrieval it overlapped
             try:
                 result = planner.solve(problem.start, problem.goal, time_limit=time_limit, problem=problem.id,
-                                       pending_sampler=pending.poll)
+                                       pending_sampler=pending.poll,
+                                       pending_due=getattr(pending, "due_in", None))
                 result.time_s = time.perf_counter() - pending.started + pending.occupancy_s
             finally:  # never leave the worker busy into the next query's timing
                 try:
                     retrieved = pending.wait()
-                    retrieval_s = retrieved.time_s
-                    info.update(retrieved.plan_stats())
+                    if retrieved is not None:  # (a deferred retrieval that was not yet due: None)
+                        retrieval_s = retrieved.time_s
+                        info.update(retrieved.plan_stats())
                 except Exception as exc:
                     info["retrieval_error"] = f"{type(exc).__name__}: {exc}"
-            info["concurrent"] = 1
+            if sampler.concurrent:
+                info["concurrent"] = 1
+            else:
+                info["deferred_iterations"] = sampler.defer
         result.planner = f"{name}:{sampler_label(sampler.kind, experience)}" + (":dd" if dynamic_domain else "")
         if sampler.kind != "uniform":
             info["experience"] = experience.value

@@ -209,10 +209,16 @@ def test_plan_and_validate_against_sensed_clouds(problems, tmp_path):
 
 
 def test_concurrent_retrieval_needs_an_experience_sampler(problems, tmp_path):
+    for flags in (["--concurrent-retrieval"], ["--retrieve-after", "100"]):
+        r = CliRunner().invoke(main, ["plan", "--problems", str(problems), "--out", str(tmp_path / "o.jsonl"),
+                                      *flags])
+        assert r.exit_code != 0 and "--retrieve-after are for fire, flame or static" in r.output, r.output
+        assert not (tmp_path / "o.jsonl").exists()
+    (tmp_path / "db.npz").write_bytes(b"")
     r = CliRunner().invoke(main, ["plan", "--problems", str(problems), "--out", str(tmp_path / "o.jsonl"),
-                                  "--concurrent-retrieval"])
-    assert r.exit_code != 0 and "--concurrent-retrieval are for fire, flame or static" in r.output, r.output
-    assert not (tmp_path / "o.jsonl").exists()
+                                  "--sampler", "static", "--db", str(tmp_path / "db.npz"), "--concurrent-retrieval",
+                                  "--retrieve-after", "100"])
+    assert r.exit_code != 0 and "choose one" in r.output and not (tmp_path / "o.jsonl").exists(), r.output
 
 
 def test_damaged_experience_files_stop_plan_before_planning(problems, tmp_path):

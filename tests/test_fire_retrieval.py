@@ -246,13 +246,41 @@ def test_a_query_that_builds_its_workspace_counts_it(setup):
     spec = SamplerSpec("static", str(db_path))
     for concurrent in (False, True):
         checker = Checker(robot, p.scene, device="cpu")  # primitives backend: no occupancy grid yet
-        assert checker._occupancy is None
+        assert checker._occupancy is None and checker._packed is None
         result = plan_query("rrtc", robot, checker, p, 5.0, seed=3, sampler=SamplerSpec(spec.kind, spec.db,
                                                                                         concurrent=concurrent))
         assert result.stats.occupancy_s > 0 and result.time_s > result.stats.occupancy_s
         again = plan_query("rrtc", robot, checker, p, 5.0, seed=3, sampler=SamplerSpec(spec.kind, spec.db,
                                                                                        concurrent=concurrent))
         assert again.stats.occupancy_s < min(1e-3, result.stats.occupancy_s)
+
+
+def test_a_deferred_retrieval_waits_for_its_iterations(setup):
+    """--retrieve-after N: the query runs N uniform iterations, then builds its workspace and retrieves
+    within its time; a query that ends before then builds and retrieves nothing."""
+    from firewarp.fire.retrieval import DeferredRetrieval
+    from firewarp.planning.validate import validate_path
+    from firewarp.query import Experience, SamplerSpec, plan_query
+
+    robot, problems, _, db_path, model_path, _ = setup
+    p = problems[1]
+    for experience in (Experience.GMM, Experience.CONNECT):
+        checker = Checker(robot, p.scene, device="cpu")
+        spec = SamplerSpec("fire", str(db_path), str(model_path), defer=1)  # the first chunk is cut to 1
+        result = plan_query("rrtc", robot, checker, p, 5.0, seed=3, sampler=spec, dynamic_domain=True,
+                            experience=experience)
+        assert result.status.solved and validate_path(result.path, p.start, p.goal, checker, robot).valid
+        s = result.stats
+        assert s.iterations_before_sampler == 1 and s.deferred_iterations == 1 and s.gmm_components > 0
+        assert s.retrieval_s > 0 and s.occupancy_s > 0 and checker._packed is not None
+        assert result.time_s > s.retrieval_s + s.occupancy_s  # both inside the query's time
+    checker = Checker(robot, p.scene, device="cpu")
+    never = plan_query("rrtc", robot, checker, p, 5.0, seed=3, dynamic_domain=True,
+                       sampler=SamplerSpec("fire", str(db_path), str(model_path), defer=10**9))
+    assert never.status.solved and never.stats.sampler_installed_s is None and never.stats.retrieval_s == 0
+    assert checker._packed is None and never.stats.gmm_components is None
+    with pytest.raises(ValueError, match="whole number of iterations"):
+        DeferredRetrieval("fire", p.scene, p.start, p.goal, checker, db_path, model_path, after=0.5)
 
 
 def test_retrievers_stay_loaded_across_samplers(setup):

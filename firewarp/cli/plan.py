@@ -55,6 +55,11 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
               help="fire/flame/static: retrieve on a second thread while the planner starts with uniform "
                    "samples, switching to the retrieved GMM when it is ready (not the paper's protocol; "
                    "wants a free core).")
+@click.option("--retrieve-after", "retrieve_after", type=click.IntRange(min=0), default=0, show_default=True,
+              help="fire/flame/static with rrtc/biest: run this many iterations with uniform samples first, then "
+                   "build the workspace's local grids and retrieve (within the query's time; the trees are "
+                   "kept). A problem solved before then retrieves nothing. 0: retrieve first, as the paper. "
+                   "Not the paper's protocol.")
 @click.option("--dynamic-domain/--no-dynamic-domain", default=True, show_default=True,
               help="rrtc only: VAMP-style dynamic domain and balanced trees (VAMP's default; "
                    "--no-dynamic-domain is the paper's plain RRT-Connect).")
@@ -84,7 +89,7 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
 @click.option("--overwrite", is_flag=True, help="Start the results file afresh instead of resuming.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
 def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, mix, sigma2,
-         experience: str, concurrent_retrieval: bool, dynamic_domain, seed, backend: str, sensed: bool, device,
+         experience: str, concurrent_retrieval: bool, retrieve_after: int, dynamic_domain, seed, backend: str, sensed: bool, device,
          simplify: bool, edge_step: float, out: Path, overwrite: bool, progress) -> None:
     """Plan MBM problems and append one JSON line per problem to --out."""
     from tqdm import tqdm
@@ -113,14 +118,17 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
     if sampler == "fire" and model is None:
         raise click.BadParameter("--sampler fire needs --model", param_hint="--model")
     if sampler == "uniform" and (mix is not None or sigma2 is not None or concurrent_retrieval
-                                 or experience != "gmm"):
-        raise click.BadParameter("--mix, --sigma2, --experience and --concurrent-retrieval are for fire, flame "
-                                 "or static", param_hint="--sampler")
+                                 or experience != "gmm" or retrieve_after):
+        raise click.BadParameter("--mix, --sigma2, --experience, --concurrent-retrieval and --retrieve-after are "
+                                 "for fire, flame or static", param_hint="--sampler")
+    if concurrent_retrieval and retrieve_after:
+        raise click.BadParameter("--retrieve-after defers a retrieval on the planner's thread; "
+                                 "--concurrent-retrieval runs it on another: choose one", param_hint="--retrieve-after")
     experience = Experience(experience)
     if experience is Experience.CONNECT and planner != "rrtc":
         raise click.BadParameter(f"--experience connect is rrtc's, not {planner}'s", param_hint="--experience")
     spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model), mix, sigma2,
-                       concurrent_retrieval)
+                       concurrent_retrieval, retrieve_after)
     if sampler != "uniform":  # a damaged database or model stops here, before any problem is planned
         from ..fire.retrieval import preload
 

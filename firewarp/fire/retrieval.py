@@ -418,10 +418,12 @@ def make_sampler(kind: str, problem_scene, start, goal, checker, db_path=None, m
     return _retrieve(kind, retriever, checker, start, goal, config, prepared)
 
 
-def _prepare(kind: str, problem_scene, checker, db_path, model_path, config: RetrievalConfig):
+def _prepare(kind: str, problem_scene, checker, db_path, model_path, config: RetrievalConfig,
+             workspace: bool = True):
     """Everything before the timed retrieval: the settings checked, the retriever (loaded once per
-    process), the sensed workspace and FIRE's kernels (loaded here, never first on the retrieval
-    worker). -> (checker, retriever or None for uniform, (setup_s, occupancy_s))."""
+    process), the sensed workspace (unless not `workspace`: then the retrieval builds it) and FIRE's
+    kernels (loaded here, never first on the retrieval worker).
+    -> (checker, retriever or None for uniform, (setup_s, occupancy_s))."""
     if kind not in SAMPLER_KINDS:
         raise ValueError(f"unknown sampler {kind!r}; choose from {', '.join(SAMPLER_KINDS)}")
     if checker is None:
@@ -439,7 +441,8 @@ def _prepare(kind: str, problem_scene, checker, db_path, model_path, config: Ret
 
     init_warp().load_module(voxelize, device="cpu")  # the voxeliser's kernels: loaded, not timed
     t_occ = time.perf_counter()
-    checker.packed_occupancy  # the sensed workspace W (an input, as the paper's octomap), in local grids
+    if workspace:
+        checker.packed_occupancy  # the sensed workspace W (an input, as the paper's octomap), in local grids
     t_occ = time.perf_counter() - t_occ
     if kind == "fire":
         from ..kernels import latent, primitives
@@ -507,3 +510,44 @@ class ConcurrentRetrieval:
     def wait(self) -> Retrieval:
         """Block until the retrieval ends: make_sampler's Retrieval."""
         return self._future.result()
+
+
+class DeferredRetrieval:
+    """Retrieval on demand (firewarp's extension, not the paper's protocol): the planner starts with
+    uniform samples; after `after` iterations (`due_in`, `KernelPlanner.solve(pending_due=...)`) its
+    poll builds the workspace's local grids and retrieves, on the planner's thread, inside the query's
+    time, and the planner takes the sampler between two chunks, its trees kept. A query solved within
+    `after` iterations pays nothing for experience (on easy problems retrieval costs more than the
+    whole plan); counting iterations, not seconds, keeps the switch independent of machine speed.
+    """
+
+    def __init__(self, kind: str, problem_scene, start, goal, checker, db_path=None, model_path=None,
+                 config: RetrievalConfig = RetrievalConfig(), after: int = 0):
+        if kind == "uniform":
+            raise ValueError(f"sampler {kind!r} retrieves nothing: plan with uniform sampling directly")
+        if int(after) != after or after < 0:
+            raise ValueError(f"a retrieval is deferred by a whole number of iterations, not {after!r}")
+        self._args = (kind, *_prepare(kind, problem_scene, checker, db_path, model_path, config, workspace=False))
+        self._start, self._goal, self._config, self.after = start, goal, config, int(after)
+        self.occupancy_s = 0.0  # built inside the query's time (reported in the retrieval's stats)
+        self.retrieval: Retrieval | None = None  # once retrieved
+        self.started = time.perf_counter()  # a query's time counts from here
+
+    def due_in(self, iterations: int) -> int:
+        """Iterations left before the retrieval is due, given the query's so far."""
+        return max(0, self.after - int(iterations))
+
+    def poll(self) -> Sampler | None:
+        """Retrieves (once; the caller polls when `due_in` says so) and returns the sampler."""
+        if self.retrieval is None:
+            kind, checker, retriever, (setup_s, _) = self._args
+            t0 = time.perf_counter()
+            checker.packed_occupancy
+            occupancy_s = time.perf_counter() - t0
+            self.retrieval = _retrieve(kind, retriever, checker, self._start, self._goal, self._config,
+                                       (setup_s, occupancy_s))
+        return self.retrieval.sampler
+
+    def wait(self) -> Retrieval | None:
+        """The retrieval, or None if the query ended before it was due."""
+        return self.retrieval

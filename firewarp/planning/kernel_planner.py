@@ -255,10 +255,11 @@ class _Engine:
         return (status != self.planners.STATUS_INVALID_ENDPOINTS).all(axis=1)
 
     def search(self, stop: Callable[[], bool], active: np.ndarray,
-               between_chunks: Callable[[], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+               between_chunks: Callable[[], int | None] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Launch chunks until every active problem has a solved instance, trees fill, or stop().
 
-        `between_chunks()` runs before each launch (it may swap the sampler: the trees are kept).
+        `between_chunks()` runs before each launch (it may swap the sampler: the trees are kept); an
+        int it returns caps that launch's iterations (the adapted chunk size is kept for the next).
         Returns, per problem, solved, and the seconds into this call at which the chunk that solved
         it returned.
         """
@@ -271,11 +272,11 @@ class _Engine:
         status[stopped] = P.STATUS_STOPPED
         self._assign(self.status, status)
         while not stop():
-            if between_chunks is not None:
-                between_chunks()
+            cap = between_chunks() if between_chunks is not None else None
             run_chunk = self._run_launch  # re-read: between_chunks may have installed another sampler
             t_launch = time.perf_counter()
-            run_chunk.put("iterations", np.array([self.chunk], np.int32))
+            iterations = self.chunk if cap is None else max(1, min(self.chunk, int(cap)))
+            run_chunk.put("iterations", np.array([iterations], np.int32))
             run_chunk.launch()
             status = self._numpy(self.status).copy()  # synchronises
             elapsed = time.perf_counter() - t_launch
@@ -283,7 +284,7 @@ class _Engine:
             # a chunk sized on small trees must not grow them so far (BiEST's neighbour counts scan the
             # whole tree) that it overruns the time limit.
             growth = min(MAX_CHUNK_GROWTH, cfg.chunk_seconds / max(elapsed, 1e-6))
-            self.chunk = int(np.clip(self.chunk * growth, 4, 1 << 16))
+            self.chunk = int(np.clip(iterations * growth, 4, 1 << 16)) if iterations == self.chunk else self.chunk
             per_problem = status.reshape(self.problems, cfg.instances)
             newly = (winner < 0) & active & (per_problem == P.STATUS_SOLVED).any(axis=1)
             if newly.any():
@@ -463,7 +464,8 @@ class KernelPlanner:
         self._attempt = 0
 
     def solve(self, start, goal, time_limit: float = 10.0, terminate: Callable[[], bool] | None = None,
-              problem=None, pending_sampler: Callable[[], Sampler | None] | None = None) -> PlanResult:
+              problem=None, pending_sampler: Callable[[], Sampler | None] | None = None,
+              pending_due: Callable[[int], int] | None = None) -> PlanResult:
         """Plan start -> goal until solved, `time_limit` seconds pass, or `terminate()` is true.
 
         `pending_sampler()`, if given, is polled between chunks until it returns a sampler, which is
@@ -471,6 +473,9 @@ class KernelPlanner:
         concurrently: `fire.retrieval.ConcurrentRetrieval`); exceptions it raises end the solve.
         The next solve starts again with the sampler the planner had before (unless `set_sampler`
         chose another in between): a query does not inherit the previous query's retrieval.
+        `pending_due(iterations)`, if given, says how many more iterations to run before that poll
+        (0: poll now), given the query's iterations so far; chunks are cut to land on it
+        (`fire.retrieval.DeferredRetrieval`).
         """
         if self._before_pending is not None:  # (before the clock starts)
             self.set_sampler(self._before_pending)
@@ -481,16 +486,23 @@ class KernelPlanner:
         stop = lambda: time.perf_counter() >= deadline or bool(terminate and terminate())  # noqa: E731
         stats = PlanStats(restarts=0, range=self.range, search_s=0.0)
 
-        def install_pending():
-            """Poll the concurrent retrieval; its sampler is installed once (restarts keep it)."""
+        def install_pending() -> int | None:
+            """Poll the pending retrieval (when due); its sampler is installed once (restarts keep it).
+            -> the most iterations the next chunk may run, or None."""
             if pending_sampler is None or stats.sampler_installed_s is not None:
-                return
+                return None
+            iterations = (stats.iterations or 0) + engine.problem_stats(0).iterations
+            if pending_due is not None:
+                due = int(pending_due(iterations))
+                if due > 0:
+                    return due
             sampler = pending_sampler()
             if sampler is not None:
                 self.set_sampler(sampler)
                 self._before_pending = own  # restored by the next solve
                 stats.sampler_installed_s = time.perf_counter() - t0
-                stats.iterations_before_sampler = (stats.iterations or 0) + engine.problem_stats(0).iterations
+                stats.iterations_before_sampler = iterations
+            return None
 
         def result(status, path=(), reason=()):
             return PlanResult(problem=problem, status=status, time_s=time.perf_counter() - t0,

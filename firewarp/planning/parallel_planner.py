@@ -201,7 +201,7 @@ class _Engine:
         return self._status != self.K.STATUS_INVALID_ENDPOINTS
 
     def search(self, stop: Callable[[], bool], active: np.ndarray,
-               between_chunks: Callable[[], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+               between_chunks: Callable[[], int | None] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """`run` after `start_attempt`: per problem, solved, and when (seconds into this call)."""
         assert between_chunks is None, "the parallel planner swaps no sampler during a search"
         self._status, found = self.run(stop, self._status)

@@ -24,9 +24,10 @@ class SearchEngine(Protocol):
         """Fresh trees for the `active` problems; per problem, whether both ends are valid."""
 
     def search(self, stop: Callable[[], bool], active: np.ndarray,
-               between_chunks: Callable[[], None] | None) -> tuple[np.ndarray, np.ndarray]:
+               between_chunks: Callable[[], int | None] | None) -> tuple[np.ndarray, np.ndarray]:
         """Chunks until every active problem is solved, none can grow, or stop(): per problem,
-        solved, and the seconds into this call at which its solving chunk returned."""
+        solved, and the seconds into this call at which its solving chunk returned. `between_chunks()`
+        runs before each chunk; an int it returns caps that chunk's iterations."""
 
     def raw_path(self, p: int) -> np.ndarray:
         """Problem p's tree path (start .. goal) after `search` solved it."""
@@ -56,7 +57,7 @@ def solve_loop(engine: SearchEngine, starts: np.ndarray, goals: np.ndarray, acti
                stop: Callable[[], bool], seeds: Callable[[int], np.ndarray],
                finish: Callable[[int, np.ndarray, np.ndarray], tuple[np.ndarray | None, str | None]],
                stats: list[PlanStats] | None = None,
-               between_chunks: Callable[[], None] | None = None) -> LoopOutcome:
+               between_chunks: Callable[[], int | None] | None = None) -> LoopOutcome:
     """Attempt the `active` problems until each has a finished path or stop() holds.
 
     `seeds(a)` gives attempt a's engine seeds; `finish(p, raw, seeds)` shortcuts and densely checks

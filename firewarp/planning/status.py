@@ -99,6 +99,7 @@ class PlanStats:
     gmm_lambda: float | None = None
     gmm_sigma2: float | None = None
     concurrent: int | None = None
+    deferred_iterations: int | None = None  # the retrieval was due after these uniform iterations
     retrieval_error: str | None = None
     # OMPL planners
     time_limit_s: float | None = None
