@@ -23,12 +23,15 @@ class SceneFormatError(ValueError):
 
 
 def quat_to_matrix(q_xyzw) -> np.ndarray:
-    x, y, z, w = np.asarray(q_xyzw, np.float64) / np.linalg.norm(q_xyzw)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    """(..., 4) quaternions (x, y, z, w; normalised here) -> (..., 3, 3) rotation matrices; elementwise,
+    so one quaternion gets the same matrix alone as in a batch."""
+    q = np.asarray(q_xyzw, np.float64)
+    x, y, z, w = np.moveaxis(q / np.sqrt(np.sum(q * q, axis=-1, keepdims=True)), -1, 0)
+    return np.stack([
+        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+    ], axis=-1).reshape(q.shape[:-1] + (3, 3))
 
 
 @dataclass(frozen=True)
@@ -251,11 +254,6 @@ def _overlaps_voxels(prim: Primitive, centers: np.ndarray, half: float) -> np.nd
 _EDGE_TOL = 1e-8
 
 
-def _upright(rot: np.ndarray) -> bool:
-    """Turned about z alone (its z axis the world's, exactly)."""
-    return rot[2, 0] == rot[2, 1] == rot[0, 2] == rot[1, 2] == 0.0 and abs(rot[2, 2]) == 1.0
-
-
 class _DenseTarget:
     """A bool (nx, ny, nz) grid the voxeliser fills (its kernels write the same memory as uint8)."""
 
@@ -289,37 +287,46 @@ class _PackedTarget:
 
 def _voxelize(scene: "Scene", grid: VoxelGrid, target) -> None:
     """Mark in `target` (_DenseTarget or _PackedTarget) the voxels of the scene's points and those its
-    primitives overlap (`_overlaps_voxels`), as `OccupancyGrid.from_scene` documents."""
+    primitives overlap (`_overlaps_voxels`), as `OccupancyGrid.from_scene` documents. The primitives'
+    tables are built for all of them at once (per-primitive Python cost more than the kernels)."""
     if scene.is_point_cloud:
         idx = np.floor((scene.points - grid.origin) / grid.size).astype(int)
         inside = np.all((idx >= 0) & (idx < grid.shape), axis=1)
         target.set(idx[inside])
+    prims = scene.primitives
+    if not prims:
+        return
     half = grid.size / 2
-    groups = {"upright": [], "box": [], "round": [], "tilted": []}
-    if scene.primitives:
-        rots = [prim.rotation for prim in scene.primitives]
-        extent = np.stack([np.abs(rot) @ prim.half_extents() for prim, rot in zip(scene.primitives, rots)])
-        position = np.stack([prim.position for prim in scene.primitives])  # world_aabb: position -/+ extent
-        start, stop = grid.index_range(position - extent, position + extent)  # elementwise: per row as alone
-        for prim, rot, a, b in zip(scene.primitives, rots, start, stop):
-            if np.any(b <= a):
-                continue
-            upright = _upright(rot)
-            kind = ("upright" if upright else "box") if prim.kind == "box" else \
-                "round" if prim.kind == "sphere" or upright else "tilted"
-            groups[kind].append((prim, rot, a, b))
-    _fill_by_kernels(target, grid, groups["upright"], groups["box"], groups["round"], half)
-    for prim, _, start, stop in groups["tilted"]:  # tilted cylinders: every voxel of the bounding box
-        ranges = [np.arange(a, b) for a, b in zip(start, stop)]
-        index = np.stack(np.meshgrid(*ranges, indexing="ij"), -1).reshape(-1, 3)
-        target.set(index[_overlaps_voxels(prim, grid.centers(index), half)])
+    rots = quat_to_matrix(np.array([p.quaternion for p in prims], np.float64))  # = each prim.rotation
+    position = np.array([p.position for p in prims], np.float64)
+    half_ext = np.array([p.half_extents() for p in prims])
+    extent = np.einsum("nij,nj->ni", np.abs(rots), half_ext)  # world_aabb: position -/+ extent
+    start, stop = grid.index_range(position - extent, position + extent)  # elementwise: per row as alone
+    kind = np.array([p.kind for p in prims])
+    upright = (rots[:, 2, 0] == 0.0) & (rots[:, 2, 1] == 0.0) & (rots[:, 0, 2] == 0.0) & (rots[:, 1, 2] == 0.0) \
+        & (np.abs(rots[:, 2, 2]) == 1.0)  # turned about z alone (its z axis the world's, exactly)
+    box, sphere, nonempty = kind == "box", kind == "sphere", np.all(stop > start, axis=1)
+    # per primitive: the kernels' last table columns (boxes: half extents; a sphere: radius, the cube's
+    # half side, 1; an upright cylinder: radius, half height, 0)
+    last = np.where(box[:, None], half_ext, 0.0)
+    for i in np.flatnonzero(~box):
+        last[i] = (prims[i].dims[0], half, 1.0) if sphere[i] else (prims[i].dims[1], prims[i].dims[0] / 2, 0.0)
+    table = np.concatenate([position, rots.reshape(-1, 9), last], axis=1)
+    ranges = np.concatenate([start, stop, np.argmax(stop - start, axis=1)[:, None]], axis=1).astype(np.int32)
+    groups = [np.flatnonzero(nonempty & mask) for mask in (box & upright, box & ~upright, sphere | (~box & upright))]
+    _fill_by_kernels(target, grid, prims, table, ranges, groups, half)
+    for i in np.flatnonzero(nonempty & ~box & ~sphere & ~upright):  # tilted cylinders: every voxel of the box
+        index = np.stack(np.meshgrid(*[np.arange(a, b) for a, b in zip(start[i], stop[i])], indexing="ij"),
+                         -1).reshape(-1, 3)
+        target.set(index[_overlaps_voxels(prims[i], grid.centers(index), half)])
 
 
-def _fill_by_kernels(target, grid: VoxelGrid, upright_boxes: list, boxes: list, rounds: list, half: float) -> None:
-    """Boxes (upright or not), spheres and upright cylinders by `kernels/voxelize.py` into the target's
-    array; the voxels the kernels list take `_overlaps_voxels`. Each list holds (primitive, rotation,
-    start, stop)."""
-    if not (upright_boxes or boxes or rounds):
+def _fill_by_kernels(target, grid: VoxelGrid, prims: list, table: np.ndarray, ranges: np.ndarray, groups: list,
+                     half: float) -> None:
+    """Upright boxes, other boxes, and spheres with upright cylinders (`groups`: their rows of the
+    primitives' `table` and `ranges`) by `kernels/voxelize.py` into the target's array; the voxels the
+    kernels list take `_overlaps_voxels`."""
+    if not any(len(g) for g in groups):
         return
     from .device import init_warp
     from .kernels import voxelize
@@ -329,34 +336,28 @@ def _fill_by_kernels(target, grid: VoxelGrid, upright_boxes: list, boxes: list, 
     array = wp.array(target.array, dtype=dtype, device="cpu", copy=False)
     common = [wp.vec3d(*np.asarray(grid.origin, np.float64)), wp.float64(grid.size), wp.float64(half),
               wp.vec3i(*target.offset)]
+    upright, boxes, rounds = groups
 
-    def table(group, last, axis=False):  # per primitive: position, rotation, `last`; start, stop (, axis)
-        rows = [np.concatenate([g[0].position, g[1].ravel(), last(g[0])]) for g in group]
-        ranges = [np.concatenate([g[2], g[3], [int(np.argmax(g[3] - g[2]))] if axis else []]) for g in group]
-        return [wp.array(np.stack(rows), dtype=wp.float64, device="cpu"),
-                wp.array(np.stack(ranges).astype(np.int32), dtype=wp.int32, device="cpu")]
+    def rows(group, axis: bool):  # per primitive: position, rotation, last; start, stop (, axis)
+        return [wp.array(table[group], dtype=wp.float64, device="cpu"),
+                wp.array(np.ascontiguousarray(ranges[group, :7 if axis else 6]), dtype=wp.int32, device="cpu")]
 
-    if upright_boxes:
-        wp.launch(voxelize.KERNELS[voxelize.upright_box_kernel.key, dtype], dim=len(upright_boxes),
-                  inputs=[*common, *table(upright_boxes, Primitive.half_extents)], outputs=[array], device="cpu")
-    listed = []
-    for kernel, group, last, axis in (
-            (voxelize.box_kernel, boxes, Primitive.half_extents, True),
-            (voxelize.upright_round_kernel, rounds, lambda q: (q.dims[0], half, 1.0) if q.kind == "sphere"
-             else (q.dims[1], q.dims[0] / 2, 0.0), False)):
-        if not group:
+    if len(upright):
+        wp.launch(voxelize.KERNELS[voxelize.upright_box_kernel.key, dtype], dim=len(upright),
+                  inputs=[*common, *rows(upright, False)], outputs=[array], device="cpu")
+    for kernel, group, axis in ((voxelize.box_kernel, boxes, True), (voxelize.upright_round_kernel, rounds, False)):
+        if not len(group):
             continue
-        capacity = int(sum(np.prod(g[3] - g[2]) for g in group))
+        capacity = int(np.prod(ranges[group, 3:6] - ranges[group, 0:3], axis=1).sum())
         edges = wp.empty((max(capacity, 1), 4), dtype=wp.int32, device="cpu")
         count = wp.zeros(1, dtype=wp.int32, device="cpu")
         wp.launch(voxelize.KERNELS[kernel.key, dtype], dim=len(group),
-                  inputs=[*common, wp.float64(_EDGE_TOL), *table(group, last, axis)],
-                  outputs=[array, edges, count], device="cpu")
-        listed.append(([g[0] for g in group], edges.numpy()[:int(count.numpy()[0])]))
-    for prims, edge in listed:
+                  inputs=[*common, wp.float64(_EDGE_TOL), *rows(group, axis)], outputs=[array, edges, count],
+                  device="cpu")
+        edge = edges.numpy()[:int(count.numpy()[0])]
         for b in np.unique(edge[:, 0]):
             index = edge[edge[:, 0] == b, 1:].astype(np.int64)
-            target.set(index[_overlaps_voxels(prims[b], grid.centers(index), half)])
+            target.set(index[_overlaps_voxels(prims[group[b]], grid.centers(index), half)])
 
 
 @dataclass

@@ -39,6 +39,11 @@ def test_inference_encoder_matches_the_trained_network(config):
     np.testing.assert_allclose(fast.embed(features), expected, rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(fast.embed_codes(bits_code(bits), aux), expected, rtol=1e-4, atol=1e-5)
     assert fast.embed(features[:0]).shape == (0, config.latent)
+    # The code cache across calls: growing past its first table, and starting afresh when full.
+    small = InferenceEncoder(model)
+    small.CODE_CACHE, small._code_rows = 200, small._code_rows[:16]  # (a first table of 16 rows)
+    for part in (slice(0, 40), slice(0, 150), slice(100, 300), slice(0, 300)):
+        np.testing.assert_allclose(small.embed(features[part]), expected[part], rtol=1e-4, atol=1e-5)
 
 
 def test_contrastive_loss_matches_its_definition():

@@ -135,7 +135,8 @@ class InferenceEncoder:
         self.centre_w, self.target_w, self.proj_w = aux[:3], aux[3:3 + c.dof], aux[3 + c.dof:]
         self.layers = [(f32(w), f32(b)) for w, b in layers]
         self.output_relu, self.latent, self.units = c.output_relu, c.latent, len(self.first_b)
-        self._codes: dict[int, np.ndarray] = {}
+        self._codes: dict[int, int] = {}  # code -> its row of _code_rows (rows 0 .. len - 1 filled)
+        self._code_rows = np.zeros((1024, self.units), np.float32)  # grown by doubling
         self._codes_lock = threading.Lock()
         self._kernel_model = None
 
@@ -167,22 +168,30 @@ class InferenceEncoder:
         return out.numpy()[:, :self.units].copy()
 
     def code_part(self, codes) -> np.ndarray:
-        """(N,) uint64 codes -> (N, units): the first layer's occupancy part, computed once per code."""
+        """(N,) uint64 codes -> (N, units): the first layer's occupancy part, computed once per code
+        (up to CODE_CACHE codes kept; beyond, the table starts afresh)."""
         codes = np.asarray(codes, np.uint64)
         distinct, inverse = np.unique(codes, return_inverse=True)
         keys = distinct.tolist()
         with self._codes_lock:
-            rows = [self._codes.get(k) for k in keys]
-        missing = [i for i, row in enumerate(rows) if row is None]
-        if missing:
-            new = self._code_part(distinct[missing])
-            with self._codes_lock:
-                for i, row in zip(missing, new):
-                    rows[i] = self._codes[keys[i]] = row
-                while len(self._codes) > self.CODE_CACHE:  # the oldest codes first
-                    del self._codes[next(iter(self._codes))]
-        table = np.stack(rows) if rows else np.zeros((0, self.units), np.float32)
-        return table[inverse.ravel()]
+            get = self._codes.get
+            index = np.fromiter((get(k, -1) for k in keys), np.int64, len(keys))
+            missing = np.flatnonzero(index < 0)
+            if len(missing):
+                new = self._code_part(distinct[missing])
+                if len(self._codes) + len(missing) > self.CODE_CACHE:
+                    self._codes = {}
+                    missing, new = np.arange(len(keys)), self._code_part(distinct)
+                start = len(self._codes)
+                if start + len(missing) > len(self._code_rows):
+                    grown = np.zeros((max(2 * len(self._code_rows), start + len(missing)), self.units), np.float32)
+                    grown[:start] = self._code_rows[:start]
+                    self._code_rows = grown
+                self._code_rows[start:start + len(missing)] = new
+                index[missing] = start + np.arange(len(missing))
+                self._codes.update(zip((keys[i] for i in missing), index[missing].tolist()))
+            rows = self._code_rows[index]  # (under the lock: a reset refills the table in place)
+        return rows[inverse.ravel()]
 
     def grid_part(self, codes, centres) -> np.ndarray:
         """(G, units): the first layer's value from each grid's code and centre v, bias included."""
