@@ -243,7 +243,10 @@ def test_a_query_that_builds_its_workspace_counts_it(setup):
 
     robot, problems, _, db_path, _, _ = setup
     p = problems[0]
-    spec = SamplerSpec("static", str(db_path))
+    checker = Checker(robot, p.scene, device="cpu")
+    static = plan_query("rrtc", robot, checker, p, 5.0, seed=3, sampler=SamplerSpec("static", str(db_path)))
+    assert static.stats.occupancy_s < 1e-4 and checker._packed is None  # STATIC reads no workspace
+    spec = SamplerSpec("flame", str(db_path))
     for concurrent in (False, True):
         checker = Checker(robot, p.scene, device="cpu")  # primitives backend: no occupancy grid yet
         assert checker._occupancy is None and checker._packed is None

@@ -441,7 +441,7 @@ def _prepare(kind: str, problem_scene, checker, db_path, model_path, config: Ret
 
     init_warp().load_module(voxelize, device="cpu")  # the voxeliser's kernels: loaded, not timed
     t_occ = time.perf_counter()
-    if workspace:
+    if workspace and kind != "static":  # (STATIC returns every critical sample: it reads no workspace)
         checker.packed_occupancy  # the sensed workspace W (an input, as the paper's octomap), in local grids
     t_occ = time.perf_counter() - t_occ
     if kind == "fire":
@@ -542,7 +542,8 @@ class DeferredRetrieval:
         if self.retrieval is None:
             kind, checker, retriever, (setup_s, _) = self._args
             t0 = time.perf_counter()
-            checker.packed_occupancy
+            if kind != "static":
+                checker.packed_occupancy
             occupancy_s = time.perf_counter() - t0
             self.retrieval = _retrieve(kind, retriever, checker, self._start, self._goal, self._config,
                                        (setup_s, occupancy_s))
