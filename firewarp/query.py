@@ -8,6 +8,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import numpy as np
+
 from .fire.retrieval import ConcurrentRetrieval, DeferredRetrieval, RetrievalConfig, make_sampler
 from .planning.factory import KERNEL_PLANNERS, is_kernel_planner, resolve_range
 from .planning.kernel_planner import KernelPlanner, KernelPlannerConfig
@@ -65,10 +67,12 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         config = KernelPlannerConfig(algorithm=KERNEL_PLANNERS[name], range=range_, seed=seed or 0,
                                      simplify=simplify, dynamic_domain=dynamic_domain, balance=dynamic_domain,
                                      experience=experience)
-        # Uniform until told otherwise (a concurrent retrieval: until it is ready); allocation untimed.
-        planner = KernelPlanner(checker, Sampler.uniform(robot.dof), config).setup()
+        # Uniform until told otherwise (a concurrent retrieval: until it is ready); allocation untimed. The
+        # uniform sampler carries the mixture's sigma^2 and lambda, so the retrieved GMM is written in place.
+        retrieval = sampler.retrieval_config(experience)
+        start = Sampler(np.zeros((0, robot.dof)), retrieval.sigma2, retrieval.mix, "uniform")
+        planner = KernelPlanner(checker, start, config).setup()
         if sampler.kind != "uniform":
-            retrieval = sampler.retrieval_config(experience)
             args = (sampler.kind, problem.scene, problem.start, problem.goal, checker, sampler.db, sampler.model,
                     retrieval)
             if sampler.concurrent:
@@ -77,8 +81,9 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
                 pending = DeferredRetrieval(*args, after=sampler.defer)
             else:
                 retrieved = make_sampler(*args)
-                retrieval_s, info = retrieved.time_s, retrieved.plan_stats()
+                t_set = time.perf_counter()
                 planner.set_sampler(retrieved.sampler)
+                retrieval_s, info = retrieved.time_s + time.perf_counter() - t_set, retrieved.plan_stats()
             info.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2)
         if pending is None:
             result = planner.solve(problem.start, problem.goal, time_limit=max(time_limit - retrieval_s, 1e-3),

@@ -153,7 +153,9 @@ def put_samplers(samplers: list, dof: int, device: str, simd: bool = False, capa
     """The `SamplerArrays` of several environments (environment e uses samplers[e], each a
     `planning.samplers.Sampler`: centres, sigma^2, lambda).
 
-    sigma^2 and lambda are per launch, so all samplers of a batch must share them. `simd` (CPU
+    sigma^2 and lambda are per launch, so all samplers of a batch must share them; a batch of uniform
+    samplers takes the first one's (unused until a mixture is written in place: a planner started
+    uniformly with the mixture it will receive swaps in microseconds). `simd` (CPU
     only: the collision arrays' `native` flag) adds the centres' column layout for SIMD scans.
     `capacity`: rows allocated for centres at least (room for later samplers written in place).
     """
@@ -171,8 +173,9 @@ def put_samplers(samplers: list, dof: int, device: str, simd: bool = False, capa
         table = np.concatenate([table, np.zeros((capacity - len(table), dof))])
     arrays.centers = wp.array(table.astype(np.float32), dtype=float, device=device)
     arrays.center_start = wp.array(start, dtype=wp.int32, device=device)
-    arrays.sigma = float(np.sqrt(mixtures[0].sigma2)) if mixtures else 1.0
-    arrays.mix = float(mixtures[0].mix) if mixtures else 0.0
+    ref = mixtures[0] if mixtures else samplers[0] if samplers else None
+    arrays.sigma = float(np.sqrt(ref.sigma2)) if ref is not None else 1.0
+    arrays.mix = float(ref.mix) if ref is not None else 0.0
     simd = bool(simd) and dof <= SIMD_MAX_DOF
     arrays.simd = int(simd)
     columns = np.zeros((dof, len(table) + 8) if simd else (1, 1), np.float32)
