@@ -2,7 +2,10 @@
 
 Conv3D over the 4x4x4 occupancy bits, ReLU, MaxPool; the pooled features are concatenated with
 [v, x_target, x_proj] and passed through fully connected layers with ReLU to z (the last layer is
-linear unless `output_relu`). About 3,600 parameters with the defaults (the paper: ~3,500).
+linear unless `output_relu`: the paper puts ReLU after every layer, but a ReLU output folds z into
+the positive orthant, and a unit that dies there maps every primitive to the same coordinate, so the
+contrastive loss can only push dissimilar pairs apart along the live ones; `output_relu=True` follows
+the paper). About 3,600 parameters with the defaults (the paper: ~3,500).
 The non-binary inputs are standardised with the training database's statistics, stored in the
 model. Trained with the contrastive loss of Hadsell et al. in the paper's form:
     similar:    ||z_i - z_j||^2
