@@ -36,7 +36,7 @@ def invoke(*args):
 
 
 # ---------------------------------------------------------------------------------- experiments
-@pytest.mark.parametrize("name", ["small", "transfer", "cage", "mbm", "mbm-transfer", "mbm-cage"])
+@pytest.mark.parametrize("name", ["small", "small-sensed", "transfer", "cage", "mbm", "mbm-transfer", "mbm-cage"])
 def test_experiment_files_load(name):
     exp = Experiment.load(EXPERIMENTS / f"{name}.yaml")
     quick = Experiment.load(EXPERIMENTS / f"{name}.yaml", quick=True)
@@ -63,6 +63,53 @@ def test_target_experiment_files_load(name):
     assert all(s.mix is None or 0.5 < s.mix < 1 for s in exp.samplers)
     assert quick.is_quick and quick.time_limit <= 2
     assert {s.name for s in quick.samplers} <= {s.name for s in exp.samplers}
+
+
+def test_sensed_experiment_is_small_in_sensed_workspaces():
+    """small-sensed.yaml: small.yaml's planners, samplers and sets (quick ones too), every set sensed."""
+    small, sensed = (Experiment.load(EXPERIMENTS / f"{n}.yaml") for n in ("small", "small-sensed"))
+    assert sensed.planners == small.planners and sensed.samplers == small.samplers
+    assert [(s.name, s.path, s.ids) for s in sensed.sets] == [(s.name, s.path, s.ids) for s in small.sets]
+    assert all(s.sensed for s in sensed.sets) and not any(s.sensed for s in small.sets)
+    assert [sensed.sensed_dataset(s) for s in sensed.sets] == ["bookshelf_small"] * 2  # named, and the folder's
+    assert {sensed.set_backend(s) for s in sensed.sets} == {"voxels"}
+    q_small, q_sensed = (Experiment.load(EXPERIMENTS / f"{n}.yaml", quick=True) for n in ("small", "small-sensed"))
+    assert q_sensed.planners == q_small.planners and q_sensed.samplers == q_small.samplers
+    assert [dataclasses.replace(s, sensed=False) for s in q_sensed.sets] == list(q_small.sets)
+    assert all(s.sensed for s in q_sensed.sets) and q_sensed.quick.experience == q_small.quick.experience
+
+
+def test_sensed_set_errors(shared_data, tmp_path):
+    import numpy as np
+
+    from firewarp.bench.inputs import check_sensed_set
+    from firewarp.bench.sensed import sensed_workspace
+    from firewarp.datasets.mbm import list_problems, load_problem
+    from firewarp.robot import RobotModel
+
+    base = {"name": "x", "planners": [{"name": "r", "planner": "rrtc"}], "samplers": ["uniform"]}
+    for item, message in (({"sensed": "yes"}, "sensed must be true or false"),
+                          ({"dataset": "bookshelf_small"}, "dataset .* is for sensed sets"),
+                          ({"sensed": True, "dataset": "shelf"}, "unknown dataset 'shelf'; known: bookshelf_small")):
+        with pytest.raises(ExperimentError, match=message):
+            Experiment.from_dict({**base, "sets": [{"name": "s", "path": "p", **item}]})
+    # A sensed set in a folder not named after a dataset, whose problems have no cloud: one clear line.
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    for name in ("scene0010.yaml", "request0010.yaml"):
+        shutil.copy(shared_data / "mbm" / "problems" / "bookshelf_small" / name, mine / name)
+    exp = Experiment.from_dict({**base, "sets": [{"name": "s", "path": str(mine), "sensed": True}]})
+    with pytest.raises(ExperimentError, match=r"^set s: sensed, but 1 problem\(s\) .* add dataset: NAME") as err:
+        check_sensed_set(exp, exp.sets[0])
+    assert "\n" not in str(err.value)
+    # A problem's own cloud file is used as it is (nothing rendered).
+    cloud = np.array([[0.8, 0.0, 0.5], [0.8, 0.02, 0.5]], np.float32)
+    np.save(mine / "scene_sensed0010.npy", cloud)
+    check_sensed_set(exp, exp.sets[0])
+    robot = RobotModel.fetch_shared()
+    (files,) = list_problems(mine)
+    ws = sensed_workspace(files, load_problem(files, robot), robot, None)
+    assert ws.source == "file" and np.array_equal(ws.cloud, cloud) and "scene_sensed0010.npy" in ws.description
 
 
 def test_experiment_subset():
@@ -354,3 +401,73 @@ def test_quick_small_experiment(shared_data, tmp_path, monkeypatch):
         (row,) = list(csv.DictReader(f))
     # (a restart may still get lucky within the limit: the note is what must be there)
     assert row["note"].startswith("trees full (8 nodes): restarted ") and row["status"] in ("timeout", "exact_solution")
+
+
+def test_quick_small_sensed_experiment(shared_data, tmp_path, monkeypatch):
+    """`firewarp bench scripts/experiments/small-sensed.yaml --quick`: every run plans against the problem's
+    sensed cloud (rendered by the Small-Shelf cameras: the shared problems have none) with the voxel
+    backend, the logs say so, and every solved path re-validates against the recorded cloud."""
+    import numpy as np
+
+    from firewarp.bench.sensed import render_workspace
+    from firewarp.collision import Checker
+    from firewarp.datasets.mbm import list_problems, load_problem
+    from firewarp.planning.validate import validate_path
+    from firewarp.robot import RobotModel
+    from firewarp.scene import Scene
+
+    monkeypatch.setenv("FIREWARP_SHARED", str(shared_data))
+    experiment = tmp_path / "small-sensed.yaml"  # (outside the checkout: its data/ files are missing)
+    shutil.copy(EXPERIMENTS / "small-sensed.yaml", experiment)
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "bench"
+    result = invoke(experiment, "--quick", "--device", "cpu", "--out", out, "--no-progress")
+    assert result.exit_code == 0, result.output
+    exp = Experiment.load(experiment, quick=True)
+    problems = [10, 12]
+    n_runs = len(exp.combos()) * len(problems) * exp.seeds
+    with open(out / "runs.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == n_runs and {(r["planner"], r["sampler"]) for r in rows} == {(p.name, s.name)
+                                                                                   for p, s in exp.combos()}
+    assert {int(r["problem"]) for r in rows} == set(problems)
+    assert all(int(r["iterations"]) > 0 and int(r["collision_checks"]) > 0 for r in rows)
+    assert sum(r["solved"] == "1" for r in rows) >= n_runs // 2
+
+    # The runs' record: each problem's log names the sensed workspace and the voxel backend.
+    for i in problems:
+        log = (out / "logs" / "small-mbm" / f"{i:04d}.log").read_text()
+        assert "workspace VARCHAR(32) = sensed" in log and "collision_backend VARCHAR(32) = voxels" in log
+        assert "sensed_cloud VARCHAR(1024) = rendered by the bookshelf_small cameras (27), keyhole in Can1" in log
+        assert f"sensed_cloud_file VARCHAR(1024) = sensed/small-mbm/scene_sensed{i:04d}.npy" in log
+        assert log.count("firewarp.workspace = sensed") == log.count("firewarp.collision_backend = voxels") \
+            == len(exp.combos())
+    with sqlite3.connect(out / "benchmark.db") as c:
+        assert set(c.execute("SELECT workspace, collision_backend FROM experiments")) == {("sensed", "voxels")}
+        points = dict(c.execute("SELECT problem_id, sensed_points FROM experiments"))
+    assert "Sensed workspace" in (out / "summary.md").read_text()
+
+    # The recorded clouds are the renderer's (deterministic), and every solved path is valid in them.
+    robot = RobotModel.fetch_shared()
+    files = {f.id: f for f in list_problems(shared_data / "mbm" / "problems" / "bookshelf_small")}
+    solved = {(int(r["problem"]), r["planner"], r["sampler"], int(r["seed"])) for r in rows if r["solved"] == "1"}
+    checked = set()
+    for i in problems:
+        problem = load_problem(files[i], robot)
+        cloud = np.load(out / "sensed" / "small-mbm" / f"scene_sensed{i:04d}.npy")
+        assert cloud.dtype == np.float32 and len(cloud) == points[i] > 1000
+        assert render_workspace(problem, robot, "bookshelf_small").cloud.tobytes() == cloud.tobytes()
+        sensed = Checker(robot, Scene.from_points(cloud), backend="voxels")
+        for line in (out / "logs" / "small-mbm" / f"{i:04d}.paths.jsonl").read_text().splitlines():
+            record = json.loads(line)
+            check = validate_path(np.array(record["path"]), problem.start, problem.goal, sensed, robot)
+            assert check.valid, (i, record["planner"], record["sampler"], check.describe())
+            checked.add((i, record["planner"], record["sampler"], record["seed"]))
+    assert checked == solved
+
+    # Resumed: nothing reruns; the same OUT refuses the set with its workspace changed.
+    again = invoke(experiment, "--quick", "--device", "cpu", "--out", out, "--no-progress")
+    assert again.exit_code == 0 and f"{n_runs} already done, 0 to run" in again.output
+    geometric = dataclasses.replace(exp, sets=tuple(dataclasses.replace(s, sensed=False) for s in exp.sets))
+    with pytest.raises(BenchError, match="set 'small-mbm' with other settings .sensed True -> False"):
+        check_settings(geometric, out)

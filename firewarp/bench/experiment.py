@@ -15,11 +15,18 @@ An experiment is planners x samplers x test sets x seeds, each run with one time
                               # optional: mix (lambda, default 0.5), sigma2 (default 0.2),
                               # concurrent (retrieve while planning starts uniformly; default false)
       - {name: fire, kind: fire, db: data/small_db.npz, model: data/small_model.pt}
-    sets:                     # directories of MBM sceneNNNN/requestNNNN pairs
+    sets:                     # directories of MBM sceneNNNN/requestNNNN pairs; optional: sensed, dataset
       - {name: small-mbm, path: ${SHARED}/mbm/problems/bookshelf_small, ids: "1-50", count: null}
+      - {name: small-sensed, path: data/small_test, sensed: true, dataset: bookshelf_small}
     baseline: uniform         # the sampler the summary's ratios divide by
     plot: {x: planner}        # box plot groups: planner | group (the samplers' `group` field); xlabel
     quick: {...}              # overrides for --quick (see QuickSpec)
+
+A set with `sensed: true` is planned and validated against each problem's sensed point cloud with
+the voxel backend (whatever `backend` says; that is for the other sets): its `scene_sensedNNNN.npy`
+(`firewarp generate --sensed`), else a cloud rendered from the geometric scene by the cameras of
+`dataset` (default: the set folder's name when it is one of `datasets.spec.DATASETS`), see
+`bench.sensed`.
 
 Relative paths are relative to the repository root (the folder holding pyproject.toml above the
 YAML file; else the current directory). `${SHARED}` is `$FIREWARP_SHARED` if set, else
@@ -36,6 +43,7 @@ from typing import Any
 
 import yaml
 
+from ..datasets.spec import DATASETS
 from ..planning.samplers import SAMPLER_KINDS
 from ..query import SamplerSpec as PlanSamplerSpec
 
@@ -104,6 +112,8 @@ class ProblemSet:
     path: str
     ids: str | None = None  # '1-50', '1,3,7' (None: all)
     count: int | None = None  # at most this many problems with a valid start and goal (in id order)
+    sensed: bool = False  # plan and validate against the problems' sensed clouds (voxel backend)
+    dataset: str | None = None  # whose cameras render a cloud a problem lacks (None: the folder's name)
 
 
 @dataclass(frozen=True)
@@ -158,6 +168,24 @@ class Experiment:
 
     def resolve(self, path: str | None) -> Path | None:
         return None if path is None else resolve_path(path, Path(self.root))
+
+    def problem_set(self, name: str) -> ProblemSet:
+        for pset in self.sets:
+            if pset.name == name:
+                return pset
+        raise ExperimentError(f"{self.source or 'experiment'}: no set {name!r}")
+
+    def set_backend(self, pset: ProblemSet) -> str:
+        """The collision backend of a set's runs: voxels for a sensed set (a cloud has no primitives)."""
+        return "voxels" if pset.sensed else self.backend
+
+    def sensed_dataset(self, pset: ProblemSet) -> str | None:
+        """The dataset whose cameras render a sensed set's missing clouds: the set's `dataset`, else its
+        folder's name when that is one of the MBM datasets, else None."""
+        if pset.dataset is not None:
+            return pset.dataset
+        name = self.resolve(pset.path).name
+        return name if name in DATASETS else None
 
     def missing_files(self) -> list[tuple[str, str, Path]]:
         """[(sampler, what, path)] of experience files that do not exist."""
@@ -413,8 +441,21 @@ def _set(item, where) -> ProblemSet:
         except ValueError as exc:
             raise ExperimentError(f"{where}: set {item['name']!r}: {exc}") from None
     count = item.get("count")
+    sensed = item.get("sensed", False)
+    if not isinstance(sensed, bool):
+        raise ExperimentError(f"{where}: set {item['name']!r}: sensed must be true or false, got {sensed!r}")
+    dataset = item.get("dataset")
+    if dataset is not None:
+        dataset = str(dataset)
+        if not sensed:
+            raise ExperimentError(f"{where}: set {item['name']!r}: dataset (whose cameras render the clouds) "
+                                  "is for sensed sets")
+        if dataset not in DATASETS:
+            raise ExperimentError(f"{where}: set {item['name']!r}: unknown dataset {dataset!r}; "
+                                  f"known: {', '.join(DATASETS)}")
     return ProblemSet(name=str(item["name"]), path=str(item["path"]), ids=None if ids is None else str(ids),
-                   count=None if count is None else _count(count, "count", where))
+                      count=None if count is None else _count(count, "count", where), sensed=sensed,
+                      dataset=dataset)
 
 
 def _quick(item, where) -> QuickSpec | None:

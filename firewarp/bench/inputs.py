@@ -13,8 +13,9 @@ from ..datasets.mbm import load_problem, parse_ids
 from ..datasets.mbm import select_problems as select_files
 from ..fire.retrieval import preload
 from ..robot import JointLimitError, RobotModel
-from .experiment import BenchError, Experiment, ProblemSet
+from .experiment import DATASETS, BenchError, Experiment, ExperimentError, ProblemSet
 from .logs import ProblemRow, append_csv, read_csv
+from .sensed import cloud_file, dataset_spec, sensed_workspace
 
 
 def set_files(exp: Experiment, pset: ProblemSet):
@@ -25,20 +26,37 @@ def set_files(exp: Experiment, pset: ProblemSet):
         raise BenchError(f"set {pset.name}: {exc}") from None
 
 
-def check_problem(exp: Experiment, files, device: str) -> tuple[bool, str]:
-    """(valid, reason): start and goal within the limits (after MBM's ±π clamp) and collision-free."""
+def check_problem(exp: Experiment, files, device: str, pset: ProblemSet | None = None) -> tuple[bool, str]:
+    """(valid, reason): start and goal within the limits (after MBM's ±π clamp) and collision-free
+    (in a sensed set: against the problem's sensed cloud, voxel backend)."""
     robot = RobotModel.fetch_shared()
     try:
         problem = load_problem(files, robot)
         start, goal = robot.prepare_state(problem.start), robot.prepare_state(problem.goal)
     except (JointLimitError, ValueError) as exc:
         return False, f"{type(exc).__name__}: {exc}"
-    checker = Checker(robot, problem.scene, backend=exp.backend, device=device)
+    where = ""
+    if pset is not None and pset.sensed:
+        try:
+            checker = sensed_workspace(files, problem, robot, exp.sensed_dataset(pset)).checker(robot, device)
+        except BenchError as exc:  # (a scene the dataset's cameras cannot be placed in, a damaged cloud)
+            return False, f"no sensed cloud: {exc}"
+        where = " in the sensed cloud"
+    else:
+        checker = Checker(robot, problem.scene, backend=exp.backend, device=device)
     ok = checker.valid_states(np.stack([start, goal]))
     for which, good, q in (("start", ok[0], start), ("goal", ok[1], goal)):
         if not good:
-            return False, f"invalid {which}: {', '.join(checker.explain(q)) or 'in collision'}"
+            return False, f"invalid {which}{where}: {', '.join(checker.explain(q)) or 'in collision'}"
     return True, ""
+
+
+def workspace_file(pset: ProblemSet, files) -> Path:
+    """What a problem's validity depends on besides its request: the scene file, or in a sensed
+    set the problem's own cloud file where it has one (problems.csv rechecks when this changes)."""
+    if pset.sensed and cloud_file(files).exists():
+        return cloud_file(files).resolve()
+    return files.scene.resolve()
 
 
 def select_problems(exp: Experiment, out: Path, device: str, log: Callable[[str], None]) -> dict[str, list]:
@@ -56,10 +74,10 @@ def select_problems(exp: Experiment, out: Path, device: str, log: Callable[[str]
         for f in set_files(exp, pset):
             if pset.count is not None and len(picked) >= pset.count:
                 break
-            scene = str(f.scene.resolve())
+            scene = str(workspace_file(pset, f))
             row = cache.get((pset.name, f.id))
             if row is None or row.scene != scene:
-                valid, reason = check_problem(exp, f, device)
+                valid, reason = check_problem(exp, f, device, pset)
                 row = ProblemRow(set=pset.name, problem=f.id, valid=valid, reason=reason, scene=scene)
                 new_rows.append(row)
             if row.valid:
@@ -112,3 +130,20 @@ def check_inputs(exp: Experiment) -> None:
                 malformed.append(f"  {exc}")
         if malformed:
             raise BenchError(f"set {pset.name}: {len(malformed)} malformed problem(s):\n" + "\n".join(malformed[:10]))
+        if pset.sensed:
+            check_sensed_set(exp, pset)
+
+
+def check_sensed_set(exp: Experiment, pset: ProblemSet) -> None:
+    """A sensed set's clouds can be had: every problem has its cloud file, or the set names (or its
+    folder is) a dataset whose cameras render them."""
+    dataset = exp.sensed_dataset(pset)
+    if dataset is not None:
+        dataset_spec(dataset)  # (has cameras)
+        return
+    lacking = [f.id for f in set_files(exp, pset) if not cloud_file(f).exists()]
+    if lacking:
+        raise ExperimentError(
+            f"set {pset.name}: sensed, but {len(lacking)} problem(s) (e.g. {lacking[0]}) have no scene_sensedNNNN.npy "
+            f"and its folder {exp.resolve(pset.path).name!r} is not an MBM dataset ({', '.join(DATASETS)}): "
+            f"add dataset: NAME to render them")

@@ -8,8 +8,11 @@ so OMPL's `time` includes retrieval as in the paper (a `concurrent` sampler inst
 retrieval on a worker thread and plans uniformly until it is ready; the post-run event waits for
 it, outside the timing, and notes a retrieval that failed after the search succeeded). The
 problem's occupancy grid (the sensed workspace, an input) and the experience files are loaded
-before the runs. Runs of one problem use seeds derived from (experiment seed, set, problem, seed
-index), the same for every planner and sampler.
+before the runs. In a `sensed` set the checker is the voxel backend's over the problem's sensed
+cloud (`sensed`: read or rendered before any run, written to OUT/sensed/<set>/ as a record), so
+retrieval, planning and the planner's dense re-validation all see the cloud. Runs of one problem
+use seeds derived from (experiment seed, set, problem, seed index), the same for every planner and
+sampler. The kernel planners' solved paths are saved beside the log (`<log>.paths.jsonl`).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import io
+import json
 import os
 import sys
 import time
@@ -41,6 +45,7 @@ from ..robot import RobotModel
 from .experiment import BenchError, Experiment, PlannerSpec, SamplerSpec
 from .inputs import pin_retrievers
 from .logs import RunRow, augment_log, safe_name
+from .sensed import SensedWorkspace, cloud_file, sensed_workspace, write_cloud
 
 
 def kernel_seed(exp: Experiment, set_name: str, problem: int, seed_index: int) -> int:
@@ -132,12 +137,12 @@ class RetrievalHook:
     """A kernel run's `on_solve`: the query's sampler retrieved and installed inside the timed solve
     (a concurrent one: started, the kernel sampling uniformly until its poll yields it)."""
 
-    def __init__(self, sampler: SamplerSpec, exp: Experiment, problem, start, goal, checker: Checker):
+    def __init__(self, sampler: SamplerSpec, exp: Experiment, scene, start, goal, checker: Checker):
         db = None if sampler.db is None else str(exp.resolve(sampler.db))
         model = None if sampler.model is None else str(exp.resolve(sampler.model))
         self.concurrent = sampler.concurrent and sampler.kind != "uniform"
         self.dof = checker.robot.dof
-        self.args = (sampler.kind, problem.scene, start, goal, checker, db, model, sampler.retrieval_config())
+        self.args = (sampler.kind, scene, start, goal, checker, db, model, sampler.retrieval_config())
 
     def __call__(self, planner: BenchKernelPlanner):
         if self.concurrent:
@@ -168,6 +173,7 @@ class RunRecorder:
         self.current: tuple[int, int | None] = (0, None)  # (seed index, kernel seed) of the run under way
         self.rows: list[RunRow] = []
         self.extras: dict[str, list[RunRow]] = {}  # by the planner's name in the log
+        self.paths: list[dict] = []  # the kernel planners' solved paths (the log's .paths.jsonl)
 
     def pre_run(self, planner) -> None:
         name = planner.getName()
@@ -198,6 +204,9 @@ class RunRecorder:
         stats = result.stats if result is not None else PlanStats()
         status = _status_name(values.get("status ENUM", "0"))
         seed_index, kseed = self.current
+        if result is not None and result.solved and status == PlanStatus.EXACT_SOLUTION.value:
+            self.paths.append({"planner": spec.name, "sampler": sampler.name, "seed": seed_index,
+                               "kernel_seed": kseed, "path": result.path.tolist()})
         note = info.note
         if stats.full_restarts:
             note = (f"trees full ({spec.max_nodes} nodes): restarted {stats.full_restarts} time(s)"
@@ -221,7 +230,17 @@ class ProblemBench:
         self.task, self.exp = task, task.exp
         robot = RobotModel.fetch_shared()
         self.problem = load_problem(task.files, robot)
-        self.checker = Checker(robot, self.problem.scene, backend=self.exp.backend, device=task.device)
+        self.pset = self.exp.problem_set(task.set_name)
+        self.backend = self.exp.set_backend(self.pset)
+        self.workspace: SensedWorkspace | None = None
+        self.cloud_record: Path | None = None  # OUT/sensed/<set>/scene_sensedNNNN.npy
+        self.scene = self.problem.scene  # what the runs plan against
+        if self.pset.sensed:  # the sensor input: read or rendered before any timing
+            self.workspace = sensed_workspace(task.files, self.problem, robot, self.exp.sensed_dataset(self.pset))
+            self.cloud_record = Path(task.out) / "sensed" / safe_name(task.set_name) / cloud_file(task.files).name
+            write_cloud(self.workspace, self.cloud_record)
+            self.scene = self.workspace.scene
+        self.checker = Checker(robot, self.scene, backend=self.backend, device=task.device)
         self.start, self.goal = robot.prepare_state(self.problem.start), robot.prepare_state(self.problem.goal)
         if any(pair.sampler.kind != "uniform" for pair in task.todo):
             self.checker.packed_occupancy  # the sensed workspace: an input of the query, built before timing
@@ -248,7 +267,7 @@ class ProblemBench:
     def contender(self, spec: PlannerSpec, sampler: SamplerSpec) -> Contender:
         name = f"{spec.name}:{sampler.name}"
         if spec.is_kernel:
-            hook = RetrievalHook(sampler, self.exp, self.problem, self.start, self.goal, self.checker)
+            hook = RetrievalHook(sampler, self.exp, self.scene, self.start, self.goal, self.checker)
             return Contender(BenchKernelPlanner(self.si, self.kernel(spec), name, hook, self.exp.time_limit),
                              spec, sampler)
         planner = resolve_planner(spec.planner)(self.si)
@@ -263,11 +282,16 @@ class ProblemBench:
         """One Benchmark of `pairs` over `seeds`: its rows, and its log (relative to the output)."""
         exp, task = self.exp, self.task
         bench = ot.Benchmark(self.setup, f"{exp.name}/{task.set_name}/{self.problem.id:04d}")
-        for key, kind, value in (("problem_set", "VARCHAR(128)", task.set_name),
-                                 ("problem_id", "INTEGER", self.problem.id),
-                                 ("scene_file", "VARCHAR(1024)", str(task.files.scene)),
-                                 ("warp_device", "VARCHAR(32)", self.checker.device),
-                                 ("collision_backend", "VARCHAR(32)", exp.backend)):
+        params = [("problem_set", "VARCHAR(128)", task.set_name), ("problem_id", "INTEGER", self.problem.id),
+                  ("scene_file", "VARCHAR(1024)", str(task.files.scene)),
+                  ("warp_device", "VARCHAR(32)", self.checker.device),
+                  ("collision_backend", "VARCHAR(32)", self.backend),
+                  ("workspace", "VARCHAR(32)", "sensed" if self.workspace else "geometric")]
+        if self.workspace is not None:
+            params += [("sensed_cloud", "VARCHAR(1024)", self.workspace.description),
+                       ("sensed_points", "INTEGER", len(self.workspace.cloud)),
+                       ("sensed_cloud_file", "VARCHAR(1024)", str(self.cloud_record.relative_to(task.out)))]
+        for key, kind, value in params:
             bench.addExperimentParameter(key, kind, str(value))
         contenders, settings = {}, {}
         for spec, sampler in pairs:
@@ -275,7 +299,8 @@ class ProblemBench:
             name = contender.planner.getName()
             contenders[name] = contender
             if spec.is_kernel:
-                settings[f"geometric_{name}"] = kernel_settings(contender.planner.kernel, sampler, exp)
+                settings[f"geometric_{name}"] = kernel_settings(contender.planner.kernel, sampler, exp, self.backend,
+                                                                sensed=self.workspace is not None)
             bench.addPlanner(contender.planner)
         recorder = RunRecorder(self, seeds, contenders)
         bench.setPreRunEvent(recorder.pre_run)
@@ -288,6 +313,9 @@ class ProblemBench:
         if not bench.saveResultsToFile(str(tmp)):
             raise BenchError(f"OMPL could not write {tmp}")
         tmp.write_text(augment_log(tmp.read_text(), recorder.extras, settings))
+        paths_file, paths_tmp = paths_path(log_path), log_path.with_suffix(".paths.jsonl.tmp")
+        paths_tmp.write_text("".join(json.dumps(r) + "\n" for r in recorder.paths))
+        paths_tmp.replace(paths_file)  # (before the log: a saved log always has its paths)
         tmp.replace(log_path)
         bench.clearPlanners()
         rel = str(log_path.relative_to(task.out))
@@ -320,14 +348,23 @@ def run_problem(task: ProblemTask) -> ProblemResult:
     return ProblemResult(rows, logs, time.perf_counter() - t_start)
 
 
-def kernel_settings(kernel: KernelPlanner, sampler: SamplerSpec, exp: Experiment) -> list[str]:
+def paths_path(log_path: Path) -> Path:
+    """The solved paths of a log's runs: <id>.paths.jsonl beside <id>.log (one JSON line per solved
+    kernel run: planner, sampler, seed, kernel_seed, path)."""
+    return log_path.with_suffix(".paths.jsonl")
+
+
+def kernel_settings(kernel: KernelPlanner, sampler: SamplerSpec, exp: Experiment, backend: str | None = None,
+                    sensed: bool = False) -> list[str]:
     """The kernel planner's and sampler's settings as "key = value" lines (sorted)."""
     c = kernel.config
     items = {"firewarp.algorithm": c.algorithm.value, "firewarp.range": f"{kernel.range:g}",
              "firewarp.resolution": f"{c.resolution:g}", "firewarp.max_nodes": c.max_nodes,
              "firewarp.dynamic_domain": int(c.dynamic_domain), "firewarp.balance": int(c.balance),
              "firewarp.simplify": int(c.simplify), "firewarp.sampler": sampler.kind,
-             "firewarp.collision_backend": exp.backend}
+             "firewarp.collision_backend": backend or exp.backend}
+    if sensed:
+        items["firewarp.workspace"] = "sensed"
     if sampler.kind != "uniform":
         r = sampler.retrieval_config()
         items.update({"firewarp.db": Path(str(exp.resolve(sampler.db))).name, "firewarp.gmm_sigma2": r.sigma2,

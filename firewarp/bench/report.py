@@ -198,7 +198,9 @@ def summary_markdown(out: Path, rows: list[dict], manifest: dict, plots: list[Pa
                                                      if paper else "") + ", retrieval included; "
               f"{manifest.get('seeds', 1)} seed(s) per (problem, planner, sampler), kernel seeds from base seed "
               f"{manifest.get('seed', 1)}; device {manifest.get('device')}, "
-              f"backend {manifest.get('backend')}" + ("; **--quick**" if manifest.get("is_quick") else ""),
+              f"backend {manifest.get('backend')}"
+              + ("; sensed sets: voxels" if any(e.get("sensed") for e in manifest.get("sets", [])) else "")
+              + ("; **--quick**" if manifest.get("is_quick") else ""),
               "- times: median and mean over all runs with unsolved runs counted at the limit (as the box "
               f"plots); ratios: this sampler's time ÷ {baseline}'s with the same planner (< 1 is faster)"]
     for note in manifest.get("notes", []):
@@ -210,8 +212,15 @@ def summary_markdown(out: Path, rows: list[dict], manifest: dict, plots: list[Pa
         keys = sorted((k for k in stats if k[0] == set_name),
                       key=lambda k: (_index(planner_order, k[1]), _index(sampler_order, k[2])))
         n_problems = max(stats[k]["problems"] for k in keys)
-        lines += [f"## {set_name} ({n_problems} problems)", "",
-                  f"| planner | sampler | runs | solved | median (s) | mean (s) | median ÷ {baseline} | "
+        lines += [f"## {set_name} ({n_problems} problems)", ""]
+        sensed = [e for e in manifest.get("sets", []) if e.get("name") == set_name and e.get("sensed")]
+        if sensed:
+            dataset = sensed[0].get("dataset")
+            render = (f"else rendered by the {dataset} cameras" if dataset
+                      else "else rendered by the cameras of the dataset its folder names")
+            lines += [f"Sensed workspace: each problem's point cloud (its scene_sensedNNNN.npy, {render}; "
+                      f"recorded in `sensed/{safe_name(set_name)}/`), voxel collision backend.", ""]
+        lines += [f"| planner | sampler | runs | solved | median (s) | mean (s) | median ÷ {baseline} | "
                   f"mean ÷ {baseline} | retrieval median (ms) | median without retrieval (s) |",
                   "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for k in keys:

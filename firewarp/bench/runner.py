@@ -21,10 +21,10 @@ from pathlib import Path
 from typing import Callable
 
 from ..parallel import Executor, Processes, RayCluster, Throughput, WorkerError, local_executor, map_tasks
-from .experiment import BenchError, Experiment, ExperimentError, SamplerSpec
+from .experiment import BenchError, Experiment, ExperimentError, ProblemSet, SamplerSpec
 from .inputs import check_inputs, select_problems
 from .logs import append_csv, read_csv, run_key
-from .ompl_run import PairSeeds, ProblemResult, ProblemTask, run_problem
+from .ompl_run import PairSeeds, ProblemResult, ProblemTask, paths_path, run_problem
 from .quick import prepare_quick
 
 __all__ = ["BenchError", "check_settings", "experiment_from_manifest", "run_experiment"]
@@ -34,7 +34,8 @@ PINNED_SETTINGS = ("time_limit", "memory_limit", "seed", "backend")
 SAMPLER_PINNED = ("kind", "mix", "sigma2", "concurrent")  # per sampler name
 # What --overwrite removes: the files and folders a run and its report write.
 OUTPUT_FILES = ("runs.csv", "problems.csv", "experiment.json", "benchmark.db", "summary.md")
-OUTPUT_DIRS = ("logs", "plots")
+OUTPUT_DIRS = ("logs", "plots", "sensed")
+SET_PINNED = ("sensed", "dataset")  # per set name: what a set's runs plan against
 
 
 def check_settings(exp: Experiment, out: Path) -> None:
@@ -47,6 +48,15 @@ def check_settings(exp: Experiment, out: Path) -> None:
     if changed or old.get("is_quick") != exp.is_quick:
         what = ", ".join(f"{k} {old.get(k)} -> {getattr(exp, k)}" for k in changed) or "--quick differs"
         raise BenchError(f"{out} holds runs made with other settings ({what}); use another --out or --overwrite")
+    sets_before = {s.get("name"): s for s in old.get("sets", [])}
+    set_defaults = {f.name: f.default for f in dataclasses.fields(ProblemSet)}  # (keys added since)
+    for pset in exp.sets:
+        was = sets_before.get(pset.name)
+        diff = [k for k in SET_PINNED if was is not None and was.get(k, set_defaults[k]) != getattr(pset, k)]
+        if diff:
+            what = ", ".join(f"{k} {was.get(k, set_defaults[k])} -> {getattr(pset, k)}" for k in diff)
+            raise BenchError(f"{out} holds runs of set {pset.name!r} with other settings ({what}); "
+                             f"rename the set, use another --out or --overwrite")
     before = {s.get("name"): s for s in old.get("samplers", [])}
     defaults = {f.name: f.default for f in dataclasses.fields(SamplerSpec)}  # for keys added since
     for spec in exp.samplers:
@@ -67,7 +77,7 @@ def clear_outputs(out: Path) -> None:
 
 
 def remove_unrecorded_logs(out: Path, previous: list[dict], log: Callable[[str], None]) -> None:
-    """Delete the logs no runs.csv row points to.
+    """Delete the logs no runs.csv row points to (and their solved paths).
 
     Rows are appended only after their log is saved: such a log is from an interrupted problem,
     whose runs are redone (the log would duplicate them in the database).
@@ -77,6 +87,7 @@ def remove_unrecorded_logs(out: Path, previous: list[dict], log: Callable[[str],
         if str(path.relative_to(out)) not in referenced:
             log(f"note: {path} has no rows in runs.csv (interrupted); removed, its runs are redone")
             path.unlink()
+            paths_path(path).unlink(missing_ok=True)
 
 
 def missing_runs(exp: Experiment, chosen: dict[str, list], done: set[tuple], out: Path,
