@@ -35,3 +35,22 @@ def test_verdicts_and_edges():
     assert uneven.problems == 2  # (padded cyclically: each problem weighs the same)
     with pytest.raises(ValueError):
         median_ratio_interval(same, base, level=1.5)
+
+
+def test_the_bench_summary_carries_the_interval():
+    from firewarp.bench.report import summarize
+
+    rng = np.random.default_rng(1)
+    rows = []
+    for p in range(20):
+        for seed in range(3):
+            t = rng.lognormal(0, 0.3)
+            for sampler, scale in (("uniform", 1.0), ("fire", 0.4)):
+                rows.append({"set": "s", "planner": "rrtc", "sampler": sampler, "problem": str(p), "seed": str(seed),
+                             "solved": "1", "time_s": str(t * scale), "time_limit": "10", "status": "exact_solution",
+                             "retrieval_s": ""})
+    rows[-1]["solved"] = "0"  # an unsolved run counts at the limit, in the interval too
+    stats = summarize(rows, {"baseline": "uniform", "samplers": []})
+    fire, uniform = stats[("s", "rrtc", "fire")], stats[("s", "rrtc", "uniform")]
+    assert uniform["interval"] is None and fire["interval"].problems == 20
+    assert fire["interval"].ratio == pytest.approx(fire["median_ratio"]) and fire["interval"].verdict == "faster"

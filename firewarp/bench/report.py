@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .experiment import ExperimentError, default_label, resolve_path
+from .intervals import median_ratio_interval
 from .logs import read_csv, run_key, safe_name
 
 COLORS = ("#7f7f7f", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf",
@@ -179,6 +180,14 @@ def summarize(rows: list[dict], manifest: dict) -> dict:
         base = stats.get((set_name, planner, baseline))
         s["median_ratio"] = s["median"] / base["median"] if base and base["median"] > 0 else None
         s["mean_ratio"] = s["mean"] / base["mean"] if base and base["mean"] > 0 else None
+        s["interval"] = None  # the median ratio's bootstrap interval over problems (bench.intervals)
+        if base and sampler != baseline and base["median"] > 0:
+            by_problem = [defaultdict(list), defaultdict(list)]
+            for runs, group in ((cells[(set_name, planner, sampler)], by_problem[0]),
+                                (cells[(set_name, planner, baseline)], by_problem[1])):
+                for r in runs:
+                    group[r["problem"]].append(capped_time(r))
+            s["interval"] = median_ratio_interval(*by_problem)
     return stats
 
 
@@ -202,7 +211,10 @@ def summary_markdown(out: Path, rows: list[dict], manifest: dict, plots: list[Pa
               + ("; sensed sets: voxels" if any(e.get("sensed") for e in manifest.get("sets", [])) else "")
               + ("; **--quick**" if manifest.get("is_quick") else ""),
               "- times: median and mean over all runs with unsolved runs counted at the limit (as the box "
-              f"plots); ratios: this sampler's time ÷ {baseline}'s with the same planner (< 1 is faster)"]
+              f"plots); ratios: this sampler's time ÷ {baseline}'s with the same planner (< 1 is faster); "
+              "[low, high]: the median ratio's 95% bootstrap interval (problems drawn with replacement, each "
+              "with all its seeds' runs of both samplers), and its verdict: faster / slower where the whole "
+              "interval lies below / above 1, else unclear"]
     for note in manifest.get("notes", []):
         lines.append(f"- {note}")
     lines.append("")
@@ -221,17 +233,19 @@ def summary_markdown(out: Path, rows: list[dict], manifest: dict, plots: list[Pa
             lines += [f"Sensed workspace: each problem's point cloud (its scene_sensedNNNN.npy, {render}; "
                       f"recorded in `sensed/{safe_name(set_name)}/`), voxel collision backend.", ""]
         lines += [f"| planner | sampler | runs | solved | median (s) | mean (s) | median ÷ {baseline} | "
-                  f"mean ÷ {baseline} | retrieval median (ms) | median without retrieval (s) |",
-                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                  f"95% interval | verdict | mean ÷ {baseline} | retrieval median (ms) | median without retrieval (s) |",
+                  "|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|"]
         for k in keys:
             s = stats[k]
             retrieval = "" if s["retrieval_median"] is None else f"{1e3 * s['retrieval_median']:.1f}"
             if retrieval and s["concurrent"]:
                 retrieval += " (concurrent)"
             crash = f" ({s['crashes']} crashed)" if s["crashes"] else ""
+            ci = s["interval"]
+            interval, verdict = ("", "") if ci is None else (f"[{ci.low:.2f}, {ci.high:.2f}]", ci.verdict)
             lines.append(f"| {k[1]} | {k[2]} | {s['runs']} | {100 * s['solved'] / s['runs']:.0f}%{crash} | "
-                         f"{s['median']:.3f} | {s['mean']:.3f} | {_ratio(s['median_ratio'])} | "
-                         f"{_ratio(s['mean_ratio'])} | {retrieval} | "
+                         f"{s['median']:.3f} | {s['mean']:.3f} | {_ratio(s['median_ratio'])} | {interval} | "
+                         f"{verdict} | {_ratio(s['mean_ratio'])} | {retrieval} | "
                          f"{'' if s['search_median'] is None else format(s['search_median'], '.3f')} |")
         plot = [p for p in plots if p.stem == safe_name(set_name)]
         if plot:
