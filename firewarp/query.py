@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .fire.retrieval import ConcurrentRetrieval, DeferredRetrieval, RetrievalConfig, make_sampler
-from .planning.factory import KERNEL_PLANNERS, is_kernel_planner, resolve_range
+from .planning.factory import KERNEL_PLANNERS, PARALLEL_PLANNER, is_kernel_planner, resolve_range
 from .planning.kernel_planner import KernelPlanner, KernelPlannerConfig
 from .planning.samplers import CONNECT_MIX, SAMPLER_KINDS, Experience, Sampler
 from .planning.status import PlanResult
@@ -61,6 +61,9 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
     first and then retrieves (workspace included) within its time; solved before, it retrieves nothing.
     """
     range_ = resolve_range(range_, name)
+    if name == PARALLEL_PLANNER:
+        return _plan_parallel(robot, checker, problem, time_limit, range_, seed, simplify, dynamic_domain, sampler,
+                              experience)
     if is_kernel_planner(name):
         info, retrieval_s, pending = {}, 0.0, None  # info: PlanStats fields of the retrieval
         experience = experience if sampler.kind != "uniform" else Experience.GMM  # nothing retrieved to use
@@ -122,3 +125,31 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         return planner.solve(problem.start, problem.goal, time_limit=time_limit, problem=problem.id)
     finally:
         planner.close()
+
+
+def _plan_parallel(robot, checker, problem, time_limit: float, range_, seed, simplify: bool, dynamic_domain: bool,
+                   sampler: SamplerSpec, experience: Experience) -> PlanResult:
+    """`plan_query` for prrtc: the retrieval (if any) first, then the planner built for its sampler
+    (set-up untimed: kernel loading and, on CUDA, graph recording)."""
+    from .planning.parallel_planner import ParallelPlanner, ParallelPlannerConfig
+
+    if experience is not Experience.GMM:
+        raise ValueError(f"--experience {experience.value} is rrtc's, not prrtc's")
+    if sampler.concurrent or sampler.defer:
+        raise ValueError("prrtc takes its sampler before it starts: no concurrent or deferred retrieval")
+    kwargs = {} if range_ is None else {"range": range_}  # None: pRRTC's 0.5
+    config = ParallelPlannerConfig(seed=seed or 0, simplify=simplify, dynamic_domain=dynamic_domain, **kwargs)
+    retrieval_s, info, planned_with = 0.0, {}, None
+    if sampler.kind != "uniform":
+        retrieval = sampler.retrieval_config(experience)
+        retrieved = make_sampler(sampler.kind, problem.scene, problem.start, problem.goal, checker, sampler.db,
+                                 sampler.model, retrieval)
+        retrieval_s, info, planned_with = retrieved.time_s, retrieved.plan_stats(), retrieved.sampler
+        info.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2)
+    planner = ParallelPlanner(checker, planned_with, config).setup()
+    result = planner.solve(problem.start, problem.goal, time_limit=max(time_limit - retrieval_s, 1e-3),
+                           problem=problem.id)
+    result.time_s += retrieval_s + info.get("occupancy_s", 0.0)
+    result.planner = f"{PARALLEL_PLANNER}:{sampler.kind}" + (":dd" if dynamic_domain else "")
+    result.stats.add(**{**info, "retrieval_s": retrieval_s, "sampler": sampler.kind})
+    return result

@@ -498,3 +498,21 @@ def test_quick_experience_paths_mean_the_working_directory(tmp_path, monkeypatch
     quick, notes = quick_mode.prepare_quick(exp, Path("q"), "cpu", lambda message: None)
     assert notes and quick.missing_files() == []
     assert quick.resolve(quick.samplers[1].db) == tmp_path / "elsewhere" / "q" / "quick-experience" / "db.npz"
+
+
+def test_plan_with_the_parallel_planner(problems, tmp_path):
+    """--planner prrtc (parallel-expansion RRT-Connect) plans and records like rrtc; its paths pass
+    validate; settings it cannot take stop before planning."""
+    out = tmp_path / "p.jsonl"
+    r = plan(problems, out, "--planner", "prrtc", "--ids", "1,2,3")
+    assert r.exit_code == 0, r.output
+    recs = {rec["problem"]: rec for rec in lines(out)}
+    assert {recs[1]["status"], recs[2]["status"], recs[3]["status"]} == {"exact_solution", "invalid_start"}
+    assert recs[1]["planner"] == "prrtc:uniform:dd" and recs[1]["stats"]["range"] == 0.5
+    v = invoke("validate", "--problems", problems, "--results", out)
+    assert v.exit_code == 0 and "2 valid, 0 invalid" in v.output, v.output
+    for flags, why in ((["--experience", "connect"], "rrtc's, not prrtc's"),
+                       (["--retrieve-after", "10"], "no --concurrent-retrieval or --retrieve-after")):
+        bad = CliRunner().invoke(main, ["plan", "--problems", str(problems), "--out", str(tmp_path / "x.jsonl"),
+                                        "--planner", "prrtc", "--sampler", "static", "--db", str(out), *flags])
+        assert bad.exit_code != 0 and why in bad.output and not (tmp_path / "x.jsonl").exists(), bad.output

@@ -108,7 +108,7 @@ def planner_callback(ctx, param, value):
     try:
         return canonical_name(value)
     except UnknownPlannerError as exc:
-        raise click.BadParameter(f"{exc} (or firewarp's kernel planners rrtc, biest)", ctx=ctx,
+        raise click.BadParameter(f"{exc} (or firewarp's kernel planners rrtc, biest, prrtc)", ctx=ctx,
                                  param=param) from None
 
 

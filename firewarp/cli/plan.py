@@ -26,7 +26,8 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
 @click.option("--ids", callback=ids_callback, default=None, metavar="SPEC",
               help="Problem ids to plan: '1-50', '1,3,7' or mixed ('1-5,9'). Default: all.")
 @click.option("--planner", default=DEFAULT_PLANNER, show_default=True, callback=planner_callback,
-              help="rrtc or biest (firewarp's Warp kernel planners, any --sampler), or "
+              help="rrtc or biest (firewarp's Warp kernel planners, any --sampler), prrtc (parallel-expansion "
+                   "RRT-Connect: 512 samples per iteration, for --device cuda; range 0.5 by default), or "
                    "'ompl:<OMPL geometric planner>' (e.g. ompl:RRTConnect, ompl:KPIECE1, ompl:PRM).")
 @click.option("--time-limit", type=FiniteFloatRange(min=0, min_open=True), default=10.0,
               show_default=True, help="Planning time per problem (s).")
@@ -127,6 +128,9 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
     experience = Experience(experience)
     if experience is Experience.CONNECT and planner != "rrtc":
         raise click.BadParameter(f"--experience connect is rrtc's, not {planner}'s", param_hint="--experience")
+    if planner == "prrtc" and (concurrent_retrieval or retrieve_after):
+        raise click.BadParameter("prrtc takes its sampler before it starts: no --concurrent-retrieval or "
+                                 "--retrieve-after", param_hint="--planner")
     spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model), mix, sigma2,
                        concurrent_retrieval, retrieve_after)
     if sampler != "uniform":  # a damaged database or model stops here, before any problem is planned

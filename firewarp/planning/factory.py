@@ -1,6 +1,7 @@
 """Planner names and ranges: the kernel planners (`rrtc`, `biest`, with any sampler) and OMPL's.
 
-Names: `rrtc`, `biest`, `ompl:<Planner>`. Ranges: a number, `None` (OMPL's SelfConfig default,
+Names: `rrtc`, `biest`, `prrtc` (the parallel-expansion RRT-Connect, `planning.parallel_planner`:
+many samples per iteration, for a GPU), `ompl:<Planner>`. Ranges: a number, `None` (OMPL's SelfConfig default,
 0.2 x the joint box diagonal), or `"tuned"` (what scripts/tune_range.py found, stored in
 assets/planners/tuned_ranges.yaml).
 """
@@ -14,6 +15,7 @@ import yaml
 from .kernel_planner import Algorithm
 
 KERNEL_PLANNERS = {"rrtc": Algorithm.RRT_CONNECT, "biest": Algorithm.BIEST}
+PARALLEL_PLANNER = "prrtc"
 
 
 def tuned_range(planner: str) -> float:
@@ -42,4 +44,5 @@ def resolve_range(value, planner: str) -> float | None:
 
 
 def is_kernel_planner(name: str) -> bool:
-    return name in KERNEL_PLANNERS
+    """firewarp's own planners (any sampler): rrtc, biest, prrtc."""
+    return name in KERNEL_PLANNERS or name == PARALLEL_PLANNER
