@@ -20,7 +20,8 @@ def _progress_enabled(flag) -> bool:
     return sys.stderr.isatty() if flag is None else bool(flag)
 
 
-@click.command("mine", short_help="Build the experience database (Alg. 1) and mine training pairs (Alg. 2).")
+@click.command("mine", short_help="Build the experience database (Alg. 1) and mine training pairs (Alg. 2); "
+                                  "--flame: FLAME's database.")
 @click.argument("directory", type=click.Path(path_type=Path, file_okay=False))
 @click.option("--paths", "paths_file", type=click.Path(path_type=Path, dir_okay=False), default=None,
               help="Solved paths (JSON Lines from 'firewarp solve'). Default: DIRECTORY/paths.jsonl.")
@@ -47,6 +48,10 @@ def _progress_enabled(flag) -> bool:
 @click.option("--neighbourhood", type=click.Choice(("face", "cube")), default=None,
               help="Alg. 2's grid-centre check: face = ||v_i - v_j||_1 <= lw_side (the paper, default); cube = "
                    "the 26 neighbours too (a deviation: ~2x the pairs).")
+@click.option("--flame", is_flag=True,
+              help="Build FLAME's database instead (Chamzas et al. 2021, as KavrakiLab/pyre's flame.cpp): each critical "
+                   "sample of the shortcut path tied to every occupied local grid the robot's body (its collision "
+                   "spheres) touches there; no TARGET, no pairs. The database --sampler flame reads.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--backend", type=click.Choice(("primitives", "voxels")), default="primitives", show_default=True,
               help="Collision backend for shortcutting, TARGET and VALID.")
@@ -55,12 +60,13 @@ def _progress_enabled(flag) -> bool:
 @ray_option("every core")
 @click.option("--progress/--no-progress", default=None, help="Progress bars (default: on a terminal).")
 def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, pair_problems, near_draws,
-         target_samples, sigma2, draw_sigma, path_step, neighbourhood, seed: int, backend: str, device, ray_address,
-         progress) -> None:
+         target_samples, sigma2, draw_sigma, path_step, neighbourhood, flame: bool, seed: int, backend: str, device,
+         ray_address, progress) -> None:
     """Build FIRE's experience database (Alg. 1) and mine training pairs (Alg. 2).
 
     With --ray, Alg. 2's VALID checks run partitioned by problem on Ray workers (their own device:
-    CPU unless they see a GPU), to the same pairs as in one process."""
+    CPU unless they see a GPU), to the same pairs as in one process. With --flame, FLAME's database
+    (firewarp.fire.flame): the waypoints and the occupied local grids the robot's body touches."""
     from dataclasses import replace
 
     from tqdm import tqdm
@@ -68,6 +74,7 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
     from ..datasets.mbm import ProblemFormatError, list_problems, load_problem
     from ..robot import RobotModel
     from ..fire.database import DatabaseFormatError, FireDatabase
+    from ..fire.flame import is_flame_database
     from ..fire.mining import MiningConfig, add_experiences, config_dict, mine_pairs, read_paths, record_path
     from ..parallel import WorkerError, throughput_lines
 
@@ -82,6 +89,15 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
         raise _fail("--append and --overwrite exclude each other")
     if out.resolve() == paths_file.resolve():
         raise _fail(f"--out {out} is the paths file; name another file for the database")
+    if flame:
+        fire_only = [name for name, value in (("--pair-problems", pair_problems), ("--near-draws", near_draws),
+                                              ("--target-samples", target_samples), ("--sigma2", sigma2),
+                                              ("--draw-sigma", draw_sigma), ("--path-step", path_step),
+                                              ("--neighbourhood", neighbourhood), ("--ray", ray_address))
+                     if value is not None]
+        if fire_only:
+            raise _fail(f"{', '.join(fire_only)} {'is' if len(fire_only) == 1 else 'are'} for FIRE's database; "
+                        f"--flame mines no pairs and draws no TARGET")
     hold_exclusive(out)  # until it is saved: a second mine into --out is refused
     try:
         files = {f.id: f for f in list_problems(directory)}
@@ -101,6 +117,27 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
     # (before Alg. 1, so that a cluster that cannot be reached is named at once; --append mines no pairs)
     executor = make_executor(ray_address, None) if ray_address and not append else None
     robot = RobotModel.fetch()
+    existing = None
+    if append and out.exists():
+        try:
+            existing = FireDatabase.load(out)
+        except (DatabaseFormatError, FileNotFoundError) as exc:
+            raise _fail(str(exc)) from None
+        if flame and not is_flame_database(existing):
+            raise _fail(f"{out} is a FIRE database (Alg. 1 of the projections); --flame appends to FLAME's only")
+        if not flame and is_flame_database(existing):
+            raise _fail(f"{out} is a FLAME database; pass --flame to append to it")
+    t0 = time.perf_counter()
+    problems, paths = [], []
+    for rec in records:
+        try:
+            problems.append(load_problem(files[int(rec["problem"])], robot))
+            paths.append(record_path(rec, robot))
+        except (ProblemFormatError, ValueError) as exc:
+            raise _fail(f"problem {rec['problem']}: {exc}") from None
+    if flame:
+        _mine_flame(directory, out, existing, problems, paths, robot, seed, backend, device, progress)
+        return
 
     cfg = MiningConfig(seed=seed, pair_problems=pair_problems)
     if near_draws is not None:
@@ -111,25 +148,14 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
                         ("neighbourhood", neighbourhood)):
         if value is not None:
             cfg = replace(cfg, **{name: value})
-    if append and out.exists():
-        try:
-            db = FireDatabase.load(out)
-        except (DatabaseFormatError, FileNotFoundError) as exc:
-            raise _fail(str(exc)) from None
+    if existing is not None:
+        db = existing
         old = db.meta.get("mining")
         if old:  # keep the database's Alg. 1 settings
             cfg = replace(MiningConfig.from_dict(old), seed=seed)
     else:
         db = FireDatabase(dof=robot.dof, num_projections=len(robot.projection_links),
                           side=cfg.side_voxels * 0.02)
-    t0 = time.perf_counter()
-    problems, paths = [], []
-    for rec in records:
-        try:
-            problems.append(load_problem(files[int(rec["problem"])], robot))
-            paths.append(record_path(rec, robot))
-        except (ProblemFormatError, ValueError) as exc:
-            raise _fail(f"problem {rec['problem']}: {exc}") from None
     bar = tqdm(total=len(problems), desc="experiences", unit="problem", disable=not _progress_enabled(progress),
                file=sys.stderr)
     counts = {"entries": 0, "skipped": 0, "samples": 0, "path_samples": 0}
@@ -195,6 +221,49 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
                 click.echo(f"  {line}", err=True)
     elif append:
         click.echo("pairs kept as they were (an appended database needs no retraining)", err=True)
+    db.save(out)
+    click.echo("\n".join(db.info_lines()))
+
+
+def _mine_flame(directory: Path, out: Path, existing, problems, paths, robot, seed: int, backend: str, device,
+                progress) -> None:
+    """`mine --flame`: FLAME's Alg. 1 (`fire.flame`) into `out`, a new database or `existing` (--append)."""
+    from dataclasses import replace
+
+    from tqdm import tqdm
+
+    from ..fire.flame import FlameConfig, add_flame_experiences, new_flame_database
+
+    if existing is not None:  # keep the database's settings
+        db, cfg = existing, replace(FlameConfig.from_meta(existing.meta["flame"]), seed=seed)
+    else:
+        db, cfg = new_flame_database(robot), FlameConfig(seed=seed)
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(problems), desc="FLAME experiences", unit="problem", disable=not _progress_enabled(progress),
+               file=sys.stderr)
+    counts = {"entries": 0, "skipped": 0, "samples": 0}
+
+    def tick(event):
+        if "skipped" in event:
+            counts["skipped"] += 1
+        else:
+            counts["entries"] += event["entries"]
+            counts["samples"] += event["samples"]
+        bar.set_postfix(entries=counts["entries"], refresh=False)
+        bar.update(1)
+
+    try:
+        added = add_flame_experiences(db, problems, paths, robot, cfg, backend=backend, device=device, progress=tick)
+    except ValueError as exc:
+        raise _fail(str(exc)) from None
+    finally:
+        bar.close()
+    click.echo(f"FLAME's Alg. 1: {added} problem(s) added ({counts['skipped']} already in the database), "
+               f"{counts['samples']} critical samples, {counts['entries']} entries (a waypoint and an occupied local "
+               f"grid its body touches), {time.perf_counter() - t0:.1f} s", err=True)
+    db.meta.setdefault("sources", [])
+    if str(directory.resolve()) not in db.meta["sources"]:
+        db.meta["sources"].append(str(directory.resolve()))
     db.save(out)
     click.echo("\n".join(db.info_lines()))
 

@@ -226,12 +226,14 @@ class FireDatabase:
         goal = int(self.problem_target_is_goal.sum())
         lines = [
             f"format           {FORMAT} v{self.meta.get('version', VERSION)}",
-            f"problems         {self.num_problems} (x_target = goal for {goal}, start for {self.num_problems - goal})",
+            (f"problems         {self.num_problems} (FLAME: no x_target)" if self.meta.get("flame") else
+             f"problems         {self.num_problems} (x_target = goal for {goal}, start for {self.num_problems - goal})"),
             f"critical samples {int(self.sample_critical.sum())} (+ {int((~self.sample_critical).sum())} mining-only "
             f"path samples)",
             f"entries          {self.num_entries} (distinct local grids: {unique_grids}; retrieval uses "
             f"{len(self.retrieval_entries)})",
-            f"entries/proj     {' '.join(str(int(n)) for n in per_proj)}",
+            (f"flame            {json.dumps(self.meta['flame'], sort_keys=True)}" if self.meta.get("flame") else
+             f"entries/proj     {' '.join(str(int(n)) for n in per_proj)}"),
             f"pair problems    {len(self.pair_problems)}",
             f"similar pairs    {len(self.similar)}",
             f"dissimilar pairs {len(self.dissimilar)}",

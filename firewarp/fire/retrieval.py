@@ -382,7 +382,7 @@ def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
         if kind == "fire":
             retriever = FireRetriever.from_files(db_path, model_path, config)
         elif kind == "flame":
-            retriever = FlameRetriever(FireDatabase.load(db_path), config)
+            retriever = FlameRetriever.from_file(db_path, config)  # (refuses a database of FIRE's Alg. 1)
         else:
             retriever = StaticRetriever(FireDatabase.load(db_path), config)
         _CACHE[key] = retriever
