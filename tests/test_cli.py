@@ -488,9 +488,9 @@ def test_quick_experience_paths_mean_the_working_directory(tmp_path, monkeypatch
 
     def build(exp, out, device, log):  # what build_tiny_experience leaves (its solve/mine/train: slow)
         out.mkdir(parents=True)
-        for name in ("db.npz", "model.pt"):
+        for name in ("db.npz", "model.pt", "flame.npz"):
             (out / name).write_bytes(b"")
-        return out / "db.npz", out / "model.pt"
+        return out / "db.npz", out / "model.pt", out / "flame.npz"
 
     monkeypatch.setattr(quick_mode, "build_tiny_experience", build)
     (tmp_path / "elsewhere").mkdir()

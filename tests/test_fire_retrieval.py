@@ -39,6 +39,24 @@ def setup(shared_data, tmp_path_factory):
     return robot, problems, db, d / "db.npz", d / "model.pt", model
 
 
+@pytest.fixture(scope="module")
+def flame_path(setup, tmp_path_factory):
+    """FLAME's database (`mine --flame`) of the same problems and paths."""
+    from firewarp.fire.flame import FlameConfig, flame_experience, new_flame_database
+
+    robot, problems = setup[0], setup[1]
+    db = new_flame_database(robot)
+    db.meta["flame"] = FlameConfig().meta()
+    for p in problems:
+        checker = Checker(robot, p.scene, device="cpu")
+        path = np.stack([p.start, 0.3 * p.start + 0.7 * p.goal, p.goal])
+        out = flame_experience(checker, p.start, p.goal, path, FlameConfig(), np.random.default_rng(p.id))
+        db.add_problem(p.id, str(p.files.scene), p.goal, True, out["samples"], out["entries"])
+    path = tmp_path_factory.mktemp("flame") / "flame.npz"
+    db.save(path)
+    return path
+
+
 def test_uniform_and_static(setup):
     robot, problems, db, db_path, _, _ = setup
     p = problems[0]
@@ -64,21 +82,28 @@ def test_uniform_and_static(setup):
         make_sampler("nope", p.scene, p.start, p.goal, checker, db_path, None)
 
 
-def test_flame_is_an_exact_grid_lookup(setup):
-    robot, problems, db, db_path, _, _ = setup
+def test_flame_retrieves_the_same_grids_within_pyres_radius(setup, flame_path):
+    """FLAME (pyre's nearestR): a database grid with the same occupancy code whose centre is within
+    0.2 m of one of the workspace's grids; FIRE's Alg. 1 database is refused."""
+    from firewarp.fire.flame import FLAME_MATCH_RADIUS
+
+    robot, problems, _, db_path, _, _ = setup
+    db = FireDatabase.load(flame_path)
     p = problems[1]
     checker = Checker(robot, p.scene, device="cpu")
-    sampler = make_sampler("flame", p.scene, p.start, p.goal, checker, db_path, None).sampler
+    sampler = make_sampler("flame", p.scene, p.start, p.goal, checker, flame_path, None).sampler
     grids = decompose(checker.occupancy)
-    present = {(tuple(k), int(c)) for k, c in zip(grids.keys.tolist(), grids.codes.tolist())}
-    hit = [e for e in db.retrieval_entries if (tuple(db.entry_key[e].tolist()), int(db.entry_code[e])) in present]
+    near = np.linalg.norm(grids.centers[:, None] - db.entry_center[None], axis=2) <= FLAME_MATCH_RADIUS + 1e-9
+    hit = np.nonzero(near & (grids.codes[:, None] == db.entry_code[None]))[1]
     expected = db.samples[np.unique(db.entry_sample[hit])]
     assert len(expected) > 0  # the problem's own experiences are in the database
     np.testing.assert_array_equal(sampler.centers, expected)
     # An empty workspace has no local grids: nothing retrieved, uniform sampling.
     empty = Scene(primitives=[])
-    r = make_sampler("flame", empty, p.start, p.goal, Checker(robot, empty, device="cpu"), db_path, None)
+    r = make_sampler("flame", empty, p.start, p.goal, Checker(robot, empty, device="cpu"), flame_path, None)
     assert r.sampler.is_uniform and r.stats.gmm_components == 0 and r.fallback_uniform
+    with pytest.raises(ValueError, match="mine DIRECTORY --out FILE --flame"):
+        make_sampler("flame", p.scene, p.start, p.goal, checker, db_path, None)
 
 
 def test_fire_retrieves_the_latent_radius_neighbours(setup):
@@ -236,7 +261,7 @@ def test_plan_query_takes_the_samplers_mixture(setup):
     assert result.status.value == "exact_solution"
 
 
-def test_a_query_that_builds_its_workspace_counts_it(setup):
+def test_a_query_that_builds_its_workspace_counts_it(setup, flame_path):
     """plan_query's time holds the occupancy grid when the retrieval had to build it (a built one costs
     nothing more)."""
     from firewarp.query import SamplerSpec, plan_query
@@ -246,7 +271,7 @@ def test_a_query_that_builds_its_workspace_counts_it(setup):
     checker = Checker(robot, p.scene, device="cpu")
     static = plan_query("rrtc", robot, checker, p, 5.0, seed=3, sampler=SamplerSpec("static", str(db_path)))
     assert static.stats.occupancy_s < 1e-4 and checker._packed is None  # STATIC reads no workspace
-    spec = SamplerSpec("flame", str(db_path))
+    spec = SamplerSpec("flame", str(flame_path))
     for concurrent in (False, True):
         checker = Checker(robot, p.scene, device="cpu")  # primitives backend: no occupancy grid yet
         assert checker._occupancy is None and checker._packed is None
@@ -286,7 +311,7 @@ def test_a_deferred_retrieval_waits_for_its_iterations(setup):
         DeferredRetrieval("fire", p.scene, p.start, p.goal, checker, db_path, model_path, after=0.5)
 
 
-def test_retrievers_stay_loaded_across_samplers(setup):
+def test_retrievers_stay_loaded_across_samplers(setup, flame_path):
     from firewarp.fire import retrieval
 
     robot, problems, _, db_path, model_path, _ = setup
@@ -294,9 +319,10 @@ def test_retrievers_stay_loaded_across_samplers(setup):
     checker = Checker(robot, p.scene, device="cpu")
     retrieval._CACHE.clear()
     assert retrieval.preload("fire", db_path, model_path) > 0 and retrieval.preload("fire", db_path, model_path) == 0
+    dbs = {"fire": db_path, "static": db_path, "flame": flame_path}
     for kind in ("static", "flame", "static", "fire", "flame"):  # alternating, as a benchmark's runs do
-        make_sampler(kind, p.scene, p.start, p.goal, checker, db_path, model_path if kind == "fire" else None)
-    again = [make_sampler(k, p.scene, p.start, p.goal, checker, db_path, model_path if k == "fire" else None)
+        make_sampler(kind, p.scene, p.start, p.goal, checker, dbs[kind], model_path if kind == "fire" else None)
+    again = [make_sampler(k, p.scene, p.start, p.goal, checker, dbs[k], model_path if k == "fire" else None)
              for k in ("fire", "static", "flame")]
     assert [r.setup_s for r in again] == [0.0, 0.0, 0.0]
     with pytest.raises(ValueError, match="nothing to load"):

@@ -15,15 +15,18 @@ from ..datasets.mbm import list_problems, load_problem, parse_ids
 from ..datasets.solve import SolveOptions, solve_directory
 from ..fire.database import FireDatabase
 from ..fire.encoder import FireEncoder, save_model
+from ..fire.flame import FlameConfig, add_flame_experiences, new_flame_database
 from ..fire.mining import MiningConfig, add_experiences, config_dict, mine_pairs, read_paths, record_path
 from ..fire.train import TrainConfig, TrainingError, train
 from ..robot import RobotModel
 from .experiment import BenchError, Experiment
 
 
-def build_tiny_experience(exp: Experiment, out: Path, device: str, log: Callable[[str], None]) -> tuple[Path, Path]:
-    """(database, encoder) under `out` from the problems of `exp.quick.experience`: solved (kernel
-    RRT-Connect), mined (Alg. 1 + 2) and trained; reused while its stamp matches the settings."""
+def build_tiny_experience(exp: Experiment, out: Path, device: str,
+                          log: Callable[[str], None]) -> tuple[Path, Path, Path]:
+    """(database, encoder, FLAME database) under `out` from the problems of `exp.quick.experience`:
+    solved (kernel RRT-Connect), mined (Alg. 1 + 2; FLAME's Alg. 1) and trained; reused while its
+    stamp matches the settings."""
     spec = exp.quick.experience if exp.quick else None
     if spec is None:
         raise BenchError("--quick needs the experiment's DB/model files or a quick.experience section")
@@ -31,11 +34,12 @@ def build_tiny_experience(exp: Experiment, out: Path, device: str, log: Callable
     if not directory.is_dir():
         raise BenchError(f"quick.experience: {directory} does not exist")
     out.mkdir(parents=True, exist_ok=True)
-    db_path, model_path = out / "db.npz", out / "model.pt"
+    db_path, model_path, flame_path = out / "db.npz", out / "model.pt", out / "flame.npz"
     stamp = out / "built.json"
     wanted = {"path": str(directory.resolve()), "ids": spec.ids, "epochs": spec.epochs}
-    if db_path.is_file() and model_path.is_file() and stamp.is_file() and json.loads(stamp.read_text()) == wanted:
-        return db_path, model_path
+    if (db_path.is_file() and model_path.is_file() and flame_path.is_file() and stamp.is_file()
+            and json.loads(stamp.read_text()) == wanted):
+        return db_path, model_path, flame_path
     t0 = time.perf_counter()
     robot = RobotModel.fetch_shared()
     paths_file = out / "paths.jsonl"
@@ -57,6 +61,10 @@ def build_tiny_experience(exp: Experiment, out: Path, device: str, log: Callable
     db.meta["sources"] = [str(directory.resolve())]
     mine_pairs(db, scenes, robot, cfg, backend=exp.backend, device=device)
     db.save(db_path)
+    flame = new_flame_database(robot)
+    add_flame_experiences(flame, problems, paths, robot, FlameConfig(seed=0), backend=exp.backend, device=device)
+    flame.meta["sources"] = [str(directory.resolve())]
+    flame.save(flame_path)
     note = ""
     try:
         train(db, model_path, TrainConfig(epochs=spec.epochs), resume=False, progress=False, log=_silent)
@@ -70,7 +78,7 @@ def build_tiny_experience(exp: Experiment, out: Path, device: str, log: Callable
     log(f"quick: built a tiny experience database ({db.num_problems} problems, {db.num_entries} entries, "
         f"{len(db.similar)} similar pairs) and encoder from {directory.name} {spec.ids} in "
         f"{time.perf_counter() - t0:.1f} s{note}")
-    return db_path, model_path
+    return db_path, model_path, flame_path
 
 
 def prepare_quick(exp: Experiment, out: Path, device: str, log: Callable[[str], None]) -> tuple[Experiment, list[str]]:
@@ -87,8 +95,8 @@ def prepare_quick(exp: Experiment, out: Path, device: str, log: Callable[[str], 
         log(note)
         return dataclasses.replace(exp, samplers=keep), [note]
     # Absolute: the experiment resolves relative experience paths against its root, not the cwd.
-    db, model = build_tiny_experience(exp, out.absolute() / "quick-experience", device, log)
-    samplers = tuple(dataclasses.replace(s, db=str(db) if s.kind != "uniform" else s.db,
+    db, model, flame = build_tiny_experience(exp, out.absolute() / "quick-experience", device, log)
+    samplers = tuple(dataclasses.replace(s, db={"uniform": s.db, "flame": str(flame)}.get(s.kind, str(db)),
                                          model=str(model) if s.kind == "fire" else s.model)
                      if s.name in names else s for s in exp.samplers)
     note = (f"quick: experience files missing ({', '.join(sorted({str(m[2]) for m in missing}))}); samplers "

@@ -21,7 +21,8 @@ from .options import BACKENDS, device_callback, fail, fetch_robot, load_problem_
 @click.option("--model", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Encoder checkpoint ('firewarp train') for --sampler fire.")
 @click.option("--sampler", type=click.Choice(["fire", "flame", "static"]), default=None,
-              help="Which retrieval --db feeds. Default: fire with --model, else flame.")
+              help="Which retrieval --db feeds. Default: fire with --model, flame for a FLAME database "
+                   "('mine --flame'), else static.")
 @click.option("--sensed", is_flag=True,
               help="Draw (and check against) the depth cameras' cloud scene_sensedNNNN.npy instead of the obstacles.")
 @click.option("--occupancy", is_flag=True,
@@ -104,13 +105,23 @@ def _retrieval_request(db, model, sampler):
         if model is not None or sampler is not None:
             raise click.BadParameter("--model and --sampler draw a retrieval, which needs --db", param_hint="--db")
         return None
-    kind = sampler or ("fire" if model is not None else "flame")
-    if kind == "fire" and model is None:
+    if sampler == "fire" and model is None:
         raise click.BadParameter("--sampler fire needs --model", param_hint="--model")
     for path, what in ((db, "--db"), (model, "--model")):
         if path is not None and not path.is_file():
             raise fail(f"{what} {path} does not exist")
+    kind = sampler or ("fire" if model is not None else "flame" if _is_flame(db) else "static")
     return RetrievalRequest(kind, str(db), None if model is None else str(model))
+
+
+def _is_flame(db: Path) -> bool:
+    """Whether --db is FLAME's database ('mine --flame'); an unreadable one fails with one line."""
+    from ..fire.database import DatabaseFormatError, FireDatabase
+
+    try:
+        return bool(FireDatabase.load(db).meta.get("flame"))
+    except (DatabaseFormatError, OSError, ValueError) as exc:
+        raise fail(f"cannot read --db {db}: {exc}") from None
 
 
 def _write(write, path: Path) -> None:
