@@ -1,5 +1,5 @@
 # Sec. V-B of the paper (transfer) on the other shared MBM sets: bookshelf_tall and table_under_pick,
-# with the Small-Shelf models of mbm.yaml (no retraining); FLAME reads FIRE's 500-problem database.
+# with the Small-Shelf models of mbm.yaml (no retraining); FLAME reads its own 1,000-problem database.
 # 10 s limits, as mbm.yaml.
 name: mbm-transfer
 description: >-
@@ -19,7 +19,7 @@ planners:
   - {name: biest-tuned, planner: biest, range: tuned}
 samplers:
   - {name: uniform, kind: uniform}
-  - {name: flame, kind: flame, db: data/fire_small500.npz}
+  - {name: flame, kind: flame, db: data/flame_small1000.npz}
   - {name: static, kind: static, db: data/fire_small500.npz}
   - {name: fire, kind: fire, db: data/fire_small500.npz, model: data/fire_small200.pt}
 sets:

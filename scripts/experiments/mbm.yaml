@@ -1,7 +1,7 @@
 # Sec. V-A / V-B of the paper on the shared MBM sets only (no generated test sets): the two sets the
 # FIRE issue names, bookshelf_small (V-A, same distribution as training) and bookshelf_thin (V-B,
-# transfer). The Small-Shelf files of small.yaml; FLAME reads FIRE's 500-problem database here (the
-# paper's FLAME had 1,000 problems). 10 s limits, as the shared-set tables in the top README.
+# transfer). The Small-Shelf files of small.yaml (FLAME: its own 1,000-problem body-grid database,
+# `mine --flame`). 10 s limits, as the shared-set tables in the top README.
 name: mbm
 description: >-
   Paper Sec. V-A/V-B on the shared MBM bookshelf_small and bookshelf_thin sets (Small-Shelf models).
@@ -20,7 +20,7 @@ planners:
   - {name: biest-tuned, planner: biest, range: tuned}
 samplers:
   - {name: uniform, kind: uniform}
-  - {name: flame, kind: flame, db: data/fire_small500.npz}
+  - {name: flame, kind: flame, db: data/flame_small1000.npz}
   - {name: static, kind: static, db: data/fire_small500.npz}
   - {name: fire, kind: fire, db: data/fire_small500.npz, model: data/fire_small200.pt}
 sets:
