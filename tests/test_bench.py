@@ -47,11 +47,13 @@ def test_experiment_files_load(name):
     assert exp.baseline == "uniform" and exp.combos()
     if "cage" not in name:
         assert [p.name for p in exp.planners] == ["rrtc-default", "rrtc-tuned", "biest-default", "biest-tuned"]
-        assert {s.kind for s in exp.samplers} == {"uniform", "flame", "static", "fire"}
+        mpnet = set() if name.startswith("mbm") else {"mpnet"}  # MPNet-SMP in the paper's three experiments
+        assert {s.kind for s in exp.samplers} == {"uniform", "flame", "static", "fire"} | mpnet
     else:
         assert [p.name for p in exp.planners] == ["rrtc-tuned"]
         mixes = {"cage": {"500/0", "500/500", "500/1500", "500/4500"}, "mbm-cage": {"500/0", "500/499"}}[name]
-        assert {s.group for s in exp.samplers if s.kind != "uniform"} == mixes
+        assert {s.group for s in exp.samplers if s.kind not in ("uniform", "mpnet")} == mixes
+        assert [s.kind for s in exp.samplers].count("mpnet") == (name == "cage")
 
 
 @pytest.mark.parametrize("name", ["target", "target-cage", "target-thin", "target-validation", "target-cage-validation"])

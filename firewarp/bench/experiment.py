@@ -11,10 +11,11 @@ An experiment is planners x samplers x test sets x seeds, each run with one time
     planners:                 # planner: rrtc | biest | ompl:<Planner>; range: null (OMPL's rule) | tuned | number;
                               # optional: dynamic_domain, simplify, max_nodes (per tree, default 2^19)
       - {name: rrtc-tuned, planner: rrtc, range: tuned}
-    samplers:                 # kind: uniform | fire | flame | static; db / model: files;
+    samplers:                 # kind: uniform | fire | flame | static | mpnet; db / model: files (mpnet: model only);
                               # optional: mix (lambda, default 0.5), sigma2 (default 0.2),
                               # concurrent (retrieve while planning starts uniformly; default false)
       - {name: fire, kind: fire, db: data/small_db.npz, model: data/small_model.pt}
+      - {name: mpnet, kind: mpnet, model: data/mpnet_small.pt}     # 'firewarp train-mpnet'
     sets:                     # directories of MBM sceneNNNN/requestNNNN pairs; optional: sensed, dataset
       - {name: small-mbm, path: ${SHARED}/mbm/problems/bookshelf_small, ids: "1-50", count: null}
       - {name: small-sensed, path: data/small_test, sensed: true, dataset: bookshelf_small}
@@ -99,9 +100,9 @@ class SamplerSpec(PlanSamplerSpec):
     def files(self) -> list[tuple[str, str]]:
         """[(what, path)] of the files this sampler needs."""
         out = []
-        if self.kind != "uniform":
+        if self.kind not in ("uniform", "mpnet"):
             out.append(("db", self.db))
-        if self.kind == "fire":
+        if self.kind in ("fire", "mpnet"):
             out.append(("model", self.model))
         return out
 
@@ -408,7 +409,8 @@ def _sampler(item, where) -> SamplerSpec:
     for key in ("mix", "sigma2"):
         if item.get(key) is not None:
             if kind == "uniform":
-                raise ExperimentError(f"{where}: sampler {item['name']!r}: {key} is for fire, flame or static")
+                raise ExperimentError(f"{where}: sampler {item['name']!r}: {key} is for fire, flame or static "
+                                      f"(and mpnet)")
             mixture[key] = _positive(item[key], f"sampler {item['name']!r} {key}", where)
     if not mixture.get("mix", 0.5) < 1:
         raise ExperimentError(f"{where}: sampler {item['name']!r}: mix (lambda) must be below 1 "
@@ -418,13 +420,16 @@ def _sampler(item, where) -> SamplerSpec:
         raise ExperimentError(f"{where}: sampler {item['name']!r}: concurrent must be true or false, "
                               f"got {concurrent!r}")
     if concurrent and kind == "uniform":
-        raise ExperimentError(f"{where}: sampler {item['name']!r}: concurrent is for fire, flame or static")
+        raise ExperimentError(f"{where}: sampler {item['name']!r}: concurrent is for fire, flame or static (and mpnet)")
     spec = SamplerSpec(name=str(item["name"]), kind=kind, db=item.get("db"), model=item.get("model"),
                        method=item.get("method"), group=None if item.get("group") is None else str(item["group"]),
                        concurrent=concurrent, **mixture)
     for what, p in spec.files():
         if not p:
             raise ExperimentError(f"{where}: sampler {spec.name!r} ({kind}) needs '{what}'")
+    if kind == "mpnet" and spec.db is not None:
+        raise ExperimentError(f"{where}: sampler {spec.name!r} (mpnet) reads no database: drop 'db' (MPNet "
+                              f"predicts its samples from 'model')")
     return spec
 
 

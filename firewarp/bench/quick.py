@@ -1,5 +1,6 @@
 """--quick's experience: a tiny database and encoder in place of missing experience files (a plumbing
-check, not the paper's training): `firewarp solve` a few problems, `mine` them, `train` a few epochs."""
+check, not the paper's training): `firewarp solve` a few problems, `mine` them, `train` a few epochs
+(and, for an experiment with an MPNet sampler, `train-mpnet` a few epochs on the same paths)."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from ..fire.database import FireDatabase
 from ..fire.encoder import FireEncoder, save_model
 from ..fire.flame import FlameConfig, add_flame_experiences, new_flame_database
 from ..fire.mining import MiningConfig, add_experiences, config_dict, mine_pairs, read_paths, record_path
+from ..fire.mpnet import MpnetTrainConfig, build_path_data, train_mpnet
 from ..fire.train import TrainConfig, TrainingError, train
 from ..robot import RobotModel
 from .experiment import BenchError, Experiment
@@ -81,6 +83,28 @@ def build_tiny_experience(exp: Experiment, out: Path, device: str,
     return db_path, model_path, flame_path
 
 
+def build_tiny_mpnet(exp: Experiment, out: Path, log: Callable[[str], None]) -> Path:
+    """An MPNet model under `out` trained a few epochs (`quick.experience.epochs`) on the paths that
+    `build_tiny_experience` solved there; reused while its stamp matches."""
+    spec = exp.quick.experience
+    directory = exp.resolve(spec.path)
+    model_path, stamp = out / "mpnet.pt", out / "mpnet-built.json"
+    wanted = {"path": str(directory.resolve()), "ids": spec.ids, "epochs": spec.epochs}
+    if model_path.is_file() and stamp.is_file() and json.loads(stamp.read_text()) == wanted:
+        return model_path
+    t0 = time.perf_counter()
+    robot = RobotModel.fetch_shared()
+    records = sorted(read_paths(out / "paths.jsonl"), key=lambda r: int(r["problem"]))
+    files = {f.id: f for f in list_problems(directory)}
+    problems = [load_problem(files[int(r["problem"])], robot) for r in records]
+    data = build_path_data(problems, [record_path(r, robot) for r in records], robot)
+    metrics = train_mpnet(data, model_path, robot, MpnetTrainConfig(epochs=spec.epochs), resume=False, log=_silent)
+    stamp.write_text(json.dumps(wanted))
+    log(f"quick: trained a tiny MPNet ({data.num_problems} problems, {len(data.x)} waypoint pairs, "
+        f"{spec.epochs} epochs, loss {metrics['train_loss']:.3f}) in {time.perf_counter() - t0:.1f} s")
+    return model_path
+
+
 def prepare_quick(exp: Experiment, out: Path, device: str, log: Callable[[str], None]) -> tuple[Experiment, list[str]]:
     """--quick: substitute a tiny DB/model for missing experience files (or, without a
     quick.experience section, skip the samplers that miss them). Returns (experiment, notes)."""
@@ -96,8 +120,11 @@ def prepare_quick(exp: Experiment, out: Path, device: str, log: Callable[[str], 
         return dataclasses.replace(exp, samplers=keep), [note]
     # Absolute: the experiment resolves relative experience paths against its root, not the cwd.
     db, model, flame = build_tiny_experience(exp, out.absolute() / "quick-experience", device, log)
-    samplers = tuple(dataclasses.replace(s, db={"uniform": s.db, "flame": str(flame)}.get(s.kind, str(db)),
-                                         model=str(model) if s.kind == "fire" else s.model)
+    mpnet = (build_tiny_mpnet(exp, out.absolute() / "quick-experience", log)
+             if any(s.kind == "mpnet" and s.name in names for s in exp.samplers) else None)
+    samplers = tuple(dataclasses.replace(s, db=None if s.kind == "mpnet" else  # (mpnet: a model only)
+                                         {"uniform": s.db, "flame": str(flame)}.get(s.kind, str(db)),
+                                         model={"fire": str(model), "mpnet": str(mpnet)}.get(s.kind, s.model))
                      if s.name in names else s for s in exp.samplers)
     note = (f"quick: experience files missing ({', '.join(sorted({str(m[2]) for m in missing}))}); samplers "
             f"{', '.join(names)} use a tiny database and encoder built from "

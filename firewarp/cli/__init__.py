@@ -20,6 +20,7 @@ LAZY_COMMANDS = {
     "solve": "firewarp.cli.datasets:solve",
     "mine": "firewarp.cli.fire:mine",
     "train": "firewarp.cli.fire:train",
+    "train-mpnet": "firewarp.cli.fire:train_mpnet",
     "db": "firewarp.cli.fire:db",
     "bench": "firewarp.cli.bench:bench",
     "show": "firewarp.cli.show:show",

@@ -1,4 +1,5 @@
-"""Click commands of FIRE: `mine`, `train` and the `db` group (`db info`).
+"""Click commands of FIRE: `mine`, `train`, `train-mpnet` (the MPNet-SMP baseline) and the `db` group
+(`db info`).
 
 Plain click objects, loaded on first use through `firewarp.cli.LAZY_COMMANDS`.
 """
@@ -338,6 +339,86 @@ def train(db_path: Path, out: Path, epochs: int, batch_size: int, lr: float, val
     click.echo(f"final train loss {metrics['train_loss']:.4f}, validation loss {metrics['val_loss']:.4f}")
     click.echo(f"held-out similar pairs within R ({cfg.radius:g}): {metrics['val_similar_within_R']:.3f}; "
                f"dissimilar beyond R: {metrics['val_dissimilar_beyond_R']:.3f}")
+
+
+@click.command("train-mpnet", short_help="Train MPNet-SMP's encoder and planning network on solved paths.")
+@click.argument("directories", metavar="DIRECTORY...", nargs=-1, required=True,
+                type=click.Path(path_type=Path, file_okay=False))
+@click.option("--out", required=True, type=click.Path(path_type=Path, dir_okay=False),
+              help="Model file (checkpointed every epoch; an unfinished one is resumed).")
+@click.option("--paths", "paths_files", multiple=True, type=click.Path(path_type=Path, dir_okay=False),
+              help="Solved paths (JSON Lines from 'firewarp solve'), one per DIRECTORY in order. "
+                   "Default: DIRECTORY/paths.jsonl.")
+@click.option("--epochs", type=click.IntRange(min=1), default=100, show_default=True)
+@click.option("--batch-problems", type=click.IntRange(min=1), default=16, show_default=True,
+              help="Problems per batch (all their waypoint pairs).")
+@click.option("--lr", type=FiniteFloatRange(min=0, min_open=True), default=1e-3, show_default=True)
+@click.option("--val-fraction", type=FiniteFloatRange(0, 1, max_open=True), default=0.1, show_default=True,
+              help="Problems held out for the validation loss.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True, help="torch CPU threads.")
+@click.option("--device", "torch_device", default="cpu", show_default=True,
+              help="torch device of the training (cpu, cuda, cuda:N); queries run in numpy either way.")
+@click.option("--overwrite", is_flag=True, help="Start afresh instead of resuming --out.")
+@click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a terminal).")
+def train_mpnet(directories, out: Path, paths_files, epochs: int, batch_problems: int, lr: float, val_fraction: float,
+                seed: int, threads: int, torch_device: str, overwrite: bool, progress) -> None:
+    """Train MPNet-SMP (firewarp.fire.mpnet) by imitation on the solved paths of DIRECTORY's problems.
+
+    Each solved path's consecutive waypoints, in both directions, are (workspace, x_t, x_goal) ->
+    x_{t+1} examples; --sampler mpnet --model OUT then samples along the predicted path."""
+    from ..datasets.mbm import ProblemFormatError, list_problems, load_problem
+    from ..fire.mining import read_paths, record_path
+    from ..fire.mpnet import MpnetTrainConfig, MpnetTrainingError, build_path_data, train_mpnet as run_training
+    from ..robot import RobotModel
+
+    if paths_files and len(paths_files) != len(directories):
+        raise _fail(f"--paths names {len(paths_files)} file(s) for {len(directories)} director"
+                    f"{'y' if len(directories) == 1 else 'ies'}: give one per DIRECTORY, in order, or none")
+    if out.exists() and out.is_dir():
+        raise _fail(f"--out {out} is a directory")
+    robot = RobotModel.fetch()
+    problems, paths = [], []
+    t0 = time.perf_counter()
+    for i, directory in enumerate(directories):
+        paths_file = paths_files[i] if paths_files else directory / "paths.jsonl"
+        if not directory.is_dir():
+            raise _fail(f"problem directory {directory} does not exist")
+        if not paths_file.is_file():
+            raise _fail(f"paths file {paths_file} does not exist (solve the problems first: firewarp solve)")
+        if out.resolve() == paths_file.resolve():
+            raise _fail(f"--out {out} is the paths file; name another file for the model")
+        try:
+            files = {f.id: f for f in list_problems(directory)}
+            records = sorted(read_paths(paths_file), key=lambda r: int(r["problem"]))
+        except (FileNotFoundError, ValueError) as exc:
+            raise _fail(str(exc)) from None
+        missing = sorted({int(r["problem"]) for r in records} - set(files))
+        if missing:
+            raise _fail(f"{paths_file} has paths of problem(s) {missing[:10]}{' ...' if len(missing) > 10 else ''} "
+                        f"that {directory} does not hold")
+        for rec in records:
+            try:
+                problems.append(load_problem(files[int(rec["problem"])], robot))
+                paths.append(record_path(rec, robot))
+            except (ProblemFormatError, ValueError) as exc:
+                raise _fail(f"{directory} problem {rec['problem']}: {exc}") from None
+    if not problems:
+        raise _fail("no solved paths (status exact_solution) to learn from")
+    cfg = MpnetTrainConfig(epochs=epochs, batch_problems=batch_problems, lr=lr, val_fraction=val_fraction, seed=seed)
+    data = build_path_data(problems, paths, robot, cfg.model)
+    t_data = time.perf_counter() - t0
+    try:
+        metrics = run_training(data, out, robot, cfg, resume=not overwrite, progress=_progress_enabled(progress),
+                               log=lambda m: click.echo(m, err=True), threads=threads, device=torch_device)
+    except (MpnetTrainingError, ValueError, RuntimeError) as exc:
+        raise _fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__) from None
+    click.echo(f"MPNet: {metrics['problems']} problems, {metrics['pairs']} waypoint pairs (both directions), "
+               f"{metrics['parameters']} parameters; inputs read in {t_data:.1f} s")
+    click.echo(f"trained {metrics.get('epoch', 0)} epochs in {metrics.get('train_s', 0.0):.1f} s of training "
+               f"({time.perf_counter() - t0:.1f} s in all) on {torch_device} -> {out}")
+    click.echo(f"final train loss {metrics['train_loss']:.4f}, validation loss {metrics['val_loss']:.4f} "
+               f"(mean squared error of the next waypoint, joints scaled to [-1, 1])")
 
 
 @click.group("db")

@@ -35,12 +35,14 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
               help="Planner range (max. extension, joint-space units) for planners that have one, or "
                    "'tuned' (scripts/tune_range.py). Default: OMPL's rule (0.2 x the joint box diagonal, "
                    "~2.65) for rrtc/biest; 0.5 for ompl:* planners.")
-@click.option("--sampler", type=click.Choice(["uniform", "fire", "flame", "static"]), default="uniform",
-              show_default=True, help="Sampler of the kernel planners (fire/flame/static need --db).")
+@click.option("--sampler", type=click.Choice(["uniform", "fire", "flame", "static", "mpnet"]), default="uniform",
+              show_default=True, help="Sampler of the kernel planners (fire/flame/static need --db; mpnet, the "
+                                      "MPNet-SMP baseline, needs --model and no --db).")
 @click.option("--db", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Experience database written by 'firewarp mine'.")
 @click.option("--model", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Encoder checkpoint written by 'firewarp train' (for --sampler fire).")
+              help="Encoder checkpoint written by 'firewarp train' (for --sampler fire) or MPNet model written "
+                   "by 'firewarp train-mpnet' (for --sampler mpnet).")
 @click.option("--mix", type=FiniteFloatRange(0, 1, min_open=True, max_open=True), default=None,
               help="fire/flame/static: lambda, the probability of sampling the GMM (else uniform). "
                    f"Default: the paper's 0.5 ({CONNECT_MIX} with --experience connect).")
@@ -116,12 +118,15 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
             raise fail(f"{what} {path} does not exist")
     if sampler in ("fire", "flame", "static") and db is None:
         raise click.BadParameter(f"--sampler {sampler} needs --db", param_hint="--db")
-    if sampler == "fire" and model is None:
-        raise click.BadParameter("--sampler fire needs --model", param_hint="--model")
+    if sampler in ("fire", "mpnet") and model is None:
+        raise click.BadParameter(f"--sampler {sampler} needs --model", param_hint="--model")
+    if sampler == "mpnet" and db is not None:
+        raise click.BadParameter("--sampler mpnet reads no database (MPNet predicts its samples from --model); "
+                                 "drop --db", param_hint="--db")
     if sampler == "uniform" and (mix is not None or sigma2 is not None or concurrent_retrieval
                                  or experience != "gmm" or retrieve_after):
         raise click.BadParameter("--mix, --sigma2, --experience, --concurrent-retrieval and --retrieve-after are "
-                                 "for fire, flame or static", param_hint="--sampler")
+                                 "for fire, flame or static (and mpnet)", param_hint="--sampler")
     if concurrent_retrieval and retrieve_after:
         raise click.BadParameter("--retrieve-after defers a retrieval on the planner's thread; "
                                  "--concurrent-retrieval runs it on another: choose one", param_hint="--retrieve-after")

@@ -12,7 +12,7 @@ query then costs the projections of its two targets (one FK launch), the embeddi
 and the latent radius union (`kernels/latent.py`, on the host).
 
 `make_sampler(kind, scene, start, goal, checker, db_path, model_path)` serves `firewarp plan
---sampler fire|flame|static|uniform`; the returned retrieval time (decomposition, projections,
+--sampler fire|flame|static|mpnet|uniform`; the returned retrieval time (decomposition, projections,
 embedding, query, GMM) is to be added to the planning time. Loading the database and model, embedding
 the database and building the tree happen once per process (cached) and are reported as `setup_s`.
 """
@@ -368,6 +368,10 @@ def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
 
     if kind == "fire" and model_path is None:
         raise ValueError("--sampler fire needs --model (a model trained by 'firewarp train')")
+    if kind == "mpnet":  # a network, no database (what is given as one is not read)
+        if model_path is None:
+            raise ValueError("--sampler mpnet needs --model (a model trained by 'firewarp train-mpnet')")
+        db_path = None
     for what, path in (("database", db_path), ("model", model_path)):
         if path is not None and not Path(path).is_file():
             raise FileNotFoundError(f"experience {what} {path} does not exist")
@@ -381,6 +385,10 @@ def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
         t0 = time.perf_counter()
         if kind == "fire":
             retriever = FireRetriever.from_files(db_path, model_path, config)
+        elif kind == "mpnet":
+            from .mpnet import MpnetRetriever
+
+            retriever = MpnetRetriever.from_file(model_path)
         elif kind == "flame":
             retriever = FlameRetriever.from_file(db_path, config)  # (refuses a database of FIRE's Alg. 1)
         else:
@@ -403,7 +411,8 @@ def make_sampler(kind: str, problem_scene, start, goal, checker, db_path=None, m
                  config: RetrievalConfig = RetrievalConfig()) -> Retrieval:
     """The planner's sampler for one problem and what retrieving it cost.
 
-    kind: "fire" (needs db_path and model_path), "flame" and "static" (db_path), "uniform".
+    kind: "fire" (needs db_path and model_path), "flame" and "static" (db_path), "mpnet" (model_path:
+    MPNet's predicted path, `fire.mpnet`), "uniform".
     `checker` is the problem's `Checker` (its occupancy grid and FK kernels are used); pass None to
     have one built from `problem_scene`. `time_s` covers the retrieval proper: workspace
     decomposition and the encoder's grid part (on a workspace's first retrieval), projections,
@@ -433,7 +442,7 @@ def _prepare(kind: str, problem_scene, checker, db_path, model_path, config: Ret
         checker = Checker(RobotModel.fetch(), problem_scene)
     if kind == "uniform":
         return checker, None, (0.0, 0.0)
-    if db_path is None:
+    if db_path is None and kind != "mpnet":
         raise ValueError(f"--sampler {kind} needs --db (a database written by 'firewarp mine')")
     retriever, setup_s = _cached(kind, db_path, model_path, config)
     from ..device import init_warp

@@ -65,5 +65,5 @@ class Sampler:
         return len(self.centers) == 0 or self.mix == 0
 
 
-SAMPLER_KINDS = ("uniform", "fire", "flame", "static")  # SamplerSpec.kind
+SAMPLER_KINDS = ("uniform", "fire", "flame", "static", "mpnet")  # SamplerSpec.kind
 

@@ -2,6 +2,7 @@
 # 100 generated Cage problems (seed 2). The encoder is small.yaml's (trained on Small-Shelf only);
 # the databases mix Cage and Small-Shelf experiences: 500/0, 500/500, 500/1500, 500/4500
 # (Cage/Small-Shelf problems). STATIC retrieves every stored sample; FIRE the relevant ones.
+# MPNet-SMP (group mpnet) is small.yaml's network, trained on Small-Shelf paths only (no database).
 name: cage
 description: >-
   Paper Sec. V-C: Cage test problems, rrtc-tuned, databases with 500 Cage and 0-4500 Small-Shelf experiences.
@@ -25,13 +26,14 @@ samplers:
   - {name: fire-500/1500, kind: fire, method: fire, group: 500/1500, db: data/cage500_small1500.npz, model: data/fire_small200.pt}
   - {name: static-500/4500, kind: static, method: static, group: 500/4500, db: data/cage500_small4500.npz}
   - {name: fire-500/4500, kind: fire, method: fire, group: 500/4500, db: data/cage500_small4500.npz, model: data/fire_small200.pt}
+  - {name: mpnet, kind: mpnet, method: mpnet, group: mpnet, model: data/mpnet_small.pt}   # MPNet-SMP, Small-Shelf paths only
 sets:
   - {name: cage-gen, path: data/cage_test}
   - {name: cage-mbm, path: "${SHARED}/mbm/problems/cage"}
 quick:
   time_limit: 1.0
   seeds: 1
-  samplers: [uniform, static-500/0, fire-500/0, static-500/4500, fire-500/4500]
+  samplers: [uniform, static-500/0, fire-500/0, static-500/4500, fire-500/4500, mpnet]
   sets:
     - {name: cage-mbm, path: "${SHARED}/mbm/problems/cage", count: 2}
   experience:

@@ -26,6 +26,7 @@ samplers:
   - {name: flame, kind: flame, db: data/flame_small1000.npz}
   - {name: static, kind: static, db: data/fire_small500.npz}
   - {name: fire, kind: fire, db: data/fire_small500.npz, model: data/fire_small200.pt}
+  - {name: mpnet, kind: mpnet, model: data/mpnet_small.pt}   # MPNet-SMP, trained on Small-Shelf paths
 sets:                     # dataset: whose cameras render a missing cloud (default: the folder's name)
   - {name: small-gen, path: data/small_test, sensed: true, dataset: bookshelf_small}
   - {name: small-mbm, path: "${SHARED}/mbm/problems/bookshelf_small", sensed: true}

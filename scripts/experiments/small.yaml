@@ -1,7 +1,8 @@
 # Paper Sec. V-A (Fig. 4): generalizing in similar problems.
 # Trained on generated Small-Shelf problems: 500 in FIRE's database, the first 200 of them mined for
 # pairs and used to train the encoder; FLAME's database holds 1,000 Small-Shelf problems; STATIC
-# uses FIRE's 500. Tested on 100 generated Small-Shelf problems (generator seed 2, disjoint from the
+# uses FIRE's 500; MPNet-SMP is trained on the paths of 1,000 (data/small_train + data/small_extra;
+# the paper: 5,000). Tested on 100 generated Small-Shelf problems (generator seed 2, disjoint from the
 # training seed 1) and on the shared MBM bookshelf_small set. How to build data/: README.md here.
 name: small
 description: >-
@@ -24,6 +25,7 @@ samplers:
   - {name: flame, kind: flame, db: data/flame_small1000.npz}
   - {name: static, kind: static, db: data/fire_small500.npz}
   - {name: fire, kind: fire, db: data/fire_small500.npz, model: data/fire_small200.pt}
+  - {name: mpnet, kind: mpnet, model: data/mpnet_small.pt}   # MPNet-SMP, trained on Small-Shelf paths
 sets:
   - {name: small-gen, path: data/small_test}
   - {name: small-mbm, path: "${SHARED}/mbm/problems/bookshelf_small"}

@@ -22,6 +22,7 @@ samplers:
   - {name: flame, kind: flame, db: data/flame_small1000.npz}
   - {name: static, kind: static, db: data/fire_small500.npz}
   - {name: fire, kind: fire, db: data/fire_small500.npz, model: data/fire_small200.pt}
+  - {name: mpnet, kind: mpnet, model: data/mpnet_small.pt}   # MPNet-SMP, trained on Small-Shelf paths
 sets:
   - {name: tall-gen, path: data/tall_test}
   - {name: tall-mbm, path: "${SHARED}/mbm/problems/bookshelf_tall"}
