@@ -367,8 +367,9 @@ def kernel_settings(kernel: KernelPlanner, sampler: SamplerSpec, exp: Experiment
         items["firewarp.workspace"] = "sensed"
     if sampler.kind != "uniform":
         r = sampler.retrieval_config()
-        items.update({"firewarp.db": Path(str(exp.resolve(sampler.db))).name, "firewarp.gmm_sigma2": r.sigma2,
-                      "firewarp.gmm_lambda": r.mix})
+        items.update({"firewarp.gmm_sigma2": r.sigma2, "firewarp.gmm_lambda": r.mix})
+        if sampler.db:  # (mpnet reads a model alone)
+            items["firewarp.db"] = Path(str(exp.resolve(sampler.db))).name
         if sampler.model:
             items["firewarp.model"] = Path(str(exp.resolve(sampler.model))).name
         if sampler.concurrent:
