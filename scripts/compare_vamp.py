@@ -75,12 +75,13 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--dynamic-domain", action=argparse.BooleanOptionalAction, default=True,
                     help="firewarp rrtc's dynamic domain (default on, as the CLI)")
     ap.add_argument("--sampler", dest="samplers", action="append", default=None, metavar="KIND[-connect][/N]",
-                    help="firewarp sampler: uniform, fire, flame or static; '-connect' for firewarp's CONNECT "
+                    help="firewarp sampler: uniform, fire, flame, static or mpnet (--mpnet-model); '-connect' for firewarp's CONNECT "
                          "experience (`plan --experience connect`) instead of the paper's GMM; '/N' to retrieve "
                          "only after N uniform iterations (`plan --retrieve-after N`); repeat for "
                          "side-by-side columns (default uniform)")
     ap.add_argument("--db", default=None, help="experience database (firewarp mine) for fire/flame/static")
     ap.add_argument("--model", default=None, help="encoder checkpoint (firewarp train) for fire")
+    ap.add_argument("--mpnet-model", default=None, help="MPNet-SMP model (firewarp train-mpnet) for mpnet")
     ap.add_argument("--device", default="cpu", help="Warp device of firewarp (default cpu, as VAMP)")
     args = ap.parse_args(argv)
     args.samplers = args.samplers or ["uniform"]
@@ -225,17 +226,18 @@ def main(argv=None, require_vamp: bool = True) -> int:
         try:
             defer = int(after) if after else 0
             experience = Experience(how or "gmm")
-            if sampler not in ("uniform", "fire", "flame", "static") or not defer >= 0 or \
+            if sampler not in ("uniform", "fire", "flame", "static", "mpnet") or not defer >= 0 or \
                     (sampler == "uniform" and (how or after)):
                 raise ValueError
         except ValueError:
             raise SystemExit(f"compare_vamp: bad --sampler {name!r} (KIND[-connect][/N], KIND one of uniform, "
-                             "fire, flame, static)") from None
+                             "fire, flame, static, mpnet)") from None
         for range_ in args.ranges:
             range_ = None if range_ is None or range_.lower() == "default" else range_
             label = f"{args.planner}:{name}" + ("" if range_ is None else f"@{range_}")
             resolved = resolve_range(range_, args.planner)  # a bad --range stops here
-            configs.append(Config(label, SamplerSpec(sampler, args.db, args.model if sampler == "fire" else None,
+            model = {"fire": args.model, "mpnet": args.mpnet_model}.get(sampler)
+            configs.append(Config(label, SamplerSpec(sampler, None if sampler == "mpnet" else args.db, model,
                                                      defer=defer), resolved, experience))
     if len({c.label for c in configs}) < len(configs):
         raise SystemExit("compare_vamp: the same --sampler/--range given twice")
