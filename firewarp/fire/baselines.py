@@ -117,7 +117,8 @@ class StaticRetriever:
         self.db, self.config = db, config
         rows = db.entry_sample[db.retrieval_entries].astype(np.int64)
         self.rows = np.unique(rows) if config.unique else rows
+        self.samples = db.samples[self.rows]  # the same for every query (read-only)
+        self.samples.flags.writeable = False
 
     def retrieve(self, checker, start, goal) -> tuple[np.ndarray, RetrievalStats]:
-        return self.db.samples[self.rows], RetrievalStats(retrieved_entries=int(len(self.rows)),
-                                                          gmm_components=int(len(self.rows)))
+        return self.samples, RetrievalStats(retrieved_entries=int(len(self.rows)), gmm_components=int(len(self.rows)))

@@ -36,7 +36,7 @@ class Algorithm(enum.Enum):
 KD_STACK = 96  # kd-tree search depth before falling back to a linear scan
 FIRST_CHUNK = 256  # iterations of the first launch (at most ~1 ms even where an iteration costs µs)
 MAX_CHUNK_GROWTH = 4.0  # per launch
-SAMPLER_CAPACITY = 8192  # GMM centres a planner's sampler arrays hold (FIRE retrieves ~100-3,000)
+SAMPLER_CAPACITY = 16384  # GMM centres a planner's sampler arrays hold (FIRE: ~100-3,000; STATIC: every one, 9,214)
 
 # OMPL's SelfConfig: default range = 0.2 x the space's maximum extent (diagonal of the joint box).
 SELF_CONFIG_RANGE_FRACTION = 0.2
