@@ -46,6 +46,7 @@ from typing import Callable
 import numpy as np
 
 from .database import DatabaseFormatError, FireDatabase
+from .mining import new_problems
 from .primitives import LW_SIDE_VOXELS, LocalGrids, local_grids
 
 FLAME_KIND = "body"  # db.meta["flame"]["grids"]: waypoints tied to the grids the robot's body touches
@@ -170,8 +171,6 @@ def add_flame_experiences(db: FireDatabase, problems, paths, robot, cfg: FlameCo
                           device: str | None = None, progress: Callable[[dict], None] | None = None) -> int:
     """FLAME's Alg. 1 for each (problem, path), appended to `db` (a FLAME database, or an empty one,
     which becomes one); problems already in it are skipped. -> problems added."""
-    from ..collision import Checker
-
     if db.num_problems and not is_flame_database(db):
         require_flame_database(db)
     if db.num_projections != 1 or db.dof != robot.dof:
@@ -179,15 +178,9 @@ def add_flame_experiences(db: FireDatabase, problems, paths, robot, cfg: FlameCo
                          f"{db.dof} and {db.num_projections}")
     db.meta["flame"] = cfg.meta()
     added = 0
-    for problem, path in zip(problems, paths):
-        source = str(problem.files.scene.resolve()) if problem.files else f"problem-{problem.id}"
-        if db.problem_row(source, problem.id) is not None:
-            if progress:
-                progress({"skipped": problem.id})
-            continue
-        checker = Checker(robot, problem.scene, backend=backend, device=device)
-        out = flame_experience(checker, problem.start, problem.goal, path, cfg,
-                               np.random.default_rng([cfg.seed, int(problem.id)]))
+    for problem, path, source, checker, rng in new_problems(db, problems, paths, robot, backend, device, cfg.seed,
+                                                            progress):
+        out = flame_experience(checker, problem.start, problem.goal, path, cfg, rng)
         if not np.isclose(out["side"], db.side):
             raise ValueError(f"problem {problem.id}: local grids of {out['side']} m, the database's are {db.side} m")
         db.add_problem(problem.id, source, np.asarray(problem.goal, np.float64), True, out["samples"], out["entries"])

@@ -648,13 +648,12 @@ def record_path(rec: dict, robot) -> np.ndarray:
     return path
 
 
-def add_experiences(db: FireDatabase, problems, paths, robot, cfg: MiningConfig, backend: str = "primitives",
-                    device: str | None = None, progress: Callable[[dict], None] | None = None) -> dict:
-    """Alg. 1 for each (problem, path): append its entries to `db`. Returns {row: Scene} of the added
-    problems (for pair mining) and skips problems already in the database."""
+def new_problems(db: FireDatabase, problems, paths, robot, backend: str, device: str | None, seed: int,
+                 progress: Callable[[dict], None] | None = None):
+    """(problem, path, its source, a Checker of its scene, its generator default_rng([seed, id])) for each
+    problem not yet in `db` (FIRE's and FLAME's Alg. 1); the others are reported as {"skipped": id}."""
     from ..collision import Checker
 
-    scenes = {}
     for problem, path in zip(problems, paths):
         source = str(problem.files.scene.resolve()) if problem.files else f"problem-{problem.id}"
         if db.problem_row(source, problem.id) is not None:
@@ -662,7 +661,16 @@ def add_experiences(db: FireDatabase, problems, paths, robot, cfg: MiningConfig,
                 progress({"skipped": problem.id})
             continue
         checker = Checker(robot, problem.scene, backend=backend, device=device)
-        rng = np.random.default_rng([cfg.seed, int(problem.id)])
+        yield problem, path, source, checker, np.random.default_rng([seed, int(problem.id)])
+
+
+def add_experiences(db: FireDatabase, problems, paths, robot, cfg: MiningConfig, backend: str = "primitives",
+                    device: str | None = None, progress: Callable[[dict], None] | None = None) -> dict:
+    """Alg. 1 for each (problem, path): append its entries to `db`. Returns {row: Scene} of the added
+    problems (for pair mining) and skips problems already in the database."""
+    scenes = {}
+    for problem, path, source, checker, rng in new_problems(db, problems, paths, robot, backend, device, cfg.seed,
+                                                            progress):
         out = process_experience(checker, problem.start, problem.goal, path, cfg, rng)
         row = db.add_problem(problem.id, source, out["target"], out["target_is_goal"], out["samples"],
                              out["entries"], critical=out["critical"])

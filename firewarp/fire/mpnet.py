@@ -48,6 +48,7 @@ from torch import nn
 
 from .primitives import ObjectCache
 from .results import RetrievalStats
+from .train import resume_from
 
 FORMAT = "firewarp-mpnet-model"
 INTERPOLATION_STEP = 0.2  # GMM centres every <= this along the predicted path (joint space)
@@ -328,21 +329,8 @@ def _train(data: PathData, out: Path, robot, cfg: MpnetTrainConfig, resume: bool
     connect = float(np.quantile(data.step_lengths(), 0.9))
     start_epoch, history, elapsed = 0, [], 0.0
     if resume and out.exists():
-        try:
-            payload = read_mpnet_checkpoint(out)
-        except MpnetFormatError as exc:
-            raise MpnetTrainingError(f"cannot resume: {exc}; pass --overwrite to start afresh") from None
-        same = {k: v for k, v in (payload.get("train_config") or {}).items() if k != "epochs"} == \
-            {k: v for k, v in cfg.to_dict().items() if k != "epochs"}
-        if not same or payload.get("data_digest") != digest:
-            raise MpnetTrainingError(f"{out} was trained with other settings or other paths; "
-                                     "pass --overwrite to start afresh")
-        model.load_state_dict(payload["state_dict"])
-        optim.load_state_dict(payload["optimizer"])
-        start_epoch, history = int(payload["epoch"]), list(payload.get("history", []))
-        elapsed = float(payload.get("train_s", 0.0))
-        if start_epoch < cfg.epochs:
-            log(f"resuming {out} at epoch {start_epoch}/{cfg.epochs}")
+        start_epoch, history, elapsed = resume_from(out, read_mpnet_checkpoint, MpnetFormatError, MpnetTrainingError,
+                                                    cfg, ("data_digest", digest, "other paths"), model, optim, log)
     t = _tensors(data, model, device)
     order = np.argsort(data.problem, kind="stable")
     bounds = np.searchsorted(data.problem[order], np.arange(data.num_problems + 1))

@@ -111,6 +111,31 @@ def train(db: FireDatabase, out: str | Path, cfg: TrainConfig = TrainConfig(), r
         torch.set_num_threads(previous)
 
 
+def resume_from(out: Path, read, format_error, error, cfg, data: tuple[str, str, str], model, optim,
+                log) -> tuple[int, list, float]:
+    """Load the checkpoint `out` into model and optim -> (its epoch, history, seconds trained).
+
+    `read(out)` gives its payload (raising `format_error`); it must have been trained with `cfg` (the
+    epochs aside) on the data whose digest is data = (payload key, digest, what else it would be).
+    Otherwise `error` says so in one line (the same rule for FIRE's encoder and MPNet).
+    """
+    try:
+        payload = read(out)
+    except format_error as exc:
+        raise error(f"cannot resume: {exc}; pass --overwrite to start afresh") from None
+    key, digest, other = data
+    same = {k: v for k, v in (payload.get("train_config") or {}).items() if k != "epochs"} == \
+        {k: v for k, v in cfg.to_dict().items() if k != "epochs"}
+    if not same or payload.get(key) != digest:
+        raise error(f"{out} was trained with other settings or {other}; pass --overwrite to start afresh")
+    model.load_state_dict(payload["state_dict"])
+    optim.load_state_dict(payload["optimizer"])
+    start_epoch, history = int(payload["epoch"]), list(payload.get("history", []))
+    if start_epoch < cfg.epochs:
+        log(f"resuming {out} at epoch {start_epoch}/{cfg.epochs}")
+    return start_epoch, history, float(payload.get("train_s", 0.0))
+
+
 def _train(db: FireDatabase, out: Path, cfg: TrainConfig, resume: bool, progress: bool,
            log: Callable[[str], None]) -> dict:
     from tqdm import tqdm
@@ -129,21 +154,8 @@ def _train(db: FireDatabase, out: Path, cfg: TrainConfig, resume: bool, progress
     digest = db.digest()
     start_epoch, history, elapsed = 0, [], 0.0
     if resume and out.exists():
-        try:
-            payload = read_checkpoint(out)
-        except ModelFormatError as exc:
-            raise TrainingError(f"cannot resume: {exc}; pass --overwrite to start afresh") from None
-        same = {k: v for k, v in (payload.get("train_config") or {}).items() if k != "epochs"} == \
-            {k: v for k, v in cfg.to_dict().items() if k != "epochs"}
-        if not same or payload.get("db_digest") != digest:
-            raise TrainingError(f"{out} was trained with other settings or another database; "
-                                "pass --overwrite to start afresh")
-        model.load_state_dict(payload["state_dict"])
-        optim.load_state_dict(payload["optimizer"])
-        start_epoch, history = int(payload["epoch"]), list(payload.get("history", []))
-        elapsed = float(payload.get("train_s", 0.0))
-        if start_epoch < cfg.epochs:
-            log(f"resuming {out} at epoch {start_epoch}/{cfg.epochs}")
+        start_epoch, history, elapsed = resume_from(out, read_checkpoint, ModelFormatError, TrainingError, cfg,
+                                                    ("db_digest", digest, "another database"), model, optim, log)
     log(f"encoder parameters: {model.num_parameters()}; pairs: {int(labels.sum())} similar, "
         f"{int((~labels).sum())} dissimilar; train {len(train_idx)}, validation {len(val_idx)}")
 
