@@ -238,7 +238,7 @@ class FireRetriever:
         rows = features.view(np.dtype((np.void, features.dtype.itemsize * features.shape[1]))).ravel()
         _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
         self.primitive_of_entry = inverse.ravel()
-        z = enc.embed(features[first])
+        z = enc.embed(features[first])  # (its codes' occupancy part stays cached: a query meets many of them again)
         self.basis_mean, self.basis = principal_axes(z)
         self.z = np.ascontiguousarray((z - self.basis_mean) @ self.basis, np.float32)  # the index's rows
         # The samples those entries name, apart (rows of `samples`): the union kernel marks and lists them.
