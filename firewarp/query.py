@@ -31,11 +31,20 @@ class SamplerSpec:
     sigma2: float | None = None  # the GMM's variance; None: the paper's 0.2
     concurrent: bool = False  # retrieve on a worker thread while planning starts uniformly (not the paper's)
     defer: int = 0  # retrieve only after this many uniform iterations (not the paper's protocol)
+    # FIRE's query primitives: "both" (start and goal, the paper's), "goal", or None: the experience's
+    # (goal for Experience.CONNECT, which uses samples near the goal alone; both for the paper's GMM)
+    targets: str | None = None
+
+    def __post_init__(self):
+        if self.targets not in (None, "both", "goal"):
+            raise ValueError(f"query targets are 'both' or 'goal', not {self.targets!r}")
 
     def retrieval_config(self, experience: Experience = Experience.GMM) -> RetrievalConfig:
-        """What is retrieved and the mixture made of it; lambda defaults to the experience's."""
+        """What is retrieved and the mixture made of it; lambda and the query targets default to the
+        experience's."""
         mix = self.mix if self.mix is not None or experience is Experience.GMM else CONNECT_MIX
-        return RetrievalConfig.with_mixture(mix, self.sigma2)
+        targets = self.targets or ("goal" if experience is Experience.CONNECT else "both")
+        return RetrievalConfig.with_mixture(mix, self.sigma2, goal_only=targets == "goal")
 
 
 def sampler_label(kind: str, experience: Experience = Experience.GMM) -> str:

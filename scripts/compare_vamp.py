@@ -74,10 +74,11 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "several columns (default: default)")
     ap.add_argument("--dynamic-domain", action=argparse.BooleanOptionalAction, default=True,
                     help="firewarp rrtc's dynamic domain (default on, as the CLI)")
-    ap.add_argument("--sampler", dest="samplers", action="append", default=None, metavar="KIND[-connect][/N]",
+    ap.add_argument("--sampler", dest="samplers", action="append", default=None, metavar="KIND[-connect][/N][:both|:goal]",
                     help="firewarp sampler: uniform, fire, flame, static or mpnet (--mpnet-model); '-connect' for firewarp's CONNECT "
                          "experience (`plan --experience connect`) instead of the paper's GMM; '/N' to retrieve "
-                         "only after N uniform iterations (`plan --retrieve-after N`); repeat for "
+                         "only after N uniform iterations (`plan --retrieve-after N`); ':both' / ':goal' for FIRE's "
+                         "query targets (`plan --query-targets`); repeat for "
                          "side-by-side columns (default uniform)")
     ap.add_argument("--db", default=None, help="experience database (firewarp mine) for fire/flame/static")
     ap.add_argument("--model", default=None, help="encoder checkpoint (firewarp train) for fire")
@@ -221,13 +222,14 @@ def main(argv=None, require_vamp: bool = True) -> int:
 
     configs = []
     for name in args.samplers:
-        kind, _, after = name.partition("/")
+        name_, _, targets = name.partition(":")
+        kind, _, after = name_.partition("/")
         sampler, _, how = kind.partition("-")
         try:
             defer = int(after) if after else 0
             experience = Experience(how or "gmm")
             if sampler not in ("uniform", "fire", "flame", "static", "mpnet") or not defer >= 0 or \
-                    (sampler == "uniform" and (how or after)):
+                    (sampler == "uniform" and (how or after)) or targets not in ("", "both", "goal"):
                 raise ValueError
         except ValueError:
             raise SystemExit(f"compare_vamp: bad --sampler {name!r} (KIND[-connect][/N], KIND one of uniform, "
@@ -238,7 +240,7 @@ def main(argv=None, require_vamp: bool = True) -> int:
             resolved = resolve_range(range_, args.planner)  # a bad --range stops here
             model = {"fire": args.model, "mpnet": args.mpnet_model}.get(sampler)
             configs.append(Config(label, SamplerSpec(sampler, None if sampler == "mpnet" else args.db, model,
-                                                     defer=defer), resolved, experience))
+                                                     defer=defer, targets=targets or None), resolved, experience))
     if len({c.label for c in configs}) < len(configs):
         raise SystemExit("compare_vamp: the same --sampler/--range given twice")
     for c in configs:

@@ -132,6 +132,20 @@ def test_fire_retrieves_the_latent_radius_neighbours(setup):
         assert sampler.name == "fire"
     else:
         assert sampler.is_uniform
+    # goal_only (CONNECT's default): the goal's primitives alone, the second half of the reference's rows.
+    goal = make_sampler("fire", p.scene, p.start, p.goal, checker, db_path, model_path,
+                        RetrievalConfig(goal_only=True))
+    hit = np.unique(db.entry_sample[usable][np.nonzero(d2[len(grids):] < 0.1)[1]])
+    assert goal.stats.query_primitives == len(grids) and goal.sampler.is_uniform == (len(hit) == 0)
+    if len(hit):
+        np.testing.assert_array_equal(goal.sampler.centers, db.samples[hit])
+    from firewarp.query import Experience, SamplerSpec
+
+    spec = SamplerSpec("fire", str(db_path), str(model_path))
+    assert spec.retrieval_config(Experience.CONNECT).goal_only and not spec.retrieval_config().goal_only
+    assert not SamplerSpec("fire", targets="both").retrieval_config(Experience.CONNECT).goal_only
+    with pytest.raises(ValueError, match="query targets"):
+        SamplerSpec("fire", targets="start")
     # The problem's own primitives are in the database: FIRE must retrieve at least those.
     own = make_sampler("fire", problems[0].scene, problems[0].start, problems[0].goal,
                        Checker(robot, problems[0].scene, device="cpu"), db_path, model_path).sampler

@@ -54,6 +54,9 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
                    f"paper's: only the goal tree samples a GMM of the {CONNECT_COMPONENTS} critical samples nearest "
                    f"the goal (lambda default {CONNECT_MIX}) and grows on towards each such sample; the start tree "
                    "samples uniformly.")
+@click.option("--query-targets", type=click.Choice(["both", "goal"]), default=None,
+              help="fire: the query primitives' x_target: both start and goal (the paper's) or the goal alone. "
+                   "Default: goal with --experience connect (it uses samples near the goal alone), else both.")
 @click.option("--concurrent-retrieval", is_flag=True,
               help="fire/flame/static: retrieve on a second thread while the planner starts with uniform "
                    "samples, switching to the retrieved GMM when it is ready (not the paper's protocol; "
@@ -92,7 +95,8 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
 @click.option("--overwrite", is_flag=True, help="Start the results file afresh instead of resuming.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
 def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, mix, sigma2,
-         experience: str, concurrent_retrieval: bool, retrieve_after: int, dynamic_domain, seed, backend: str, sensed: bool, device,
+         experience: str, query_targets: str | None, concurrent_retrieval: bool, retrieve_after: int, dynamic_domain,
+         seed, backend: str, sensed: bool, device,
          simplify: bool, edge_step: float, out: Path, overwrite: bool, progress) -> None:
     """Plan MBM problems and append one JSON line per problem to --out."""
     from tqdm import tqdm
@@ -127,6 +131,8 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
                                  or experience != "gmm" or retrieve_after):
         raise click.BadParameter("--mix, --sigma2, --experience, --concurrent-retrieval and --retrieve-after are "
                                  "for fire, flame or static (and mpnet)", param_hint="--sampler")
+    if query_targets is not None and sampler != "fire":
+        raise click.BadParameter("--query-targets is for --sampler fire", param_hint="--query-targets")
     if concurrent_retrieval and retrieve_after:
         raise click.BadParameter("--retrieve-after defers a retrieval on the planner's thread; "
                                  "--concurrent-retrieval runs it on another: choose one", param_hint="--retrieve-after")
@@ -137,7 +143,7 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
         raise click.BadParameter("prrtc takes its sampler before it starts: no --concurrent-retrieval or "
                                  "--retrieve-after", param_hint="--planner")
     spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model), mix, sigma2,
-                       concurrent_retrieval, retrieve_after)
+                       concurrent_retrieval, retrieve_after, query_targets)
     if sampler != "uniform":  # a damaged database or model stops here, before any problem is planned
         from ..fire.retrieval import preload
 

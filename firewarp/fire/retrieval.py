@@ -47,6 +47,9 @@ class RetrievalConfig:
     mix: float = 0.5  # lambda: probability of sampling the GMM
     radius: float | None = None  # R on squared latent distance; None: the model's (0.2 d_m)
     unique: bool = True  # one mixture component per distinct critical sample (as pyre)
+    # FIRE: query primitives with x_target = the goal alone, not the start too (firewarp's, for
+    # Experience.CONNECT, which uses only samples near the goal: half the embedding and the union)
+    goal_only: bool = False
 
     def __post_init__(self):
         check_mixture(self.sigma2, self.mix)
@@ -54,9 +57,10 @@ class RetrievalConfig:
             raise ValueError(f"the retrieval radius must be positive, got {self.radius}")
 
     @classmethod
-    def with_mixture(cls, mix: float | None = None, sigma2: float | None = None) -> "RetrievalConfig":
-        """The paper's retrieval, with these GMM settings where given."""
-        return cls(**{k: v for k, v in (("mix", mix), ("sigma2", sigma2)) if v is not None})
+    def with_mixture(cls, mix: float | None = None, sigma2: float | None = None,
+                     goal_only: bool = False) -> "RetrievalConfig":
+        """The paper's retrieval, with these GMM settings where given (and goal-side queries alone)."""
+        return cls(goal_only=goal_only, **{k: v for k, v in (("mix", mix), ("sigma2", sigma2)) if v is not None})
 
 
 def row_width(latent: int) -> int:
@@ -258,10 +262,13 @@ class FireRetriever:
                        wp.array(np.asarray(dims, np.int32).reshape(-1, 4), dtype=wp.int32, device="cpu"),
                        int(enc.output_relu), wp.array(self.basis_mean, dtype=float, device="cpu"),
                        wp.array(self.basis, dtype=float, device="cpu")]
-        self._target_part = wp.zeros((2, enc.units), dtype=float, device="cpu")
-        self._target_points = wp.zeros((2, 3 * len(enc.proj_w)), dtype=float, device="cpu")
-        self._target_part_host, self._target_points_host = self._target_part.numpy(), self._target_points.numpy()
-        self._embed, self._embed_generation = None, -1
+        # per number of targets (2: start and goal; 1: the goal alone): the embedding's target rows and launch
+        self._targets = {}
+        for count in (1, 2):
+            part = wp.zeros((count, enc.units), dtype=float, device="cpu")
+            points = wp.zeros((count, 3 * len(enc.proj_w)), dtype=float, device="cpu")
+            self._targets[count] = {"part": part, "points": points, "part_host": part.numpy(),
+                                    "points_host": points.numpy(), "launch": None, "generation": -1}
         self._workspaces = ObjectCache(SCENES)
         self._projectors = ObjectCache(4)  # robots
         self._lock = threading.Lock()
@@ -309,38 +316,42 @@ class FireRetriever:
         return _Workspace(g, wp.array(part, dtype=float, device="cpu"), wp.array(centre, dtype=float, device="cpu"))
 
     def embed_queries(self, workspace: _Workspace, targets: np.ndarray, points: np.ndarray) -> None:
-        """The workspace's 2G primitives (targets (2, D), their projection points (2, P, 3)) embedded into
-        the index's query rows t * G + g."""
-        self._target_part_host[:] = self.encoder.target_part(targets)
-        self._target_points_host[:] = np.asarray(points, np.float32).reshape(2, -1)
-        self.index.queries(2 * workspace.num_grids)
-        if self._embed is None or self._embed_generation != self.index.generation:
+        """The workspace's T x G primitives (targets (T, D), T = 1 or 2, their projection points (T, P, 3))
+        embedded into the index's query rows t * G + g."""
+        slot = self._targets[len(targets)]
+        slot["part_host"][:] = self.encoder.target_part(targets)
+        slot["points_host"][:] = np.asarray(points, np.float32).reshape(len(targets), -1)
+        self.index.queries(len(targets) * workspace.num_grids)
+        if slot["launch"] is None or slot["generation"] != self.index.generation:
             from ..kernels import latent
 
-            self._embed = self.wp.launch(latent.embed_kernel, dim=1,
-                                         inputs=[*self._model, workspace.grid_part, workspace.grid_center, 0,
-                                                 self._target_part, self._target_points],
-                                         outputs=[self.index.query], device="cpu", record_cmd=True)
-            self._embed_generation = self.index.generation
-        self._embed.set_param_by_name("grid_part", workspace.grid_part)
-        self._embed.set_param_by_name("grid_center", workspace.grid_center)
-        self._embed.set_param_by_name("num_grids", workspace.num_grids)
-        self._embed.launch()
+            slot["launch"] = self.wp.launch(latent.embed_kernel, dim=1,
+                                            inputs=[*self._model, workspace.grid_part, workspace.grid_center, 0,
+                                                    slot["part"], slot["points"]],
+                                            outputs=[self.index.query], device="cpu", record_cmd=True)
+            slot["generation"] = self.index.generation
+        launch = slot["launch"]
+        launch.set_param_by_name("grid_part", workspace.grid_part)
+        launch.set_param_by_name("grid_center", workspace.grid_center)
+        launch.set_param_by_name("num_grids", workspace.num_grids)
+        launch.launch()
 
-    def retrieve(self, checker, start, goal) -> tuple[np.ndarray, RetrievalStats]:
-        """-> (critical samples (K, D), stats)."""
+    def retrieve(self, checker, start, goal, goal_only: bool = False) -> tuple[np.ndarray, RetrievalStats]:
+        """-> (critical samples (K, D), stats); `goal_only`: the goal's query primitives alone."""
         dof = self.db.dof
         targets = np.stack([np.asarray(start, np.float64).ravel(), np.asarray(goal, np.float64).ravel()]) \
             if np.size(start) == np.size(goal) == dof else None
         if targets is None:
             raise ValueError(f"start and goal must hold {dof} joint values each, got {np.size(start)} and "
                              f"{np.size(goal)}")
+        if goal_only:
+            targets = targets[1:]
         with self._lock:
             t0 = time.perf_counter()
             workspace = self._workspaces.get(checker.packed_occupancy, self._workspace)
             points = self.projector(checker)(targets) if workspace.num_grids else None
             t1 = time.perf_counter()
-            n = 2 * workspace.num_grids
+            n = len(targets) * workspace.num_grids
             if n:
                 self.embed_queries(workspace, targets, points)
             t2 = time.perf_counter()
@@ -467,7 +478,10 @@ def _retrieve(kind: str, retriever, checker, start, goal, config: RetrievalConfi
               prepared: tuple[float, float]) -> Retrieval:
     """The timed retrieval proper -> make_sampler's Retrieval."""
     t0 = time.perf_counter()
-    centers, stats = retriever.retrieve(checker, start, goal)
+    if isinstance(retriever, FireRetriever):
+        centers, stats = retriever.retrieve(checker, start, goal, goal_only=config.goal_only)
+    else:
+        centers, stats = retriever.retrieve(checker, start, goal)
     if len(centers):
         sampler = Sampler.gmm(centers, sigma2=config.sigma2, mix=config.mix, name=kind)
     else:
