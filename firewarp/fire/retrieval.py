@@ -336,15 +336,15 @@ class FireRetriever:
         launch.set_param_by_name("num_grids", workspace.num_grids)
         launch.launch()
 
-    def retrieve(self, checker, start, goal, goal_only: bool = False) -> tuple[np.ndarray, RetrievalStats]:
-        """-> (critical samples (K, D), stats); `goal_only`: the goal's query primitives alone."""
+    def retrieve(self, checker, start, goal) -> tuple[np.ndarray, RetrievalStats]:
+        """-> (critical samples (K, D), stats); with `config.goal_only` the goal's query primitives alone."""
         dof = self.db.dof
         targets = np.stack([np.asarray(start, np.float64).ravel(), np.asarray(goal, np.float64).ravel()]) \
             if np.size(start) == np.size(goal) == dof else None
         if targets is None:
             raise ValueError(f"start and goal must hold {dof} joint values each, got {np.size(start)} and "
                              f"{np.size(goal)}")
-        if goal_only:
+        if self.config.goal_only:
             targets = targets[1:]
         with self._lock:
             t0 = time.perf_counter()
@@ -372,7 +372,7 @@ _CACHE_LOCK = threading.Lock()  # the retrieval worker (ConcurrentRetrieval) and
 
 
 def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
-    """One retriever per (kind, files, modification times, radius, unique) and process, the least
+    """One retriever per (kind, files, modification times, radius, unique, FIRE's goal_only) and process, the least
     recently used dropped beyond CACHE_SIZE: the mixture's sigma2 and lambda are applied to what it
     retrieves, so samplers that differ only there share it. -> (retriever, seconds spent loading)."""
     from .baselines import FlameRetriever, StaticRetriever
@@ -388,7 +388,8 @@ def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
             raise FileNotFoundError(f"experience {what} {path} does not exist")
     with _CACHE_LOCK:
         paths = [Path(p).resolve() for p in (db_path, model_path) if p is not None]
-        key = (kind, tuple((str(p), p.stat().st_mtime_ns) for p in paths), config.radius, config.unique)
+        key = (kind, tuple((str(p), p.stat().st_mtime_ns) for p in paths), config.radius, config.unique,
+               config.goal_only and kind == "fire")
         hit = _CACHE.get(key)
         if hit is not None:
             _CACHE.move_to_end(key)
@@ -478,10 +479,7 @@ def _retrieve(kind: str, retriever, checker, start, goal, config: RetrievalConfi
               prepared: tuple[float, float]) -> Retrieval:
     """The timed retrieval proper -> make_sampler's Retrieval."""
     t0 = time.perf_counter()
-    if isinstance(retriever, FireRetriever):
-        centers, stats = retriever.retrieve(checker, start, goal, goal_only=config.goal_only)
-    else:
-        centers, stats = retriever.retrieve(checker, start, goal)
+    centers, stats = retriever.retrieve(checker, start, goal)
     if len(centers):
         sampler = Sampler.gmm(centers, sigma2=config.sigma2, mix=config.mix, name=kind)
     else:
