@@ -41,7 +41,7 @@ from typing import Callable
 import numpy as np
 
 from .database import FireDatabase
-from .primitives import LW_SIDE_VOXELS, Projector, contains, decompose, x_proj
+from .primitives import LW_SIDE_VOXELS, Projector, contains, local_grids, x_proj
 
 # Lattice offsets with ||d||_1 <= 1 cell: the cell itself and its 6 face neighbours.
 NEIGHBOUR_OFFSETS = np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
@@ -180,7 +180,9 @@ def process_experience(checker, start, goal, path, cfg: MiningConfig, rng: np.ra
     critical = PathShortcutter(checker, cfg.shortcut_rounds, verify=False)(path, seed)
     samples, is_critical, segment = path_samples(critical, cfg.path_step)
     target, is_goal = choose_target(checker, np.asarray(start, np.float64), np.asarray(goal, np.float64), cfg, rng)
-    grids = decompose(checker.occupancy, cfg.side_voxels)
+    if cfg.side_voxels != LW_SIDE_VOXELS:
+        raise ValueError(f"local grids are {LW_SIDE_VOXELS}^3 voxels (a 64-bit code), not {cfg.side_voxels}^3")
+    grids = local_grids(checker.packed_occupancy)  # (= decompose(checker.occupancy), without the dense grid)
     projector = Projector(checker)
     points = projector(samples)  # (W, P, 3)
     inside = contains(grids.centers, points, grids.side, device=checker.device)  # (G, W, P)
