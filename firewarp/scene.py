@@ -421,13 +421,6 @@ class PackedOccupancy:
         return cls._of(grid, target)
 
     @classmethod
-    def from_dense(cls, occupancy: OccupancyGrid) -> "PackedOccupancy":
-        """The blocks of a dense grid."""
-        target = _PackedTarget(occupancy.grid)
-        target.set(np.argwhere(occupancy.occupied))
-        return cls._of(occupancy.grid, target)
-
-    @classmethod
     def _of(cls, grid: VoxelGrid, target: _PackedTarget) -> "PackedOccupancy":
         flat = target.array.reshape(-1)
         nonempty = np.flatnonzero(flat)
