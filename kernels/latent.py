@@ -7,7 +7,7 @@ vector per 8 dimensions; each kernel instantiates its body for the row width, so
   layer's weights on it, per occupancy code.
 - `embed_kernel`: the encoder's layers after the occupancy branch for the queries of two targets over
   one workspace's local grids, 8 grids per SIMD step: x_proj from the grid centres and the targets'
-  projection points, the first layer (its grid part precomputed per workspace), ReLU, the remaining
+  projection points, the first layer (the occupancy codes' part gathered from the encoder's table), ReLU, the remaining
   layers, then the retriever's orthonormal basis.
 - `build_tree_kernel`: a K-D tree over the database's rows (split at the midpoint of the widest side,
   tight boxes, nodes breadth-first so a parent precedes its children, leaves of at most 32).
@@ -176,15 +176,17 @@ def build_tree_kernel(
 
 
 @wp.func_native(CUDA_GUARD.format(cuda="", cpu=_HEAD + f"const int MAX_CHANNELS = {MAX_CHANNELS};\n" + r"""
-// conv_w[b]: the convolution's outputs (columns: pooling-window position, channel, pooled cell) when
-// only bit b is set; a code's outputs are the sum of its set bits' rows.
+// conv_w[16 n + v]: the convolution's outputs (columns: pooling-window position, channel, pooled cell)
+// when nibble n of the code (bits 4n .. 4n + 3) is v and the others 0; a code's outputs are the sum
+// of its 16 nibbles' rows (a quarter of the adds of summing one row per set bit).
 const int conv_vectors = conv_w.shape[1] / 8, pooled_vectors = conv_vectors / 8, unit_vectors = code_w.shape[1] / 8;
 const unsigned long long code = (unsigned long long)wp::index(code_in, i);
 vf acc[MAX_CHANNELS * 8];
 for (int v = 0; v < conv_vectors; ++v) acc[v] = load(&wp::index(conv_b, 8 * v));
-for (int b = 0; b < 64; ++b) {
-    if (!((code >> b) & 1ull)) continue;
-    const float* row = &wp::index(conv_w, b, 0);
+for (int n = 0; n < 16; ++n) {
+    const int nibble = (int)((code >> (4 * n)) & 15ull);
+    if (!nibble) continue;
+    const float* row = &wp::index(conv_w, 16 * n + nibble, 0);
     for (int v = 0; v < conv_vectors; ++v) acc[v] += load(row + 8 * v);
 }
 vf pooled[MAX_CHANNELS];
@@ -220,8 +222,9 @@ def code_part_kernel(
 ):
     """One code per thread: the encoder's occupancy branch and the first layer's weights on it.
 
-    conv_w (64, 8 * pooled): the 3x3x3 convolution as a map from the 64 bits (columns ordered
-    pooling-window position, channel, pooled cell; pooled = channels * 8, channels <= MAX_CHANNELS);
+    conv_w (256, 8 * pooled): the 3x3x3 convolution as a map from the 16 nibbles of the code (row
+    16 n + v: nibble n = v; columns ordered pooling-window position, channel, pooled cell; pooled =
+    channels * 8, channels <= MAX_CHANNELS);
     code_w (pooled, units padded to a multiple of 8).
     """
     i = wp.tid()
@@ -232,7 +235,9 @@ _EMBED_LIMITS = f"const int MAX_UNITS = {MAX_UNITS}, MAX_PROJ = {MAX_PROJECTIONS
 
 
 @wp.func_native(CUDA_GUARD.format(cuda="", cpu=_HEAD + _EMBED_LIMITS + r"""
-const int units = grid_part.shape[0], stride = grid_part.shape[1], projections = first_w.shape[0];
+const int units = target_part.shape[1], projections = first_w.shape[0] - 3;
+const int table_stride = (int)(code_table.strides[0] / sizeof(float));
+const float* table = &wp::index(code_table, 0, 0);
 const int layers = layer_dims.shape[0], latent = basis.shape[0];
 const float* w_all = &wp::index(layer_w, 0);
 // out[u] += sum_i in[i] * w[i * n_out + u] (8 rows per vector), then ReLU if asked: eight outputs at a
@@ -263,19 +268,24 @@ auto run = [&](auto tag) {
     for (int t = 0; t < target_part.shape[0]; ++t) {
         const float* point = &wp::index(target_points, t, 0);
         for (int g0 = 0; g0 < num_grids; g0 += 8) {
-            vf xp[MAX_PROJ];
+            vf in[3 + MAX_PROJ];  // [v, x_proj] of 8 grids
             const vf cx = load(&wp::index(grid_center, 0, g0)), cy = load(&wp::index(grid_center, 1, g0));
             const vf cz = load(&wp::index(grid_center, 2, g0));
+            in[0] = cx; in[1] = cy; in[2] = cz;
             for (int p = 0; p < projections; ++p) {
                 const vf dx = cx - point[3 * p], dy = cy - point[3 * p + 1], dz = cz - point[3 * p + 2];
                 const vf d2 = dx * dx + dy * dy + dz * dz;
-                xp[p] = __builtin_elementwise_sqrt(d2);
+                in[3 + p] = __builtin_elementwise_sqrt(d2);
             }
             vf ha[MAX_UNITS], hb[MAX_UNITS];
             vf* h = ha;
             vf* next = hb;
-            for (int u = 0; u < units; ++u) h[u] = load(&wp::index(grid_part, u, g0)) + wp::index(target_part, t, u);
-            dense(xp, projections, &wp::index(first_w, 0, 0), units, h, layers > 0 || output_relu);
+            for (int u = 0; u < units; ++u) h[u] = wp::index(target_part, t, u);
+            for (int w = 0; w < 8; ++w) {  // the grids' occupancy parts, gathered from the code table
+                const float* part = table + (size_t)wp::index(grid_row, g0 + w) * table_stride;
+                for (int u = 0; u < units; ++u) h[u][w] += part[u];
+            }
+            dense(in, 3 + projections, &wp::index(first_w, 0, 0), units, h, layers > 0 || output_relu);
             for (int l = 0; l < layers; ++l) {
                 const int n_in = wp::index(layer_dims, l, 0), n_out = wp::index(layer_dims, l, 1);
                 const float* b = w_all + wp::index(layer_dims, l, 3);
@@ -300,8 +310,9 @@ auto run = [&](auto tag) {
 """ + _DISPATCH.format(width="query_out.shape[1]", ret="")))
 def embed_queries(first_w: wp.array2d(dtype=float), layer_w: wp.array(dtype=float),
                   layer_dims: wp.array2d(dtype=wp.int32), output_relu: int, basis_mean: wp.array(dtype=float),
-                  basis: wp.array2d(dtype=float), grid_part: wp.array2d(dtype=float),
-                  grid_center: wp.array2d(dtype=float), num_grids: int, target_part: wp.array2d(dtype=float),
+                  basis: wp.array2d(dtype=float), code_table: wp.array2d(dtype=float),
+                  grid_row: wp.array(dtype=wp.int32), grid_center: wp.array2d(dtype=float), num_grids: int,
+                  target_part: wp.array2d(dtype=float),
                   target_points: wp.array2d(dtype=float), query_out: wp.array2d(dtype=float)):
     """query_out[t * num_grids + g] = the latent point of grid g with x_target t, in the basis."""
     ...
@@ -316,8 +327,9 @@ def embed_kernel(
     output_relu: int,
     basis_mean: wp.array(dtype=float),
     basis: wp.array2d(dtype=float),
+    code_table: wp.array2d(dtype=float),
     # In
-    grid_part: wp.array2d(dtype=float),
+    grid_row: wp.array(dtype=wp.int32),
     grid_center: wp.array2d(dtype=float),
     num_grids: int,
     target_part: wp.array2d(dtype=float),
@@ -327,14 +339,15 @@ def embed_kernel(
 ):
     """One thread: `embed_queries`.
 
-    first_w[p, u]: the first layer's x_proj weights (the standardisation folded in); grid_part[u, g]
-    (columns padded to a multiple of 8): its value from grid g's occupancy code, centre and the bias;
-    target_part[t, u]: from x_target t; target_points[t]: t's projection points (x, y, z each);
+    first_w[i, u]: the first layer's weights on [v (3), x_proj (P)] (the standardisation folded in);
+    code_table[grid_row[g], u]: its value from grid g's occupancy code (grid_row and the centres
+    grid_center[:, g] padded to a multiple of 8 grids, the padding any valid row); target_part[t, u]:
+    from x_target t, the bias included; target_points[t]: t's projection points (x, y, z each);
     layer_dims[l] = (inputs, outputs, weight offset, bias offset) into layer_w (row-major weights);
     the latent point z goes out as (z - basis_mean) @ basis, zero-padded to the row width.
     """
-    embed_queries(first_w, layer_w, layer_dims, output_relu, basis_mean, basis, grid_part, grid_center, num_grids,
-                  target_part, target_points, query_out)
+    embed_queries(first_w, layer_w, layer_dims, output_relu, basis_mean, basis, code_table, grid_row, grid_center,
+                  num_grids, target_part, target_points, query_out)
 
 
 @wp.func_native(CUDA_GUARD.format(cuda="", cpu=_HEAD + r"""

@@ -2,14 +2,18 @@
 """FIRE retrieval's cost per MBM set: the occupancy grid, and a first and a repeated query at a workspace.
 
     python scripts/bench_retrieval.py --db DB --model MODEL [--sets a,b] [--count 50] [--grow K]
+                                      [--query-targets both|goal]
 
 Per set (problems 1..count of <problems>/<set>), the medians of
 
 - occupancy: the problem's workspace in local grids (`Checker.packed_occupancy`: FIRE's input, voxelised
   from the primitives; cold: once per scene);
+- codes: the encoder's occupancy part of each local grid (`FireRetriever.workspace`: the grids' rows of
+  its code table, new codes computed; once per scene, before a query's retrieval as `make_sampler`
+  does it, and counted with the occupancy in a query's total);
 - first: the first retrieval at that workspace, split as `RetrievalStats` reports it (primitives: the
-  workspace's local grids and the encoder's grid part, then the two targets' projections; embed; query:
-  the latent radius union, the entries and their distinct sample rows), and its total with the GMM;
+  targets' projections; embed; query: the latent radius union, the entries and their distinct sample
+  rows), and its total with the GMM;
 - repeat: a second retrieval at the same workspace, with the next problem's start and goal (nothing of
   the first query's targets is reused);
 - components: GMM components per query; share: the share of the database's entries (those retrieval
@@ -18,7 +22,8 @@ Per set (problems 1..count of <problems>/<set>), the medians of
 The database and the encoder are loaded and embedded once, before any timing (the paper's offline
 step). `--grow K` times a database K times larger: K copies of every problem, each copy's x_target
 moved by N(0, 0.05^2) per joint and its entries' x_proj recomputed, the same model (a synthetic
-workload for timing; the retrieved share is not the real one's). The machine is named first: run it
+workload for timing; the retrieved share is not the real one's). `--query-targets goal` queries the
+goal's primitives alone (`plan --query-targets goal`, the default for `--experience connect`). The machine is named first: run it
 with nothing else running.
 """
 
@@ -98,6 +103,8 @@ def main() -> None:
     ap.add_argument("--count", type=int, default=50, help="Problems per set (ids 1..count).")
     ap.add_argument("--grow", type=int, default=1, help="Time a database this many times larger (synthetic).")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--query-targets", choices=("both", "goal"), default="both",
+                    help="Query primitives of the start and the goal (the paper's), or of the goal alone.")
     args = ap.parse_args()
 
     from firewarp.collision import Checker
@@ -109,7 +116,7 @@ def main() -> None:
 
     print(f"machine: {machine()}")
     robot = RobotModel.fetch()
-    config = RetrievalConfig()
+    config = RetrievalConfig(goal_only=args.query_targets == "goal")
     t0 = time.perf_counter()
     db = FireDatabase.load(args.db)
     if args.grow > 1:
@@ -120,8 +127,9 @@ def main() -> None:
           f"{len(retriever.entry_sample)} entries retrieval uses, {len(retriever.z)} distinct primitives, "
           f"{int(db.sample_critical.sum())} critical samples; model {args.model} "
           f"(R = {retriever.radius}); loaded, embedded and indexed in {time.perf_counter() - t0:.2f} s")
-    print("medians, ms (first = the workspace's first retrieval; repeat = the next at it, other targets):")
-    head = (f"{'set':17s} {'n':>3s} {'occupancy':>9s} | {'first: prim':>11s} {'embed':>6s} {'query':>6s} "
+    print(f"query primitives of: {args.query_targets}; medians, ms (first = the workspace's first retrieval; "
+          f"repeat = the next at it, other targets):")
+    head = (f"{'set':17s} {'n':>3s} {'occupancy':>9s} {'codes':>6s} | {'first: prim':>11s} {'embed':>6s} {'query':>6s} "
             f"{'total':>6s} | {'repeat: prim':>12s} {'embed':>6s} {'query':>6s} {'total':>6s} | "
             f"{'queries':>7s} {'comps':>6s} {'share':>6s}")
     print(head)
@@ -129,7 +137,7 @@ def main() -> None:
     for name in args.sets.split(","):
         files = list_problems(args.problems / name)[:args.count]
         problems = [load_problem(f, robot) for f in files]
-        rows = {"occ": [], "first": [], "repeat": [], "first_total": [], "repeat_total": []}
+        rows = {"occ": [], "codes": [], "first": [], "repeat": [], "first_total": [], "repeat_total": []}
         for i, problem in enumerate(problems):
             checker = Checker(robot, problem.scene, device="cpu")
             if not warm:  # the process's first retrieval loads kernels: not timed (a checker of its own)
@@ -138,6 +146,9 @@ def main() -> None:
             t = time.perf_counter()
             checker.packed_occupancy  # built here (the primitives backend has no use for it before)
             rows["occ"].append(time.perf_counter() - t)
+            t = time.perf_counter()
+            retriever.workspace(checker.packed_occupancy)  # as make_sampler prepares it, before the retrieval
+            rows["codes"].append(time.perf_counter() - t)
             stats, total = timed_retrieval(retriever, checker, problem.start, problem.goal, config)
             rows["first"].append(stats)
             rows["first_total"].append(total)
@@ -156,7 +167,7 @@ def main() -> None:
 
         f, r = split("first"), split("repeat")
         every = rows["first"] + rows["repeat"]
-        print(f"{name:17s} {len(problems):3d} {ms(rows['occ']):9.2f} | {f[0]:11.3f} {f[1]:6.3f} {f[2]:6.3f} "
+        print(f"{name:17s} {len(problems):3d} {ms(rows['occ']):9.2f} {ms(rows['codes']):6.3f} | {f[0]:11.3f} {f[1]:6.3f} {f[2]:6.3f} "
               f"{f[3]:6.3f} | {r[0]:12.3f} {r[1]:6.3f} {r[2]:6.3f} {r[3]:6.3f} | "
               f"{np.median([s.query_primitives for s in every]):7.0f} "
               f"{np.median([s.gmm_components for s in every]):6.0f} "

@@ -41,9 +41,18 @@ def test_inference_encoder_matches_the_trained_network(config):
     assert fast.embed(features[:0]).shape == (0, config.latent)
     # The code cache across calls: growing past its first table, and starting afresh when full.
     small = InferenceEncoder(model)
-    small.CODE_CACHE, small._code_rows = 200, small._code_rows[:16]  # (a first table of 16 rows)
+    small.CODE_CACHE = 100  # (the features hold 150 distinct codes)
+    small._reset(capacity=16)  # (a first table of 16 rows)
+    codes = bits_code(bits)
+    direct = fast._code_part(codes)  # per code, no table
+    generations = []
     for part in (slice(0, 40), slice(0, 150), slice(100, 300), slice(0, 300)):
-        np.testing.assert_allclose(small.embed(features[part]), expected[part], rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(small.code_part(codes[part]), direct[part], rtol=1e-6, atol=1e-7)
+        rows, generation = small.code_rows(codes[part])
+        np.testing.assert_array_equal(small.code_table.numpy()[rows, :small.units], direct[part])
+        generations.append(generation)
+    assert small.code_table.shape[0] >= 150 > 16  # grown
+    assert generations[0] < generations[1] == generations[2] == generations[3]  # 40 + 110 > 100: afresh, once
 
 
 def test_contrastive_loss_matches_its_definition():

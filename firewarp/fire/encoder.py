@@ -138,10 +138,10 @@ class InferenceEncoder:
         self.centre_w, self.target_w, self.proj_w = aux[:3], aux[3:3 + c.dof], aux[3 + c.dof:]
         self.layers = [(f32(w), f32(b)) for w, b in layers]
         self.output_relu, self.latent, self.units = c.output_relu, c.latent, len(self.first_b)
-        self._codes: dict[int, int] = {}  # code -> its row of _code_rows (rows 0 .. len - 1 filled)
-        self._code_rows = np.zeros((1024, self.units), np.float32)  # grown by doubling
-        self._codes_lock = threading.Lock()
+        self._codes_lock = threading.RLock()
+        self._reset()  # the kept occupancy parts: `code_rows`, `code_table`
         self._kernel_model = None
+        self._staging = None  # `_code_part`'s kept buffers and launch
 
     def _code_part(self, codes: np.ndarray) -> np.ndarray:
         """The occupancy part of distinct codes by `kernels.latent.code_part_kernel` (on the host, no
@@ -158,47 +158,91 @@ class InferenceEncoder:
             padded = -(-self.units // 8) * 8
             code_w = np.zeros((len(self.code_w), padded), np.float32)
             code_w[:, :self.units] = self.code_w
-            self._kernel_model = [wp.array(self.conv_w, dtype=float, device="cpu"),
+            nibbles = (np.arange(16)[:, None] >> np.arange(4)[None, :]) & 1  # (value, bit)
+            by_nibble = np.einsum("vk,nkc->nvc", nibbles.astype(np.float32),
+                                  self.conv_w.reshape(16, 4, -1)).reshape(256, -1)  # (row 16 n + v)
+            self._kernel_model = [wp.array(np.ascontiguousarray(by_nibble, np.float32), dtype=float, device="cpu"),
                                   wp.array(self.conv_b, dtype=float, device="cpu"),
                                   wp.array(code_w, dtype=float, device="cpu")]
-        codes = np.ascontiguousarray(codes, np.uint64)
-        if len(codes) == 0:
+        codes = np.ascontiguousarray(codes, np.uint64).ravel()
+        n = len(codes)
+        if n == 0:
             return np.zeros((0, self.units), np.float32)
-        out = wp.empty((len(codes), self._kernel_model[2].shape[1]), dtype=float, device="cpu")
-        wp.launch(latent.code_part_kernel, dim=len(codes),
-                  inputs=[*self._kernel_model, wp.array(codes, dtype=wp.uint64, device="cpu")], outputs=[out],
-                  device="cpu")
-        return out.numpy()[:, :self.units].copy()
+        with self._codes_lock:  # buffers kept and the launch recorded: a workspace's few new codes cost ~0.1 ms
+            if self._staging is None or n > self._staging[0].shape[0]:
+                capacity = max(n, 64, 2 * (self._staging[0].shape[0] if self._staging else 0))
+                codes_in = wp.zeros(capacity, dtype=wp.uint64, device="cpu")
+                out = wp.zeros((capacity, self._kernel_model[2].shape[1]), dtype=float, device="cpu")
+                launch = wp.launch(latent.code_part_kernel, dim=capacity, inputs=[*self._kernel_model, codes_in],
+                                   outputs=[out], device="cpu", record_cmd=True)
+                self._staging = (codes_in.numpy(), out.numpy(), launch)
+            codes_host, out_host, launch = self._staging
+            codes_host[:n] = codes
+            launch.set_dim(n)
+            launch.launch()
+            return out_host[:n, :self.units].copy()
+
+    def code_rows(self, codes) -> tuple[np.ndarray, int]:
+        """(N,) uint64 codes -> (their rows of `code_table` (N,) int32, the table's generation): the
+        first layer's occupancy part is computed once per code and kept (up to CODE_CACHE codes; then
+        the table starts afresh and `generation` grows, which makes rows handed out before stale)."""
+        codes = np.ascontiguousarray(codes, np.uint64).ravel()
+        with self._codes_lock:
+            rows = self._lookup(codes)
+            missing = np.unique(codes[rows < 0])
+            if len(missing):
+                if len(self._keys) + len(missing) > self.CODE_CACHE:
+                    self._reset()
+                    missing = np.unique(codes)
+                self._append(missing, self._code_part(missing))
+                rows = self._lookup(codes)
+            return rows, self.generation
 
     def code_part(self, codes) -> np.ndarray:
-        """(N,) uint64 codes -> (N, units): the first layer's occupancy part, computed once per code
-        (up to CODE_CACHE codes kept; beyond, the table starts afresh)."""
-        codes = np.asarray(codes, np.uint64)
-        distinct, inverse = np.unique(codes, return_inverse=True)
-        keys = distinct.tolist()
-        with self._codes_lock:
-            get = self._codes.get
-            index = np.fromiter((get(k, -1) for k in keys), np.int64, len(keys))
-            missing = np.flatnonzero(index < 0)
-            if len(missing):
-                new = self._code_part(distinct[missing])
-                if len(self._codes) + len(missing) > self.CODE_CACHE:
-                    self._codes = {}
-                    missing, new = np.arange(len(keys)), self._code_part(distinct)
-                start = len(self._codes)
-                if start + len(missing) > len(self._code_rows):
-                    grown = np.zeros((max(2 * len(self._code_rows), start + len(missing)), self.units), np.float32)
-                    grown[:start] = self._code_rows[:start]
-                    self._code_rows = grown
-                self._code_rows[start:start + len(missing)] = new
-                index[missing] = start + np.arange(len(missing))
-                self._codes.update(zip((keys[i] for i in missing), index[missing].tolist()))
-            rows = self._code_rows[index]  # (under the lock: a reset refills the table in place)
-        return rows[inverse.ravel()]
+        """(N,) uint64 codes -> (N, units): the first layer's occupancy part (kept as `code_rows` keeps it)."""
+        with self._codes_lock:  # (re-entrant: the rows stay valid until it is released)
+            rows, _ = self.code_rows(codes)
+            return self._table_host[rows, :self.units].copy()
 
-    def grid_part(self, codes, centres) -> np.ndarray:
-        """(G, units): the first layer's value from each grid's code and centre v, bias included."""
-        return self.code_part(codes) + np.asarray(centres, np.float32) @ self.centre_w + self.first_b
+    @property
+    def code_table(self):
+        """The kept occupancy parts: a wp.array (rows, units padded to 8) on the CPU; `code_rows` index
+        it. It is replaced when it grows: read it after `code_rows`, under the caller's own lock."""
+        return self._table
+
+    def _lookup(self, codes: np.ndarray) -> np.ndarray:
+        """Rows of kept codes, -1 for the others (the keys sorted: one binary search per code)."""
+        if len(self._keys) == 0:
+            return np.full(len(codes), -1, np.int32)
+        at = np.minimum(np.searchsorted(self._keys, codes), len(self._keys) - 1)
+        return np.where(self._keys[at] == codes, self._key_rows[at], -1).astype(np.int32)
+
+    def _append(self, codes: np.ndarray, parts: np.ndarray) -> None:
+        """Keep new distinct codes' parts: rows after the filled ones, the table doubled when full."""
+        from ..device import init_warp
+
+        start, n = self._filled, len(codes)
+        if start + n > self._table.shape[0]:
+            wp = init_warp()
+            grown = wp.zeros((max(2 * self._table.shape[0], start + n), self._table.shape[1]), dtype=float,
+                             device="cpu")
+            host = grown.numpy()
+            host[:start] = self._table_host[:start]
+            self._table, self._table_host = grown, host
+        self._table_host[start:start + n, :self.units] = parts
+        keys = np.concatenate([self._keys, codes])
+        rows = np.concatenate([self._key_rows, np.arange(start, start + n, dtype=np.int32)])
+        order = np.argsort(keys, kind="stable")
+        self._keys, self._key_rows, self._filled = keys[order], rows[order], start + n
+
+    def _reset(self, capacity: int = 1024) -> None:
+        """An empty table (a new generation: rows handed out before no longer hold)."""
+        from ..device import init_warp
+
+        self._table = init_warp().zeros((capacity, -(-self.units // 8) * 8), dtype=float, device="cpu")
+        self._table_host = self._table.numpy()
+        self._keys, self._key_rows, self._filled = np.zeros(0, np.uint64), np.zeros(0, np.int32), 0
+        self.generation = getattr(self, "generation", -1) + 1
 
     def target_part(self, x_target) -> np.ndarray:
         """(T, units): the first layer's value from each x_target."""

@@ -121,12 +121,16 @@ class ObjectCache:
                 self._items.move_to_end(key)
                 return hit[1]
         value = make(obj)
+        self.put(obj, value)
+        return value
+
+    def put(self, obj, value) -> None:
+        """Keep value for obj (replacing what was kept)."""
         with self._lock:
-            self._items[key] = (weakref.ref(obj), value)
-            self._items.move_to_end(key)
+            self._items[id(obj)] = (weakref.ref(obj), value)
+            self._items.move_to_end(id(obj))
             while len(self._items) > self.size:
                 self._items.popitem(last=False)
-        return value
 
     def __len__(self) -> int:
         return len(self._items)

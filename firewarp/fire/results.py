@@ -15,7 +15,7 @@ class RetrievalStats:
     retrieved_entries: int = 0  # database entries retrieved, before one component per distinct sample
     gmm_components: int = 0
     matched_primitives: int = 0  # FLAME: local grids with an exact match in the database
-    primitives_s: float = 0.0  # a workspace's decomposition and grid part (its first retrieval), projections
+    primitives_s: float = 0.0  # projections (and the workspace's local grids and code rows, if not built before)
     embed_s: float = 0.0
     query_s: float = 0.0  # latent search and the GMM's rows
 
@@ -26,7 +26,8 @@ class Retrieval:
 
     `time_s` is the retrieval proper (counted as planning time); `setup_s` (loading and embedding the
     database, once per process) is reported apart, and `occupancy_s` (building the workspace's
-    occupancy grid when the checker had not) too, which `plan_query` adds to the query's time.
+    occupancy grid in local grids when the checker had not, and FIRE's occupancy part of each grid)
+    too, which `plan_query` adds to the query's time.
     """
 
     sampler: Sampler

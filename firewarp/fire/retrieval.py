@@ -6,10 +6,11 @@ their neighbours with ||z_i - z_j||^2 < R (R = 0.2 d_m) are retrieved and the cr
 the retrieved entries become a GMM (sigma^2 = 0.2) that the planner samples with probability
 lambda = 0.5 (uniform otherwise). Nothing retrieved: uniform sampling.
 
-What depends on the workspace alone (its local grids, the encoder's occupancy branch and the rest of
-the first layer's grid part) is computed on its first retrieval and kept for the next ones there; a
-query then costs the projections of its two targets (one FK launch), the embedding of its primitives
-and the latent radius union (`kernels/latent.py`, on the host).
+What depends on the workspace alone (its local grids and the encoder's occupancy part of each, a row
+of the encoder's code table) is built with the workspace, before the timed retrieval (`occupancy_s`,
+which a query's total counts), and kept for the next queries there; a query then costs the
+projections of its targets (one FK launch), the embedding of its primitives and the latent radius
+union (`kernels/latent.py`, on the host).
 
 `make_sampler(kind, scene, start, goal, checker, db_path, model_path)` serves `firewarp plan
 --sampler fire|flame|static|mpnet|uniform`; the returned retrieval time (decomposition, projections,
@@ -212,11 +213,12 @@ class LatentIndex:
 
 @dataclass
 class _Workspace:
-    """What a retriever keeps of one workspace: its local grids and their first-layer grid part."""
+    """What a retriever keeps of one workspace: its local grids' rows of the encoder's code table and centres."""
 
     num_grids: int
-    grid_part: object  # wp.array (units, G padded to 8)
+    grid_row: object  # wp.array (G padded to 8,) int32: rows of `InferenceEncoder.code_table`
     grid_center: object  # wp.array (3, G padded to 8)
+    generation: int  # the code table's generation the rows belong to
 
 
 class FireRetriever:
@@ -257,7 +259,7 @@ class FireRetriever:
             offset = sum(len(x) for x in flat)
             dims.append((w.shape[0], w.shape[1], offset, offset + w.size))
             flat += [w.ravel(), b]
-        self._model = [wp.array(enc.proj_w, dtype=float, device="cpu"),
+        self._model = [wp.array(np.concatenate([enc.centre_w, enc.proj_w]), dtype=float, device="cpu"),
                        wp.array(np.concatenate(flat) if flat else np.zeros(1, np.float32), dtype=float, device="cpu"),
                        wp.array(np.asarray(dims, np.int32).reshape(-1, 4), dtype=wp.int32, device="cpu"),
                        int(enc.output_relu), wp.array(self.basis_mean, dtype=float, device="cpu"),
@@ -271,7 +273,7 @@ class FireRetriever:
                                     "points_host": points.numpy(), "launch": None, "generation": -1}
         self._workspaces = ObjectCache(SCENES)
         self._projectors = ObjectCache(4)  # robots
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()  # (re-entrant: `retrieve` takes `workspace`)
 
     @classmethod
     def from_files(cls, db_path, model_path, config: RetrievalConfig = RetrievalConfig()) -> "FireRetriever":
@@ -307,31 +309,45 @@ class FireRetriever:
         grids = local_grids(occupancy)
         g = len(grids)
         padded = max(-(-g // 8) * 8, 8)
-        part = np.zeros((self.encoder.units, padded), np.float32)
+        rows = np.zeros(padded, np.int32)
         centre = np.zeros((3, padded), np.float32)
+        generation = self.encoder.generation
         if g:
-            part[:, :g] = self.encoder.grid_part(grids.codes, grids.centers).T
+            rows[:g], generation = self.encoder.code_rows(grids.codes)
+            rows[g:] = rows[0]
             centre[:, :g] = grids.centers.T
         wp = self.wp
-        return _Workspace(g, wp.array(part, dtype=float, device="cpu"), wp.array(centre, dtype=float, device="cpu"))
+        return _Workspace(g, wp.array(rows, dtype=wp.int32, device="cpu"), wp.array(centre, dtype=float, device="cpu"),
+                          generation)
+
+    def workspace(self, occupancy) -> _Workspace:
+        """The workspace's local grids and their rows of the encoder's code table (made on first use,
+        kept; made again if the code table restarted)."""
+        with self._lock:
+            workspace = self._workspaces.get(occupancy, self._workspace)
+            if workspace.num_grids and workspace.generation != self.encoder.generation:
+                workspace = self._workspace(occupancy)
+                self._workspaces.put(occupancy, workspace)
+            return workspace
 
     def embed_queries(self, workspace: _Workspace, targets: np.ndarray, points: np.ndarray) -> None:
         """The workspace's T x G primitives (targets (T, D), T = 1 or 2, their projection points (T, P, 3))
         embedded into the index's query rows t * G + g."""
         slot = self._targets[len(targets)]
-        slot["part_host"][:] = self.encoder.target_part(targets)
+        slot["part_host"][:] = self.encoder.target_part(targets) + self.encoder.first_b
         slot["points_host"][:] = np.asarray(points, np.float32).reshape(len(targets), -1)
         self.index.queries(len(targets) * workspace.num_grids)
         if slot["launch"] is None or slot["generation"] != self.index.generation:
             from ..kernels import latent
 
             slot["launch"] = self.wp.launch(latent.embed_kernel, dim=1,
-                                            inputs=[*self._model, workspace.grid_part, workspace.grid_center, 0,
-                                                    slot["part"], slot["points"]],
+                                            inputs=[*self._model, self.encoder.code_table, workspace.grid_row,
+                                                    workspace.grid_center, 0, slot["part"], slot["points"]],
                                             outputs=[self.index.query], device="cpu", record_cmd=True)
             slot["generation"] = self.index.generation
         launch = slot["launch"]
-        launch.set_param_by_name("grid_part", workspace.grid_part)
+        launch.set_param_by_name("code_table", self.encoder.code_table)  # (replaced when it grows)
+        launch.set_param_by_name("grid_row", workspace.grid_row)
         launch.set_param_by_name("grid_center", workspace.grid_center)
         launch.set_param_by_name("num_grids", workspace.num_grids)
         launch.launch()
@@ -348,7 +364,7 @@ class FireRetriever:
             targets = targets[1:]
         with self._lock:
             t0 = time.perf_counter()
-            workspace = self._workspaces.get(checker.packed_occupancy, self._workspace)
+            workspace = self.workspace(checker.packed_occupancy)
             points = self.projector(checker)(targets) if workspace.num_grids else None
             t1 = time.perf_counter()
             n = len(targets) * workspace.num_grids
@@ -426,11 +442,11 @@ def make_sampler(kind: str, problem_scene, start, goal, checker, db_path=None, m
     kind: "fire" (needs db_path and model_path), "flame" and "static" (db_path), "mpnet" (model_path:
     MPNet's predicted path, `fire.mpnet`), "uniform".
     `checker` is the problem's `Checker` (its occupancy grid and FK kernels are used); pass None to
-    have one built from `problem_scene`. `time_s` covers the retrieval proper: workspace
-    decomposition and the encoder's grid part (on a workspace's first retrieval), projections,
+    have one built from `problem_scene`. `time_s` covers the retrieval proper: projections,
     embedding, the latent radius union and the GMM. The occupancy grid is the problem's sensed
-    workspace (the paper's octomap, an input); building it from primitives when the checker has not
-    yet done so is reported apart as `occupancy_s` (`plan_query` adds it to the query's time);
+    workspace (the paper's octomap, an input); building it in local grids from primitives when the
+    checker has not yet done so, with FIRE's occupancy part of each grid, is reported apart as
+    `occupancy_s` (`plan_query` adds it to the query's time);
     `setup_s` is the one-off load/embed/tree time of the first call in a process.
     """
     checker, retriever, prepared = _prepare(kind, problem_scene, checker, db_path, model_path, config)
@@ -460,19 +476,28 @@ def _prepare(kind: str, problem_scene, checker, db_path, model_path, config: Ret
     from ..device import init_warp
     from ..kernels import voxelize
 
-    init_warp().load_module(voxelize, device="cpu")  # the voxeliser's kernels: loaded, not timed
-    t_occ = time.perf_counter()
-    if workspace and kind != "static":  # (STATIC returns every critical sample: it reads no workspace)
-        checker.packed_occupancy  # the sensed workspace W (an input, as the paper's octomap), in local grids
-    t_occ = time.perf_counter() - t_occ
+    wp = init_warp()
+    wp.load_module(voxelize, device="cpu")  # the voxeliser's kernels: loaded, not timed
     if kind == "fire":
         from ..kernels import latent, primitives
 
-        wp = init_warp()
         wp.load_module(primitives, device=checker.device)
         wp.load_module(latent, device="cpu")
         retriever.prepare(checker)
+    t_occ = _workspace_time(kind, retriever, checker) if workspace else 0.0
     return checker, retriever, (setup_s, t_occ)
+
+
+def _workspace_time(kind: str, retriever, checker) -> float:
+    """Build what the retrieval reads of the problem's workspace alone -> seconds: the sensed workspace W
+    in local grids (an input, as the paper's octomap) and, for FIRE, the encoder's occupancy part of
+    each grid (kept per workspace: a robot at one shelf plans many queries there). STATIC reads none."""
+    t0 = time.perf_counter()
+    if kind != "static":
+        checker.packed_occupancy
+        if kind == "fire":
+            retriever.workspace(checker.packed_occupancy)
+    return time.perf_counter() - t0
 
 
 def _retrieve(kind: str, retriever, checker, start, goal, config: RetrievalConfig,
@@ -562,10 +587,7 @@ class DeferredRetrieval:
         """Retrieves (once; the caller polls when `due_in` says so) and returns the sampler."""
         if self.retrieval is None:
             kind, checker, retriever, (setup_s, _) = self._args
-            t0 = time.perf_counter()
-            if kind != "static":
-                checker.packed_occupancy
-            occupancy_s = time.perf_counter() - t0
+            occupancy_s = _workspace_time(kind, retriever, checker)
             self.retrieval = _retrieve(kind, retriever, checker, self._start, self._goal, self._config,
                                        (setup_s, occupancy_s))
         return self.retrieval.sampler

@@ -87,7 +87,7 @@ class PlanStats:
     sampler: str | None = None
     retrieval_s: float | None = None
     setup_s: float | None = None  # loading/embedding the database, once per process
-    occupancy_s: float | None = None  # building the workspace's occupancy grid
+    occupancy_s: float | None = None  # building the workspace's occupancy grid (and FIRE's occupancy part per local grid)
     primitives_s: float | None = None
     embed_s: float | None = None
     query_s: float | None = None
