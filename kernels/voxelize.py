@@ -46,6 +46,32 @@ def mark(occupied_inout: wp.array3d(dtype=wp.uint64), offset: wp.vec3i, i: int, 
 
 
 @wp.func
+def mark_run(occupied_inout: wp.array3d(dtype=wp.uint8), offset: wp.vec3i, i: int, j: int, k0: int, k1: int):
+    """A dense grid: voxels (i, j, k0 .. k1 - 1) occupied."""
+    for k in range(k0, k1):
+        occupied_inout[i, j, k] = wp.uint8(1)
+
+
+@wp.func
+def mark_run(occupied_inout: wp.array3d(dtype=wp.uint64), offset: wp.vec3i, i: int, j: int, k0: int,  # noqa: F811
+             k1: int):
+    """Packed 4^3 blocks: voxels (i, j, k0 .. k1 - 1) as `mark` sets them, a block's bits of the run at once."""
+    a = i + offset[0]
+    b = j + offset[1]
+    base = (a % 4) * 16 + (b % 4) * 4
+    c = k0 + offset[2]
+    end = k1 + offset[2]
+    while c < end:
+        n = wp.min(end - c, 4 - c % 4)  # voxels of the run in block c // 4
+        bits = ((wp.uint64(1) << wp.uint64(n)) - wp.uint64(1)) << wp.uint64(base + c % 4)
+        occupied_inout[a // 4, b // 4, c // 4] = occupied_inout[a // 4, b // 4, c // 4] | bits
+        c += n
+
+
+vec15d = wp.types.vector(length=15, dtype=wp.float64)
+
+
+@wp.func
 def position_of(prim: wp.array2d(dtype=wp.float64), b: int) -> wp.vec3d:
     return wp.vec3d(prim[b, 0], prim[b, 1], prim[b, 2])
 
@@ -110,6 +136,24 @@ def upright_box_kernel(
     ext = wp.vec3d(prim_in[b, 12], prim_in[b, 13], prim_in[b, 14])
     start = wp.vec3i(range_in[b, 0], range_in[b, 1], range_in[b, 2])
     stop = wp.vec3i(range_in[b, 3], range_in[b, 4], range_in[b, 5])
+    # The axes and their reaches depend on the box alone: computed once (the same values as per voxel).
+    ax = vec15d()
+    ay = vec15d()
+    az = vec15d()
+    reach = vec15d()
+    vertical = int(0)  # bit n: axis n is vertical (its test reads z); horizontal: it lies in the xy plane
+    horizontal = int(0)
+    for n in range(15):
+        a = box_axis(rot, n)
+        ax[n] = a[0]
+        ay[n] = a[1]
+        az[n] = a[2]
+        reach[n] = box_reach(rot, ext, half, a)
+        if wp.length(a) >= wp.float64(1.0e-9):
+            if a[0] == wp.float64(0.0) and a[1] == wp.float64(0.0):
+                vertical = vertical | (1 << n)
+            if a[2] == wp.float64(0.0):
+                horizontal = horizontal | (1 << n)
     # The layers: every vertical axis's slab (an interval around the box's centre, so one run).
     first = stop[2]
     last = start[2] - 1
@@ -117,9 +161,8 @@ def upright_box_kernel(
         tz = centre(origin[2], size, k) - p[2]
         inside = int(1)
         for n in range(15):
-            a = box_axis(rot, n)
-            if wp.length(a) >= wp.float64(1.0e-9) and a[0] == wp.float64(0.0) and a[1] == wp.float64(0.0):
-                if wp.abs(tz * a[2]) > box_reach(rot, ext, half, a):
+            if (vertical >> n) & 1 != 0:
+                if wp.abs(tz * az[n]) > reach[n]:
                     inside = 0
         if inside != 0:
             first = wp.min(first, k)
@@ -132,13 +175,11 @@ def upright_box_kernel(
             ty = centre(origin[1], size, j) - p[1]
             inside = int(1)
             for n in range(15):
-                a = box_axis(rot, n)
-                if wp.length(a) >= wp.float64(1.0e-9) and a[2] == wp.float64(0.0):
-                    if wp.abs(tx * a[0] + ty * a[1]) > box_reach(rot, ext, half, a):
+                if (horizontal >> n) & 1 != 0:
+                    if wp.abs(tx * ax[n] + ty * ay[n]) > reach[n]:
                         inside = 0
             if inside != 0:
-                for k in range(first, last + 1):
-                    mark(occupied_inout, offset, i, j, k)
+                mark_run(occupied_inout, offset, i, j, first, last + 1)
 
 
 @wp.func
