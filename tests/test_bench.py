@@ -137,6 +137,11 @@ def test_experiment_errors(tmp_path):
     base = {"name": "x", "planners": [{"name": "r", "planner": "rrtc"}], "samplers": ["uniform"],
             "sets": [{"name": "s", "path": "somewhere"}]}
     assert Experiment.from_dict(base).combos()[0][0].name == "r"
+    connect = Experiment.from_dict({**base, "planners": [{"name": "r", "planner": "rrtc"}, {"name": "b", "planner": "biest"}],
+                                    "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "experience": "connect"}]})
+    pairs = [(p.name, s.name) for p, s in connect.combos()]
+    assert pairs == [("r", "uniform"), ("b", "uniform"), ("r", "s")]  # CONNECT with rrtc alone
+    assert connect.samplers[1].config().goal_only and connect.samplers[1].config().mix == 0.8
     bad = [({**base, "time_limit": -1}, "time_limit"), ({**base, "colour": 1}, "unknown key"),
            ({**base, "planners": [{"name": "r", "planner": "prm"}]}, "rrtc, biest or ompl"),
            ({**base, "samplers": [{"name": "f", "kind": "fire", "db": "a.npz"}]}, "needs 'model'"),
@@ -149,6 +154,9 @@ def test_experiment_errors(tmp_path):
            ({**base, "samplers": [{"name": "uniform", "concurrent": True}]}, "concurrent is for fire"),
            ({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "concurrent": "yes"}]},
             "concurrent must be true or false"),
+           ({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "experience": "pull"}]},
+            "experience must be one of gmm, connect"),
+           ({**base, "samplers": [{"name": "uniform", "experience": "connect"}]}, "experience is for fire"),
            ({**base, "seed": "one"}, "seed must be a whole number"), ({**base, "seed": 1.5}, "whole number"),
            ({**base, "plot_x": "group"}, "unknown key.s. plot_x"), ({**base, "plot": {"y": 1}}, "plot must be"),
            ({**base, "quick": {"experience": {"path": "p", "epoch": 2}}}, "quick.experience: unknown key.s. epoch"),

@@ -13,7 +13,8 @@ An experiment is planners x samplers x test sets x seeds, each run with one time
       - {name: rrtc-tuned, planner: rrtc, range: tuned}
     samplers:                 # kind: uniform | fire | flame | static | mpnet; db / model: files (mpnet: model only);
                               # optional: mix (lambda, default 0.5), sigma2 (default 0.2),
-                              # concurrent (retrieve while planning starts uniformly; default false)
+                              # concurrent (retrieve while planning starts uniformly; default false),
+                              # experience (gmm, the paper's, default | connect: firewarp's, rrtc only)
       - {name: fire, kind: fire, db: data/small_db.npz, model: data/small_model.pt}
       - {name: mpnet, kind: mpnet, model: data/mpnet_small.pt}     # 'firewarp train-mpnet'
     sets:                     # directories of MBM sceneNNNN/requestNNNN pairs; optional: sensed, dataset
@@ -45,7 +46,8 @@ from typing import Any
 import yaml
 
 from ..datasets.spec import DATASETS
-from ..planning.samplers import SAMPLER_KINDS
+from ..fire.retrieval import RetrievalConfig
+from ..planning.samplers import SAMPLER_KINDS, Experience
 from ..query import SamplerSpec as PlanSamplerSpec
 
 KERNEL_PLANNERS = ("rrtc", "biest")
@@ -92,6 +94,13 @@ class SamplerSpec(PlanSamplerSpec):
     name: str  # label (unique), e.g. fire or fire-500/1500
     method: str | None = None  # legend label in plots (default: kind)
     group: str | None = None  # x-axis group in plots with plot.x = group (e.g. the DB mix)
+    # how a kernel planner uses the experience: the paper's GMM, or firewarp's CONNECT (rrtc only:
+    # the goal tree's mixture over the samples nearest the goal; `plan --experience connect`)
+    experience: Experience = Experience.GMM
+
+    def config(self) -> RetrievalConfig:
+        """What is retrieved for this sampler and the mixture made of it (the experience's defaults)."""
+        return self.retrieval_config(self.experience)
 
     @property
     def label(self) -> str:
@@ -164,8 +173,9 @@ class Experiment:
     # ------------------------------------------------------------------ derived
     def combos(self) -> list[tuple[PlannerSpec, SamplerSpec]]:
         """(planner, sampler) pairs that run: sampler-major (so retrievers switch least);
-        OMPL's own planners only with the uniform sampler."""
-        return [(p, s) for s in self.samplers for p in self.planners if p.is_kernel or s.kind == "uniform"]
+        OMPL's own planners only with the uniform sampler, CONNECT samplers with rrtc alone."""
+        return [(p, s) for s in self.samplers for p in self.planners
+                if (p.is_kernel or s.kind == "uniform") and (s.experience is Experience.GMM or p.planner == "rrtc")]
 
     def resolve(self, path: str | None) -> Path | None:
         return None if path is None else resolve_path(path, Path(self.root))
@@ -199,9 +209,11 @@ class Experiment:
         return out
 
     def to_dict(self) -> dict:
+        """Plain data (JSON's types): the run manifest."""
         from dataclasses import asdict
+        from enum import Enum
 
-        return asdict(self)
+        return asdict(self, dict_factory=lambda items: {k: v.value if isinstance(v, Enum) else v for k, v in items})
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -421,9 +433,16 @@ def _sampler(item, where) -> SamplerSpec:
                               f"got {concurrent!r}")
     if concurrent and kind == "uniform":
         raise ExperimentError(f"{where}: sampler {item['name']!r}: concurrent is for fire, flame or static (and mpnet)")
+    try:
+        experience = Experience(str(item.get("experience", Experience.GMM.value)))
+    except ValueError:
+        raise ExperimentError(f"{where}: sampler {item['name']!r}: experience must be one of "
+                              f"{', '.join(e.value for e in Experience)}, got {item.get('experience')!r}") from None
+    if experience is not Experience.GMM and kind == "uniform":
+        raise ExperimentError(f"{where}: sampler {item['name']!r}: experience is for fire, flame, static or mpnet")
     spec = SamplerSpec(name=str(item["name"]), kind=kind, db=item.get("db"), model=item.get("model"),
                        method=item.get("method"), group=None if item.get("group") is None else str(item["group"]),
-                       concurrent=concurrent, **mixture)
+                       concurrent=concurrent, experience=experience, **mixture)
     for what, p in spec.files():
         if not p:
             raise ExperimentError(f"{where}: sampler {spec.name!r} ({kind}) needs '{what}'")

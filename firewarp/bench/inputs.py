@@ -98,7 +98,7 @@ def pin_retrievers(exp: Experiment) -> float:
     """Load every database/encoder the experiment's samplers use before any run of a problem (not
     timed, the paper's offline step); returns the seconds spent (0 once all are loaded)."""
     return sum(preload(s.kind, None if s.db is None else str(exp.resolve(s.db)),
-                       None if s.model is None else str(exp.resolve(s.model)), s.retrieval_config())
+                       None if s.model is None else str(exp.resolve(s.model)), s.config())
                for s in exp.samplers if s.kind != "uniform")
 
 

@@ -39,7 +39,7 @@ from ..planning.factory import KERNEL_PLANNERS, resolve_range
 from ..planning.kernel_planner import KernelPlanner, KernelPlannerConfig
 from ..planning.ompl_kernel import KernelOMPLPlanner, space_information
 from ..planning.ompl_planners import resolve_planner
-from ..planning.samplers import Sampler
+from ..planning.samplers import Experience, Sampler
 from ..planning.status import PlanResult, PlanStats, PlanStatus
 from ..robot import RobotModel
 from .experiment import BenchError, Experiment, PlannerSpec, SamplerSpec
@@ -142,7 +142,7 @@ class RetrievalHook:
         model = None if sampler.model is None else str(exp.resolve(sampler.model))
         self.concurrent = sampler.concurrent and sampler.kind != "uniform"
         self.dof = checker.robot.dof
-        self.args = (sampler.kind, scene, start, goal, checker, db, model, sampler.retrieval_config())
+        self.args = (sampler.kind, scene, start, goal, checker, db, model, sampler.config())
 
     def __call__(self, planner: BenchKernelPlanner):
         if self.concurrent:
@@ -251,24 +251,26 @@ class ProblemBench:
         for i in range(robot.dof):
             s_state[i], g_state[i] = float(self.start[i]), float(self.goal[i])
         self.setup.setStartAndGoalStates(s_state, g_state)
-        self.kernels: dict[str, KernelPlanner] = {}  # by planner spec name
+        self.kernels: dict[tuple, KernelPlanner] = {}  # by planner spec name and experience
         self.log_dir = Path(task.out) / "logs" / safe_name(task.set_name)
         self.log_dir.mkdir(parents=True, exist_ok=True)
 
-    def kernel(self, spec: PlannerSpec) -> KernelPlanner:
-        if spec.name not in self.kernels:
+    def kernel(self, spec: PlannerSpec, experience: Experience = Experience.GMM) -> KernelPlanner:
+        key = (spec.name, experience)
+        if key not in self.kernels:
             config = KernelPlannerConfig(algorithm=KERNEL_PLANNERS[spec.planner],
                                          range=resolve_range(spec.range, spec.planner), simplify=spec.simplify,
                                          dynamic_domain=spec.dynamic_domain, balance=spec.dynamic_domain,
-                                         max_nodes=spec.max_nodes)
-            self.kernels[spec.name] = KernelPlanner(self.checker, None, config).setup()  # allocation is not timed
-        return self.kernels[spec.name]
+                                         max_nodes=spec.max_nodes, experience=experience)
+            self.kernels[key] = KernelPlanner(self.checker, None, config).setup()  # allocation is not timed
+        return self.kernels[key]
 
     def contender(self, spec: PlannerSpec, sampler: SamplerSpec) -> Contender:
         name = f"{spec.name}:{sampler.name}"
         if spec.is_kernel:
             hook = RetrievalHook(sampler, self.exp, self.scene, self.start, self.goal, self.checker)
-            return Contender(BenchKernelPlanner(self.si, self.kernel(spec), name, hook, self.exp.time_limit),
+            return Contender(BenchKernelPlanner(self.si, self.kernel(spec, sampler.experience), name, hook,
+                                                self.exp.time_limit),
                              spec, sampler)
         planner = resolve_planner(spec.planner)(self.si)
         planner.setName(name)
@@ -366,8 +368,11 @@ def kernel_settings(kernel: KernelPlanner, sampler: SamplerSpec, exp: Experiment
     if sensed:
         items["firewarp.workspace"] = "sensed"
     if sampler.kind != "uniform":
-        r = sampler.retrieval_config()
-        items.update({"firewarp.gmm_sigma2": r.sigma2, "firewarp.gmm_lambda": r.mix})
+        r = sampler.config()
+        items.update({"firewarp.gmm_sigma2": r.sigma2, "firewarp.gmm_lambda": r.mix,
+                      "firewarp.experience": sampler.experience.value})
+        if r.goal_only:
+            items["firewarp.query_targets"] = "goal"
         if sampler.db:  # (mpnet reads a model alone)
             items["firewarp.db"] = Path(str(exp.resolve(sampler.db))).name
         if sampler.model:
