@@ -7,6 +7,7 @@ cut from it, and the `voxels` collision backend reads its distance field.
 from __future__ import annotations
 
 import functools
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -267,16 +268,37 @@ class _DenseTarget:
 
 
 class _PackedTarget:
-    """The grid in 4^3-voxel blocks of the world lattice (`PackedOccupancy`), one uint64 per block."""
+    """The grid in 4^3-voxel blocks of the world lattice (`PackedOccupancy`), one uint64 per block.
+
+    Its array comes from a pool of zeroed ones per shape (`release` clears the blocks it set and
+    returns it): a fresh array's pages cost more than voxelising an MBM scene's primitives.
+    """
 
     SIDE = 4
+    POOL = 2  # zeroed arrays kept per shape
+    _pool: dict = {}
+    _pool_lock = threading.Lock()
 
     def __init__(self, grid: VoxelGrid):
         s = self.SIDE
         g0 = np.round(np.asarray(grid.origin) / grid.size).astype(np.int64)  # world index of voxel 0
         self.first = np.floor_divide(g0, s)  # the lattice index of block 0
         self.offset = tuple(int(v) for v in g0 - self.first * s)  # voxel 0's place in block 0
-        self.array = np.zeros(tuple(int(n) for n in -(-(np.asarray(grid.shape) + self.offset) // s)), np.uint64)
+        self.shape = tuple(int(n) for n in -(-(np.asarray(grid.shape) + self.offset) // s))
+        with self._pool_lock:
+            free = self._pool.get(self.shape)
+            self.array = free.pop() if free else None
+        if self.array is None:
+            self.array = np.zeros(self.shape, np.uint64)
+
+    def release(self, nonempty: np.ndarray) -> None:
+        """Give the array back, its set blocks (flat indices `nonempty`: every one set) cleared."""
+        self.array.reshape(-1)[nonempty] = 0
+        with self._pool_lock:
+            free = self._pool.setdefault(self.shape, [])
+            if len(free) < self.POOL:
+                free.append(self.array)
+        self.array = None
 
     def set(self, index: np.ndarray) -> None:
         a = np.asarray(index, np.int64).reshape(-1, 3) + self.offset
@@ -297,7 +319,7 @@ def _voxelize(scene: "Scene", grid: VoxelGrid, target) -> None:
     if not prims:
         return
     half = grid.size / 2
-    rots = quat_to_matrix(np.array([p.quaternion for p in prims], np.float64))  # = each prim.rotation
+    rots = np.stack([p.rotation for p in prims])  # (each kept on its primitive: the checker's upload read it)
     position = np.array([p.position for p in prims], np.float64)
     half_ext = np.array([p.half_extents() for p in prims])
     extent = np.einsum("nij,nj->ni", np.abs(rots), half_ext)  # world_aabb: position -/+ extent
@@ -325,7 +347,8 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, table: np.ndarray, ra
                      half: float) -> None:
     """Upright boxes, other boxes, and spheres with upright cylinders (`groups`: their rows of the
     primitives' `table` and `ranges`) by `kernels/voxelize.py` into the target's array; the voxels the
-    kernels list take `_overlaps_voxels`."""
+    kernels list take `_overlaps_voxels`. The table goes up once, its rows in group order (each kernel
+    reads its group's slice), and the listed voxels' buffer is kept between calls."""
     if not any(len(g) for g in groups):
         return
     from .device import init_warp
@@ -336,28 +359,44 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, table: np.ndarray, ra
     array = wp.array(target.array, dtype=dtype, device="cpu", copy=False)
     common = [wp.vec3d(*np.asarray(grid.origin, np.float64)), wp.float64(grid.size), wp.float64(half),
               wp.vec3i(*target.offset)]
-    upright, boxes, rounds = groups
-
-    def rows(group, axis: bool):  # per primitive: position, rotation, last; start, stop (, axis)
-        return [wp.array(table[group], dtype=wp.float64, device="cpu"),
-                wp.array(np.ascontiguousarray(ranges[group, :7 if axis else 6]), dtype=wp.int32, device="cpu")]
-
-    if len(upright):
-        wp.launch(voxelize.KERNELS[voxelize.upright_box_kernel.key, dtype], dim=len(upright),
-                  inputs=[*common, *rows(upright, False)], outputs=[array], device="cpu")
-    for kernel, group, axis in ((voxelize.box_kernel, boxes, True), (voxelize.upright_round_kernel, rounds, False)):
+    order = np.concatenate(groups)
+    rows_wp = wp.array(np.ascontiguousarray(table[order]), dtype=wp.float64, device="cpu")
+    ranges_wp = wp.array(np.ascontiguousarray(ranges[order]), dtype=wp.int32, device="cpu")
+    bounds = np.cumsum([0] + [len(g) for g in groups])
+    kernels = (voxelize.upright_box_kernel, voxelize.box_kernel, voxelize.upright_round_kernel)
+    for kernel, group, lo, hi in zip(kernels, groups, bounds[:-1], bounds[1:]):
         if not len(group):
             continue
+        inputs = [rows_wp[int(lo):int(hi)], ranges_wp[int(lo):int(hi)]]
+        if kernel is voxelize.upright_box_kernel:
+            wp.launch(voxelize.KERNELS[kernel.key, dtype], dim=len(group), inputs=[*common, *inputs], outputs=[array],
+                      device="cpu")
+            continue
         capacity = int(np.prod(ranges[group, 3:6] - ranges[group, 0:3], axis=1).sum())
-        edges = wp.empty((max(capacity, 1), 4), dtype=wp.int32, device="cpu")
+        with _EDGES_LOCK:  # (the kept buffer: one voxelisation at a time lists into it)
+            edges, count, count_host = _edge_buffer(wp, capacity)
+            wp.launch(voxelize.KERNELS[kernel.key, dtype], dim=len(group),
+                      inputs=[*common, wp.float64(_EDGE_TOL), *inputs], outputs=[array, edges, count], device="cpu")
+            listed = int(count_host[0])
+            edge = edges.numpy()[:listed].copy()
+        if listed:
+            for b in np.unique(edge[:, 0]):
+                index = edge[edge[:, 0] == b, 1:].astype(np.int64)
+                target.set(index[_overlaps_voxels(prims[group[b]], grid.centers(index), half)])
+
+
+_EDGES: list = []  # the voxeliser's listed-voxel buffer (edges, count, count's host view), grown to fit
+_EDGES_LOCK = threading.Lock()
+
+
+def _edge_buffer(wp, capacity: int):
+    """The listed voxels' buffer (the caller holds _EDGES_LOCK), rows for at least `capacity`, its count zeroed."""
+    if not _EDGES or _EDGES[0][0].shape[0] < capacity:
         count = wp.zeros(1, dtype=wp.int32, device="cpu")
-        wp.launch(voxelize.KERNELS[kernel.key, dtype], dim=len(group),
-                  inputs=[*common, wp.float64(_EDGE_TOL), *rows(group, axis)], outputs=[array, edges, count],
-                  device="cpu")
-        edge = edges.numpy()[:int(count.numpy()[0])]
-        for b in np.unique(edge[:, 0]):
-            index = edge[edge[:, 0] == b, 1:].astype(np.int64)
-            target.set(index[_overlaps_voxels(prims[group[b]], grid.centers(index), half)])
+        _EDGES[:] = [(wp.empty((max(capacity, 1024), 4), dtype=wp.int32, device="cpu"), count, count.numpy())]
+    edges, count, host = _EDGES[0]
+    host[0] = 0
+    return edges, count, host
 
 
 @dataclass
@@ -417,12 +456,10 @@ class PackedOccupancy:
         """The blocks of `OccupancyGrid.from_scene(scene, grid)`, written by the voxeliser directly
         (no dense grid, no decomposition)."""
         target = _PackedTarget(grid)
-        _voxelize(scene, grid, target)
-        return cls._of(grid, target)
-
-    @classmethod
-    def _of(cls, grid: VoxelGrid, target: _PackedTarget) -> "PackedOccupancy":
+        _voxelize(scene, grid, target)  # (an error leaves the array to the collector, not the pool)
         flat = target.array.reshape(-1)
         nonempty = np.flatnonzero(flat)
-        keys = np.stack(np.unravel_index(nonempty, target.array.shape), axis=1).astype(np.int64) + target.first
-        return cls(grid=grid, keys=keys, codes=flat[nonempty])
+        keys = np.stack(np.unravel_index(nonempty, target.shape), axis=1).astype(np.int64) + target.first
+        packed = cls(grid=grid, keys=keys, codes=flat[nonempty])
+        target.release(nonempty)
+        return packed
