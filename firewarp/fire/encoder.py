@@ -189,13 +189,16 @@ class InferenceEncoder:
         codes = np.ascontiguousarray(codes, np.uint64).ravel()
         with self._codes_lock:
             rows = self._lookup(codes)
-            missing = np.unique(codes[rows < 0])
-            if len(missing):
-                if len(self._keys) + len(missing) > self.CODE_CACHE:
+            absent = rows < 0
+            if absent.any():
+                missing, inverse = np.unique(codes[absent], return_inverse=True)
+                if len(self._keys) + len(missing) > self.CODE_CACHE:  # afresh, with these codes alone
                     self._reset()
-                    missing = np.unique(codes)
+                    absent[:] = True
+                    missing, inverse = np.unique(codes, return_inverse=True)
+                start = self._filled
                 self._append(missing, self._code_part(missing))
-                rows = self._lookup(codes)
+                rows[absent] = start + inverse.ravel()
             return rows, self.generation
 
     def code_part(self, codes) -> np.ndarray:
@@ -218,7 +221,8 @@ class InferenceEncoder:
         return np.where(self._keys[at] == codes, self._key_rows[at], -1).astype(np.int32)
 
     def _append(self, codes: np.ndarray, parts: np.ndarray) -> None:
-        """Keep new distinct codes' parts: rows after the filled ones, the table doubled when full."""
+        """Keep new codes' parts (codes distinct and sorted): rows after the filled ones, the table
+        doubled when full."""
         from ..device import init_warp
 
         start, n = self._filled, len(codes)
@@ -230,10 +234,10 @@ class InferenceEncoder:
             host[:start] = self._table_host[:start]
             self._table, self._table_host = grown, host
         self._table_host[start:start + n, :self.units] = parts
-        keys = np.concatenate([self._keys, codes])
-        rows = np.concatenate([self._key_rows, np.arange(start, start + n, dtype=np.int32)])
-        order = np.argsort(keys, kind="stable")
-        self._keys, self._key_rows, self._filled = keys[order], rows[order], start + n
+        at = np.searchsorted(self._keys, codes)  # (codes: distinct, sorted and new: an insertion keeps the order)
+        self._keys = np.insert(self._keys, at, codes)
+        self._key_rows = np.insert(self._key_rows, at, np.arange(start, start + n, dtype=np.int32))
+        self._filled = start + n
 
     def _reset(self, capacity: int = 1024) -> None:
         """An empty table (a new generation: rows handed out before no longer hold)."""
