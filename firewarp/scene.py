@@ -266,16 +266,22 @@ class _DenseTarget:
     def set(self, index: np.ndarray) -> None:
         self.occupied[tuple(np.asarray(index, np.int64).reshape(-1, 3).T)] = True
 
+    def device_array(self, wp):
+        """The kernel's view of the grid (the same memory)."""
+        return wp.array(self.array, dtype=wp.uint8, device="cpu", copy=False)
+
 
 class _PackedTarget:
     """The grid in 4^3-voxel blocks of the world lattice (`PackedOccupancy`), one uint64 per block.
 
-    Its array comes from a pool of zeroed ones per shape (`release` clears the blocks it set and
-    returns it): a fresh array's pages cost more than voxelising an MBM scene's primitives.
+    Its buffers (the blocks, and the lists the kernel writes of the non-empty ones) come from a pool
+    per shape, the blocks all zero (`release` clears those set): a fresh array's pages cost more than
+    voxelising an MBM scene's primitives. `listed` >= 0: the kernel listed that many blocks and
+    cleared them (`blocks`); -1: read the array.
     """
 
     SIDE = 4
-    POOL = 2  # zeroed arrays kept per shape
+    POOL = 2  # buffers kept per shape
     _pool: dict = {}
     _pool_lock = threading.Lock()
 
@@ -287,24 +293,55 @@ class _PackedTarget:
         self.shape = tuple(int(n) for n in -(-(np.asarray(grid.shape) + self.offset) // s))
         with self._pool_lock:
             free = self._pool.get(self.shape)
-            self.array = free.pop() if free else None
-        if self.array is None:
-            self.array = np.zeros(self.shape, np.uint64)
-
-    def release(self, nonempty: np.ndarray) -> None:
-        """Give the array back, its set blocks (flat indices `nonempty`: every one set) cleared."""
-        self.array.reshape(-1)[nonempty] = 0
-        with self._pool_lock:
-            free = self._pool.setdefault(self.shape, [])
-            if len(free) < self.POOL:
-                free.append(self.array)
-        self.array = None
+            self._buffers = free.pop() if free else None
+        if self._buffers is None:
+            self._buffers = {"array": np.zeros(self.shape, np.uint64)}
+        self.array = self._buffers["array"]
+        self.listed = -1
 
     def set(self, index: np.ndarray) -> None:
+        if self.listed >= 0:
+            raise RuntimeError("the packed target's blocks were listed and cleared: set voxels before")
         a = np.asarray(index, np.int64).reshape(-1, 3) + self.offset
         block, local = np.divmod(a, self.SIDE)
         bits = np.left_shift(np.uint64(1), (local[:, 0] * 16 + local[:, 1] * 4 + local[:, 2]).astype(np.uint64))
         np.bitwise_or.at(self.array, tuple(block.T), bits)
+
+    def device_array(self, wp):
+        """The kernel's view of the blocks (the same memory), kept with them."""
+        if "device" not in self._buffers:
+            self._buffers["device"] = wp.array(self.array, dtype=wp.uint64, device="cpu", copy=False)
+        return self._buffers["device"]
+
+    def block_buffers(self, wp):
+        """The kernel's list of non-empty blocks: (indices (B, 3), codes (B,), count (1,), count's host view)."""
+        if "blocks" not in self._buffers:
+            count = wp.zeros(1, dtype=wp.int32, device="cpu")
+            self._buffers["blocks"] = (wp.zeros((self.array.size, 3), dtype=wp.int32, device="cpu"),
+                                       wp.zeros(self.array.size, dtype=wp.uint64, device="cpu"), count, count.numpy())
+        return self._buffers["blocks"]
+
+    def blocks(self) -> tuple[np.ndarray, np.ndarray]:
+        """(keys (G, 3) int64 lattice indices, codes (G,) uint64) of the non-empty blocks, C order."""
+        if self.listed >= 0:
+            index, codes = self._buffers["blocks"][:2]
+            return (index.numpy()[:self.listed].astype(np.int64) + self.first,
+                    codes.numpy()[:self.listed].copy())
+        flat = self.array.reshape(-1)
+        nonempty = np.flatnonzero(flat)
+        keys = np.stack(np.unravel_index(nonempty, self.shape), axis=1).astype(np.int64) + self.first
+        codes = flat[nonempty]
+        flat[nonempty] = 0  # (cleared for the pool)
+        self.listed = len(codes)
+        return keys, codes
+
+    def release(self) -> None:
+        """Give the buffers back (after `blocks`: the array is all zero again)."""
+        with self._pool_lock:
+            free = self._pool.setdefault(self.shape, [])
+            if len(free) < self.POOL:
+                free.append(self._buffers)
+        self._buffers = self.array = None
 
 
 def _voxelize(scene: "Scene", grid: VoxelGrid, target) -> None:
@@ -336,53 +373,49 @@ def _voxelize(scene: "Scene", grid: VoxelGrid, target) -> None:
     table = np.concatenate([position, rots.reshape(-1, 9), last], axis=1)
     ranges = np.concatenate([start, stop, np.argmax(stop - start, axis=1)[:, None]], axis=1).astype(np.int32)
     groups = [np.flatnonzero(nonempty & mask) for mask in (box & upright, box & ~upright, sphere | (~box & upright))]
-    _fill_by_kernels(target, grid, prims, table, ranges, groups, half)
     for i in np.flatnonzero(nonempty & ~box & ~sphere & ~upright):  # tilted cylinders: every voxel of the box
         index = np.stack(np.meshgrid(*[np.arange(a, b) for a, b in zip(start[i], stop[i])], indexing="ij"),
                          -1).reshape(-1, 3)
         target.set(index[_overlaps_voxels(prims[i], grid.centers(index), half)])
+    _fill_by_kernels(target, grid, prims, table, ranges, groups, half)  # (last: it may list a packed target's blocks)
 
 
 def _fill_by_kernels(target, grid: VoxelGrid, prims: list, table: np.ndarray, ranges: np.ndarray, groups: list,
                      half: float) -> None:
     """Upright boxes, other boxes, and spheres with upright cylinders (`groups`: their rows of the
-    primitives' `table` and `ranges`) by `kernels/voxelize.py` into the target's array; the voxels the
-    kernels list take `_overlaps_voxels`. The table goes up once, its rows in group order (each kernel
-    reads its group's slice), and the listed voxels' buffer is kept between calls."""
+    primitives' `table` and `ranges`) by `kernels/voxelize.py`'s one launch into the target's array;
+    the voxels it lists take `_overlaps_voxels`. A packed target whose voxels the kernel set alone
+    gets its blocks listed by the launch too (`_PackedTarget.listed`)."""
     if not any(len(g) for g in groups):
         return
     from .device import init_warp
     from .kernels import voxelize
 
     wp = init_warp()
-    dtype = wp.uint64 if target.array.dtype == np.uint64 else wp.uint8
-    array = wp.array(target.array, dtype=dtype, device="cpu", copy=False)
-    common = [wp.vec3d(*np.asarray(grid.origin, np.float64)), wp.float64(grid.size), wp.float64(half),
-              wp.vec3i(*target.offset)]
+    packed = isinstance(target, _PackedTarget)
     order = np.concatenate(groups)
-    rows_wp = wp.array(np.ascontiguousarray(table[order]), dtype=wp.float64, device="cpu")
-    ranges_wp = wp.array(np.ascontiguousarray(ranges[order]), dtype=wp.int32, device="cpu")
-    bounds = np.cumsum([0] + [len(g) for g in groups])
-    kernels = (voxelize.upright_box_kernel, voxelize.box_kernel, voxelize.upright_round_kernel)
-    for kernel, group, lo, hi in zip(kernels, groups, bounds[:-1], bounds[1:]):
-        if not len(group):
-            continue
-        inputs = [rows_wp[int(lo):int(hi)], ranges_wp[int(lo):int(hi)]]
-        if kernel is voxelize.upright_box_kernel:
-            wp.launch(voxelize.KERNELS[kernel.key, dtype], dim=len(group), inputs=[*common, *inputs], outputs=[array],
-                      device="cpu")
-            continue
-        capacity = int(np.prod(ranges[group, 3:6] - ranges[group, 0:3], axis=1).sum())
-        with _EDGES_LOCK:  # (the kept buffer: one voxelisation at a time lists into it)
-            edges, count, count_host = _edge_buffer(wp, capacity)
-            wp.launch(voxelize.KERNELS[kernel.key, dtype], dim=len(group),
-                      inputs=[*common, wp.float64(_EDGE_TOL), *inputs], outputs=[array, edges, count], device="cpu")
-            listed = int(count_host[0])
-            edge = edges.numpy()[:listed].copy()
-        if listed:
-            for b in np.unique(edge[:, 0]):
-                index = edge[edge[:, 0] == b, 1:].astype(np.int64)
-                target.set(index[_overlaps_voxels(prims[group[b]], grid.centers(index), half)])
+    group_of = np.concatenate([np.full(len(g), k, np.int32) for k, g in
+                               zip((voxelize.UPRIGHT_BOX, voxelize.BOX, voxelize.UPRIGHT_ROUND), groups)])
+    listed_groups = np.concatenate(groups[1:])  # (upright boxes list no voxels)
+    capacity = int(np.prod(ranges[listed_groups, 3:6] - ranges[listed_groups, 0:3], axis=1).sum())
+    with _EDGES_LOCK:  # (the kept buffer: one voxelisation at a time lists into it)
+        edges, count, count_host, none_listed = _edge_buffer(wp, capacity)
+        blocks = target.block_buffers(wp) if packed else none_listed
+        wp.launch(voxelize.KERNELS[wp.uint64 if packed else wp.uint8], dim=1,
+                  inputs=[wp.vec3d(*np.asarray(grid.origin, np.float64)), wp.float64(grid.size), wp.float64(half),
+                          wp.vec3i(*target.offset), wp.float64(_EDGE_TOL),
+                          wp.array(np.ascontiguousarray(table[order]), dtype=wp.float64, device="cpu"),
+                          wp.array(np.ascontiguousarray(ranges[order]), dtype=wp.int32, device="cpu"),
+                          wp.array(group_of, dtype=wp.int32, device="cpu"), int(packed)],
+                  outputs=[target.device_array(wp), edges, count, *blocks[:3]], device="cpu")
+        listed = int(count_host[0])
+        edge = edges.numpy()[:listed].copy()
+    if packed:
+        target.listed = int(blocks[3][0])  # -1: not listed (voxels were left to the host)
+    for b in np.unique(edge[:, 0]):
+        index = edge[edge[:, 0] == b, 1:].astype(np.int64)
+        prim = int(order[b])
+        target.set(index[_overlaps_voxels(prims[prim], grid.centers(index), half)])
 
 
 _EDGES: list = []  # the voxeliser's listed-voxel buffer (edges, count, count's host view), grown to fit
@@ -390,13 +423,17 @@ _EDGES_LOCK = threading.Lock()
 
 
 def _edge_buffer(wp, capacity: int):
-    """The listed voxels' buffer (the caller holds _EDGES_LOCK), rows for at least `capacity`, its count zeroed."""
+    """The listed voxels' buffer (the caller holds _EDGES_LOCK), rows for at least `capacity`, its count
+    zeroed -> (edges, count, count's host view, stand-in block buffers for a dense target)."""
     if not _EDGES or _EDGES[0][0].shape[0] < capacity:
         count = wp.zeros(1, dtype=wp.int32, device="cpu")
-        _EDGES[:] = [(wp.empty((max(capacity, 1024), 4), dtype=wp.int32, device="cpu"), count, count.numpy())]
-    edges, count, host = _EDGES[0]
+        listed = wp.zeros(1, dtype=wp.int32, device="cpu")
+        none = (wp.zeros((1, 3), dtype=wp.int32, device="cpu"), wp.zeros(1, dtype=wp.uint64, device="cpu"), listed,
+                listed.numpy())
+        _EDGES[:] = [(wp.empty((max(capacity, 1024), 4), dtype=wp.int32, device="cpu"), count, count.numpy(), none)]
+    edges, count, host, none = _EDGES[0]
     host[0] = 0
-    return edges, count, host
+    return edges, count, host, none
 
 
 @dataclass
@@ -456,10 +493,7 @@ class PackedOccupancy:
         """The blocks of `OccupancyGrid.from_scene(scene, grid)`, written by the voxeliser directly
         (no dense grid, no decomposition)."""
         target = _PackedTarget(grid)
-        _voxelize(scene, grid, target)  # (an error leaves the array to the collector, not the pool)
-        flat = target.array.reshape(-1)
-        nonempty = np.flatnonzero(flat)
-        keys = np.stack(np.unravel_index(nonempty, target.shape), axis=1).astype(np.int64) + target.first
-        packed = cls(grid=grid, keys=keys, codes=flat[nonempty])
-        target.release(nonempty)
-        return packed
+        _voxelize(scene, grid, target)  # (an error leaves the buffers to the collector, not the pool)
+        keys, codes = target.blocks()
+        target.release()
+        return cls(grid=grid, keys=keys, codes=codes)

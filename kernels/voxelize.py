@@ -1,18 +1,23 @@
-"""Occupancy of upright primitives on the CPU: the voxels `firewarp.scene._overlaps_voxels` sets.
+"""Occupancy of a scene's primitives on the CPU: the voxels `firewarp.scene._overlaps_voxels` sets.
 
-- `upright_box_kernel` (a box turned about z alone, one per thread): every separating axis of the box
+`primitives_kernel` voxelises every primitive of a scene in one launch (one thread: the CPU runs a
+launch's threads in turn, and one launch costs less than three), each by its test:
+
+- `upright_box` (a box turned about z alone): every separating axis of the box
   and a voxel lies in the xy plane or along z, so the overlap test is a footprint over the bounding
   box's columns times one run of its layers. The arithmetic is the per-voxel test's, operation for
   operation in float64 (no contraction into fused multiply-adds): on a world axis, where a face can lie
   on the voxel lattice, its dot products and reaches are exact there as here.
-- `upright_round_kernel` (spheres and cylinders with a vertical axis): along each column (z) the
+- `any_box` (a box in any orientation): column by column, the run its separating axes' slabs leave.
+- `upright_round` (spheres and cylinders with a vertical axis): along each column (z) the
   overlap region is one interval, in closed form from the column's distance to the solid across z.
   Voxels whose centre lies within `edge_tol` of an end, and every voxel of a column at the edge of that
   distance's range (where a square root's error is not small), are listed for the host's per-voxel test.
 
-Each kernel writes one of two targets (`mark`'s overloads): a dense grid of bytes (`OccupancyGrid`) or
+The kernel writes one of two targets (`mark`'s overloads): a dense grid of bytes (`OccupancyGrid`) or
 the grid packed in 4^3-voxel blocks of 64 bits (`PackedOccupancy`, FIRE's local grids), so a workspace's
-local grids come from its primitives without the dense grid and its decomposition.
+local grids come from its primitives without the dense grid and its decomposition; a packed target's
+non-empty blocks are then listed by the same launch (`compact`) unless voxels were left to the host.
 """
 
 from typing import Any
@@ -112,25 +117,15 @@ def box_reach(rot: wp.mat33d, ext: wp.vec3d, half: wp.float64, a: wp.vec3d) -> w
     return r_cube + r_box
 
 
-@wp.kernel
-def upright_box_kernel(
-    # Model
-    origin: wp.vec3d,
-    size: wp.float64,
-    half: wp.float64,
-    offset: wp.vec3i,
-    # In
-    prim_in: wp.array2d(dtype=wp.float64),
-    range_in: wp.array2d(dtype=wp.int32),
-    # Out
-    occupied_inout: Any,
-):
-    """occupied_inout[voxel] = 1 where upright box b (this thread) overlaps a voxel of its index box.
+@wp.func
+def upright_box(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp.vec3i,
+                prim_in: wp.array2d(dtype=wp.float64), range_in: wp.array2d(dtype=wp.int32), occupied_inout: Any,
+                b: int):
+    """Marks the voxels of its index box that upright box b overlaps.
 
     prim_in[b] = position (3), rotation (9, row-major), half extents (3); range_in[b] = the index box's
     start (3) and stop (3).
     """
-    b = wp.tid()
     p = position_of(prim_in, b)
     rot = rotation_of(prim_in, b)
     ext = wp.vec3d(prim_in[b, 12], prim_in[b, 13], prim_in[b, 14])
@@ -217,29 +212,16 @@ def fill_run(occupied_inout: Any, offset: wp.vec3i, edge_out: wp.array2d(dtype=w
         emit(edge_out, edge_count_out, b, index)
 
 
-@wp.kernel
-def box_kernel(
-    # Model
-    origin: wp.vec3d,
-    size: wp.float64,
-    half: wp.float64,
-    offset: wp.vec3i,
-    edge_tol: wp.float64,
-    # In
-    prim_in: wp.array2d(dtype=wp.float64),
-    range_in: wp.array2d(dtype=wp.int32),
-    # Out
-    occupied_inout: Any,
-    edge_out: wp.array2d(dtype=wp.int32),
-    edge_count_out: wp.array(dtype=wp.int32),
-):
-    """A box in any orientation (this thread), column by column along axis range_in[b, 6] (its index
+@wp.func
+def any_box(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp.vec3i, edge_tol: wp.float64,
+            prim_in: wp.array2d(dtype=wp.float64), range_in: wp.array2d(dtype=wp.int32), occupied_inout: Any,
+            edge_out: wp.array2d(dtype=wp.int32), edge_count_out: wp.array(dtype=wp.int32), b: int):
+    """Box b in any orientation, column by column along axis range_in[b, 6] (its index
     box's longest side): the run of voxels between the ends of the interval its separating axes'
     slabs |t . axis| <= reach leave. An axis nearly across the column (component below 1e-5) is one
     test for the whole column, which is listed whole when that test is within float error of its
-    reach. prim_in, range_in as `upright_box_kernel`'s, the axis in range_in's seventh column.
+    reach. prim_in, range_in as `upright_box`'s, the axis in range_in's seventh column.
     """
-    b = wp.tid()
     p = position_of(prim_in, b)
     rot = rotation_of(prim_in, b)
     ext = wp.vec3d(prim_in[b, 12], prim_in[b, 13], prim_in[b, 14])
@@ -289,23 +271,11 @@ def box_kernel(
                          lo + p[a], hi + p[a])
 
 
-@wp.kernel
-def upright_round_kernel(
-    # Model
-    origin: wp.vec3d,
-    size: wp.float64,
-    half: wp.float64,
-    offset: wp.vec3i,
-    edge_tol: wp.float64,
-    # In
-    prim_in: wp.array2d(dtype=wp.float64),
-    range_in: wp.array2d(dtype=wp.int32),
-    # Out
-    occupied_inout: Any,
-    edge_out: wp.array2d(dtype=wp.int32),
-    edge_count_out: wp.array(dtype=wp.int32),
-):
-    """Sphere or upright cylinder b (this thread): along each column of its index box, the voxels whose
+@wp.func
+def upright_round(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp.vec3i, edge_tol: wp.float64,
+                  prim_in: wp.array2d(dtype=wp.float64), range_in: wp.array2d(dtype=wp.int32), occupied_inout: Any,
+                  edge_out: wp.array2d(dtype=wp.int32), edge_count_out: wp.array(dtype=wp.int32), b: int):
+    """Sphere or upright cylinder b: along each column of its index box, the voxels whose
     centres lie in [p_z - w, p_z + w] (w: the overlap region's half height there beyond `extra`, the
     cube's half side for a sphere, the half height for a cylinder) are set; edge_out rows (b, i, j, k),
     counted in edge_count_out[0], are the voxels left to the per-voxel test.
@@ -313,7 +283,6 @@ def upright_round_kernel(
     prim_in[b] = position (3), rotation (9, row-major), radius, extra, 1 for a sphere (0: a cylinder);
     range_in[b] = the index box's start (3) and stop (3).
     """
-    b = wp.tid()
     p = position_of(prim_in, b)
     rot = rotation_of(prim_in, b)
     start = wp.vec3i(range_in[b, 0], range_in[b, 1], range_in[b, 2])
@@ -348,7 +317,76 @@ def upright_round_kernel(
                      size, e, p[2] - w, p[2] + w)
 
 
+@wp.func
+def compact(occupied_inout: wp.array3d(dtype=wp.uint8), block_out: wp.array2d(dtype=wp.int32),
+            code_out: wp.array(dtype=wp.uint64), block_count_out: wp.array(dtype=wp.int32)):
+    """A dense grid: nothing to list (block_count_out[0] = -1)."""
+    block_count_out[0] = -1
+
+
+@wp.func
+def compact(occupied_inout: wp.array3d(dtype=wp.uint64), block_out: wp.array2d(dtype=wp.int32),  # noqa: F811
+            code_out: wp.array(dtype=wp.uint64), block_count_out: wp.array(dtype=wp.int32)):
+    """Packed blocks: the non-empty ones listed in C order (block index, code) and cleared;
+    block_count_out[0] = how many."""
+    n = int(0)
+    for i in range(occupied_inout.shape[0]):
+        for j in range(occupied_inout.shape[1]):
+            for k in range(occupied_inout.shape[2]):
+                code = occupied_inout[i, j, k]
+                if code != wp.uint64(0):
+                    block_out[n, 0] = i
+                    block_out[n, 1] = j
+                    block_out[n, 2] = k
+                    code_out[n] = code
+                    occupied_inout[i, j, k] = wp.uint64(0)
+                    n += 1
+    block_count_out[0] = n
+
+
+UPRIGHT_BOX, BOX, UPRIGHT_ROUND = 0, 1, 2  # group_in: which test a primitive takes
+
+
+@wp.kernel
+def primitives_kernel(
+    # Model
+    origin: wp.vec3d,
+    size: wp.float64,
+    half: wp.float64,
+    offset: wp.vec3i,
+    edge_tol: wp.float64,
+    # In
+    prim_in: wp.array2d(dtype=wp.float64),
+    range_in: wp.array2d(dtype=wp.int32),
+    group_in: wp.array(dtype=wp.int32),
+    list_blocks: int,
+    # Out
+    occupied_inout: Any,
+    edge_out: wp.array2d(dtype=wp.int32),
+    edge_count_out: wp.array(dtype=wp.int32),
+    block_out: wp.array2d(dtype=wp.int32),
+    code_out: wp.array(dtype=wp.uint64),
+    block_count_out: wp.array(dtype=wp.int32),
+):
+    """One thread: every primitive b in turn by its group (`upright_box`, `any_box`, `upright_round`;
+    edge_out rows (b, i, j, k), counted in edge_count_out[0], are the voxels left to the host's
+    per-voxel test). Then, when `list_blocks` and nothing was left to the host, a packed target's
+    non-empty blocks are listed and cleared (`compact`); else block_count_out[0] = -1."""
+    for b in range(prim_in.shape[0]):
+        group = group_in[b]
+        if group == UPRIGHT_BOX:
+            upright_box(origin, size, half, offset, prim_in, range_in, occupied_inout, b)
+        elif group == BOX:
+            any_box(origin, size, half, offset, edge_tol, prim_in, range_in, occupied_inout, edge_out, edge_count_out, b)
+        else:
+            upright_round(origin, size, half, offset, edge_tol, prim_in, range_in, occupied_inout, edge_out,
+                          edge_count_out, b)
+    block_count_out[0] = -1
+    if list_blocks != 0 and edge_count_out[0] == 0:
+        compact(occupied_inout, block_out, code_out, block_count_out)
+
+
 # Both targets: a dense grid of bytes (OccupancyGrid) and packed 4^3 blocks (PackedOccupancy). Launch
 # these (by target dtype): a generic kernel's launch would infer its overload every time (~0.1 ms).
-KERNELS = {(kernel.key, target): wp.overload(kernel, {"occupied_inout": wp.array3d(dtype=target)})
-           for kernel in (upright_box_kernel, box_kernel, upright_round_kernel) for target in (wp.uint8, wp.uint64)}
+KERNELS = {target: wp.overload(primitives_kernel, {"occupied_inout": wp.array3d(dtype=target)})
+           for target in (wp.uint8, wp.uint64)}

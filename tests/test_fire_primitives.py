@@ -175,12 +175,23 @@ def _assert_occupancy(scene, grid, err_msg=""):
     return got
 
 
-def test_occupancy_matches_testing_every_voxel(shared_data):
+def test_occupancy_matches_testing_every_voxel(shared_data, monkeypatch):
     """OccupancyGrid.from_scene sets exactly the voxels that testing every voxel of each primitive's
     bounding box does (tests/reference.py), and PackedOccupancy.from_scene the same voxels in 4^3
-    blocks: random scenes of every shape and orientation, lattice-aligned faces, primitives leaving the
-    grid, points, and MBM scenes of every set."""
+    blocks, both where the kernel lists the blocks and where voxels left to the host test make the
+    host read them: random scenes of every shape and orientation, lattice-aligned faces, primitives
+    leaving the grid, points, and MBM scenes of every set."""
+    from firewarp import scene as scene_module
     from firewarp.scene import Scene
+
+    listed_by_kernel = []
+    blocks = scene_module._PackedTarget.blocks
+
+    def recording(target):
+        listed_by_kernel.append(target.listed >= 0)
+        return blocks(target)
+
+    monkeypatch.setattr(scene_module._PackedTarget, "blocks", recording)
 
     grid = VoxelGrid(origin=np.array([-0.51, -0.3, 0.02]), shape=(40, 35, 30))
     rng = np.random.default_rng(7)
@@ -211,3 +222,4 @@ def test_occupancy_matches_testing_every_voxel(shared_data):
             got = _assert_occupancy(scene, workspace, str(f))
             checked += got.any()
     assert checked >= 28
+    assert any(listed_by_kernel) and not all(listed_by_kernel)  # both ways of reading the blocks

@@ -1,4 +1,4 @@
-# The paper's Sec. V-A / V-B claims on the shared MBM sets with three seeds, the faithful FLAME
+# The paper's Sec. V-A / V-B claims on the shared MBM sets (Small; Thin, Tall, Table) with three seeds, the faithful FLAME
 # (`mine --flame`: every occupied local grid the robot's body touches, 1,000 problems), MPNet-SMP, and
 # the FIRE of the FIRE-pays issue (the README pipeline's database of 1,000 Small-Shelf problems and its
 # encoder), beside the planner a user runs: rrtc-tuned is the paper's plain RRT-Connect (tuned range),
@@ -7,7 +7,7 @@
 # FIRE's query primitives of the goal alone). The README's commands make the files (docs/results/README.md).
 name: mbm-seeds
 description: >-
-  Paper Sec. V-A/V-B claims on the shared MBM bookshelf_small and bookshelf_thin sets, 3 seeds: uniform,
+  Paper Sec. V-A/V-B claims on the shared MBM bookshelf_small, bookshelf_thin, bookshelf_tall and table_under_pick sets, 3 seeds: uniform,
   faithful FLAME, STATIC, FIRE (GMM and CONNECT), MPNet-SMP; plain and dynamic-domain RRT-Connect.
 paper_time_limit: 180
 time_limit: 10.0          # s per run, retrieval included (as mbm.yaml)
@@ -32,6 +32,8 @@ samplers:
 sets:
   - {name: small-mbm, path: "${SHARED}/mbm/problems/bookshelf_small"}
   - {name: thin-mbm, path: "${SHARED}/mbm/problems/bookshelf_thin"}
+  - {name: tall-mbm, path: "${SHARED}/mbm/problems/bookshelf_tall"}
+  - {name: table-mbm, path: "${SHARED}/mbm/problems/table_under_pick"}
 quick:
   time_limit: 1.0
   seeds: 1
