@@ -56,6 +56,18 @@ def test_experiment_files_load(name):
         assert [s.kind for s in exp.samplers].count("mpnet") == (name == "cage")
 
 
+@pytest.mark.parametrize("name", ["mbm-seeds", "mbm-cage-seeds"])
+def test_seeded_experiment_files_load(name):
+    """The three-seed claim runs: the paper's planner and the default one, FIRE both ways."""
+    exp = Experiment.load(EXPERIMENTS / f"{name}.yaml")
+    quick = Experiment.load(EXPERIMENTS / f"{name}.yaml", quick=True)
+    assert exp.seeds >= 3 and exp.baseline == "uniform" and quick.is_quick and quick.seeds == 1
+    assert [(p.name, p.dynamic_domain) for p in exp.planners] == [("rrtc-tuned", False), ("rrtc-dd", True)]
+    experiences = {(s.kind, s.experience.value) for s in exp.samplers}
+    assert {("fire", "gmm"), ("fire", "connect"), ("static", "gmm")} <= experiences
+    assert ("mpnet", "gmm") in experiences or name == "mbm-cage-seeds"  # (V-C has no MPNet-SMP here)
+
+
 @pytest.mark.parametrize("name", ["target", "target-cage", "target-thin", "target-validation", "target-cage-validation"])
 def test_target_experiment_files_load(name):
     exp = Experiment.load(EXPERIMENTS / f"{name}.yaml")
