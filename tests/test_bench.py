@@ -65,7 +65,7 @@ def test_seeded_experiment_files_load(name):
     assert [(p.name, p.dynamic_domain) for p in exp.planners] == [("rrtc-tuned", False), ("rrtc-dd", True)]
     experiences = {(s.kind, s.experience.value) for s in exp.samplers}
     assert {("fire", "gmm"), ("fire", "connect"), ("static", "gmm")} <= experiences
-    assert ("mpnet", "gmm") in experiences or name == "mbm-cage-seeds"  # (V-C has no MPNet-SMP here)
+    assert ("mpnet", "gmm") in experiences  # MPNet-SMP in every claim run
 
 
 @pytest.mark.parametrize("name", ["target", "target-cage", "target-thin", "target-validation", "target-cage-validation"])

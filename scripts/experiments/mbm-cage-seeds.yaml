@@ -8,7 +8,7 @@
 name: mbm-cage-seeds
 description: >-
   Paper Sec. V-C on the shared MBM cage set, 3 seeds: databases of 500 Cage and 0 or 1,000 Small-Shelf
-  problems; STATIC, FIRE (GMM and CONNECT); plain and dynamic-domain RRT-Connect.
+  problems; STATIC, FIRE (GMM and CONNECT), MPNet-SMP; plain and dynamic-domain RRT-Connect.
 paper_time_limit: 60
 time_limit: 6.0
 memory_limit: 8192
@@ -31,6 +31,7 @@ samplers:
      model: data/fire_small1000.pt}
   - {name: fire-connect-500/1000, kind: fire, method: "fire, connect", group: 500/1000,
      db: data/cage500_small1000.npz, model: data/fire_small1000.pt, experience: connect}
+  - {name: mpnet, kind: mpnet, group: mpnet, model: data/mpnet_small1000.pt}   # MPNet-SMP: Small-Shelf paths only (the paper's)
 sets:
   - {name: cage-mbm, path: "${SHARED}/mbm/problems/cage"}
 quick:
