@@ -36,7 +36,8 @@ def load_runs(path: Path) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run", type=Path, help="A firewarp bench output directory (its runs.csv).")
-    ap.add_argument("--fire", default="fire", help="FIRE's samplers (comma-separated names in the run).")
+    ap.add_argument("--fire", default="fire", help="FIRE's samplers (comma-separated names in the run; any "
+                    "sampler may be held against the others, e.g. STATIC with a larger database).")
     ap.add_argument("--against", default="uniform,flame,static,mpnet",
                     help="The samplers FIRE is held against (those the run has).")
     args = ap.parse_args()
@@ -49,8 +50,8 @@ def main() -> None:
     missing = sorted(set(fires) - samplers)
     if missing:
         sys.exit(f"error: {runs} has no runs of {', '.join(missing)}; it has {', '.join(sorted(samplers))}")
-    print(f"{runs}: FIRE's median time / the other sampler's, 95% paired bootstrap interval, verdict")
-    print("| set | planner | FIRE | against | problems | ratio | 95% interval | verdict |")
+    print(f"{runs}: the sampler's median time / the other's, 95% paired bootstrap interval, verdict")
+    print("| set | planner | sampler | against | problems | ratio | 95% interval | verdict |")
     print("|---|---|---|---|---:|---:|---|---|")
     for set_name, planner in sorted({(s, p) for s, p, _ in cells}):
         for fire in fires:
