@@ -36,7 +36,8 @@ def invoke(*args):
 
 
 # ---------------------------------------------------------------------------------- experiments
-@pytest.mark.parametrize("name", ["small", "small-sensed", "transfer", "cage", "mbm", "mbm-transfer", "mbm-cage"])
+@pytest.mark.parametrize("name", ["small", "small-sensed", "transfer", "transfer-sensed", "cage", "cage-sensed", "mbm",
+                                  "mbm-transfer", "mbm-cage"])
 def test_experiment_files_load(name):
     exp = Experiment.load(EXPERIMENTS / f"{name}.yaml")
     quick = Experiment.load(EXPERIMENTS / f"{name}.yaml", quick=True)
@@ -51,9 +52,9 @@ def test_experiment_files_load(name):
         assert {s.kind for s in exp.samplers} == {"uniform", "flame", "static", "fire"} | mpnet
     else:
         assert [p.name for p in exp.planners] == ["rrtc-tuned"]
-        mixes = {"cage": {"500/0", "500/500", "500/1500", "500/4500"}, "mbm-cage": {"500/0", "500/499"}}[name]
-        assert {s.group for s in exp.samplers if s.kind not in ("uniform", "mpnet")} == mixes
-        assert [s.kind for s in exp.samplers].count("mpnet") == (name == "cage")
+        mixes = {"cage": {"500/0", "500/500", "500/1500", "500/4500"}, "mbm-cage": {"500/0", "500/499"}}
+        assert {s.group for s in exp.samplers if s.kind not in ("uniform", "mpnet")} == mixes[name.split("-sensed")[0]]
+        assert [s.kind for s in exp.samplers].count("mpnet") == name.startswith("cage")
 
 
 @pytest.mark.parametrize("name", ["mbm-seeds", "mbm-cage-seeds"])
@@ -79,15 +80,21 @@ def test_target_experiment_files_load(name):
     assert {s.name for s in quick.samplers} <= {s.name for s in exp.samplers}
 
 
-def test_sensed_experiment_is_small_in_sensed_workspaces():
-    """small-sensed.yaml: small.yaml's planners, samplers and sets (quick ones too), every set sensed."""
-    small, sensed = (Experiment.load(EXPERIMENTS / f"{n}.yaml") for n in ("small", "small-sensed"))
+@pytest.mark.parametrize("name, datasets", [
+    ("small", ["bookshelf_small"] * 2),
+    ("transfer", ["bookshelf_tall"] * 2 + ["bookshelf_thin"] * 2 + ["table_under_pick"] * 2),
+    ("cage", ["cage"] * 2)])
+def test_sensed_experiment_is_the_geometric_one_in_sensed_workspaces(name, datasets):
+    """<name>-sensed.yaml: <name>.yaml's planners, samplers and sets (quick ones too), every set sensed,
+    each rendered by its dataset's cameras (named for generated sets, the folder's for MBM's)."""
+    small, sensed = (Experiment.load(EXPERIMENTS / f"{n}.yaml") for n in (name, f"{name}-sensed"))
     assert sensed.planners == small.planners and sensed.samplers == small.samplers
     assert [(s.name, s.path, s.ids) for s in sensed.sets] == [(s.name, s.path, s.ids) for s in small.sets]
     assert all(s.sensed for s in sensed.sets) and not any(s.sensed for s in small.sets)
-    assert [sensed.sensed_dataset(s) for s in sensed.sets] == ["bookshelf_small"] * 2  # named, and the folder's
+    assert [sensed.sensed_dataset(s) for s in sensed.sets] == datasets
     assert {sensed.set_backend(s) for s in sensed.sets} == {"voxels"}
-    q_small, q_sensed = (Experiment.load(EXPERIMENTS / f"{n}.yaml", quick=True) for n in ("small", "small-sensed"))
+    assert sensed.time_limit == small.time_limit and sensed.seeds == small.seeds
+    q_small, q_sensed = (Experiment.load(EXPERIMENTS / f"{n}.yaml", quick=True) for n in (name, f"{name}-sensed"))
     assert q_sensed.planners == q_small.planners and q_sensed.samplers == q_small.samplers
     assert [dataclasses.replace(s, sensed=False) for s in q_sensed.sets] == list(q_small.sets)
     assert all(s.sensed for s in q_sensed.sets) and q_sensed.quick.experience == q_small.quick.experience
