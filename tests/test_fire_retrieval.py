@@ -248,7 +248,7 @@ def test_query_embedding_matches_the_encoder(setup):
 
 
 def test_a_workspace_is_prepared_once(setup):
-    """The second retrieval at a workspace reuses its grid part and finds what a fresh retriever does."""
+    """The second retrieval at a workspace reuses its code rows and finds what a fresh retriever does."""
     from firewarp.fire.retrieval import FireRetriever
 
     robot, problems, _, db_path, model_path, _ = setup

@@ -37,7 +37,7 @@ from .results import Retrieval, RetrievalStats
 LEAF_SIZE = 32  # database points per K-D tree leaf (at most kernels.latent.MAX_LEAF)
 QUERY_LEAF_SIZE = 128  # query points per leaf of the traversal (a node of the query tree's leaves)
 QUERY_GROUP_SIZE = 32  # query points per leaf of the query tree: one representative and its reach each
-SCENES = 16  # workspaces whose grid part a retriever keeps (one per checker's occupancy grid)
+SCENES = 16  # workspaces whose code rows a retriever keeps (one per checker's occupancy grid)
 
 
 @dataclass(frozen=True)
