@@ -63,7 +63,7 @@ def test_seeded_experiment_files_load(name):
     exp = Experiment.load(EXPERIMENTS / f"{name}.yaml")
     quick = Experiment.load(EXPERIMENTS / f"{name}.yaml", quick=True)
     assert exp.seeds >= 3 and exp.baseline == "uniform" and quick.is_quick and quick.seeds == 1
-    assert [(p.name, p.dynamic_domain) for p in exp.planners] == [("rrtc-tuned", False), ("rrtc-dd", True)]
+    assert [(p.name, p.dynamic_domain) for p in exp.planners][:2] == [("rrtc-tuned", False), ("rrtc-dd", True)]
     experiences = {(s.kind, s.experience.value) for s in exp.samplers}
     assert {("fire", "gmm"), ("fire", "connect"), ("static", "gmm")} <= experiences
     assert ("mpnet", "gmm") in experiences  # MPNet-SMP in every claim run

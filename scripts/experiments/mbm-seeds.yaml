@@ -20,6 +20,7 @@ plot: {x: planner}
 planners:
   - {name: rrtc-tuned, planner: rrtc, range: tuned}
   - {name: rrtc-dd, planner: rrtc, range: tuned, dynamic_domain: true}
+  - {name: biest-tuned, planner: biest, range: tuned}   # the paper's second planner (CONNECT is rrtc's alone)
 samplers:
   - {name: uniform, kind: uniform}
   - {name: flame, kind: flame, db: data/flame_small1000.npz}
