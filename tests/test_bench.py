@@ -199,6 +199,8 @@ def test_experiment_errors(tmp_path):
         check_settings(with_static(mix=0.7), tmp_path)
     with pytest.raises(BenchError, match="concurrent False -> True"):
         check_settings(with_static(mix=0.9, concurrent=True), tmp_path)
+    with pytest.raises(BenchError, match="experience gmm -> connect"):
+        check_settings(with_static(mix=0.9, experience="connect"), tmp_path)
     assert with_static(concurrent=True).samplers[1].label == "static, concurrent"  # its own legend entry
     # Output of a version without the setting: its samplers ran sequentially (the default).
     old = static.to_dict()

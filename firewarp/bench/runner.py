@@ -13,6 +13,7 @@ seed) rows already in runs.csv.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import json
 import os
 import shutil
@@ -31,7 +32,7 @@ __all__ = ["BenchError", "check_settings", "experiment_from_manifest", "run_expe
 
 # Settings that must not change between a run and its resumption (the times would not compare).
 PINNED_SETTINGS = ("time_limit", "memory_limit", "seed", "backend")
-SAMPLER_PINNED = ("kind", "mix", "sigma2", "concurrent")  # per sampler name
+SAMPLER_PINNED = ("kind", "mix", "sigma2", "concurrent", "experience")  # per sampler name
 # What --overwrite removes: the files and folders a run and its report write.
 OUTPUT_FILES = ("runs.csv", "problems.csv", "experiment.json", "benchmark.db", "summary.md")
 OUTPUT_DIRS = ("logs", "plots", "sensed")
@@ -48,24 +49,28 @@ def check_settings(exp: Experiment, out: Path) -> None:
     if changed or old.get("is_quick") != exp.is_quick:
         what = ", ".join(f"{k} {old.get(k)} -> {getattr(exp, k)}" for k in changed) or "--quick differs"
         raise BenchError(f"{out} holds runs made with other settings ({what}); use another --out or --overwrite")
-    sets_before = {s.get("name"): s for s in old.get("sets", [])}
-    set_defaults = {f.name: f.default for f in dataclasses.fields(ProblemSet)}  # (keys added since)
-    for pset in exp.sets:
-        was = sets_before.get(pset.name)
-        diff = [k for k in SET_PINNED if was is not None and was.get(k, set_defaults[k]) != getattr(pset, k)]
+    _check_pinned(out, "set", old.get("sets", []), exp.sets, SET_PINNED, ProblemSet)
+    _check_pinned(out, "sampler", old.get("samplers", []), exp.samplers, SAMPLER_PINNED, SamplerSpec)
+
+
+def _check_pinned(out: Path, what: str, recorded: list, items, pinned: tuple, cls) -> None:
+    """Refuse items (sets or samplers) whose `pinned` fields differ from the manifest's entry of the same
+    name; a field the manifest lacks (added since) takes its default; enums compare by value."""
+    def plain(v):
+        return v.value if isinstance(v, enum.Enum) else v
+
+    before = {r.get("name"): r for r in recorded}
+    defaults = {f.name: plain(f.default) for f in dataclasses.fields(cls)}
+    for item in items:
+        was = before.get(item.name)
+        if was is None:
+            continue
+        diff = [(k, was.get(k, defaults[k]), plain(getattr(item, k))) for k in pinned]
+        diff = [(k, a, b) for k, a, b in diff if a != b]
         if diff:
-            what = ", ".join(f"{k} {was.get(k, set_defaults[k])} -> {getattr(pset, k)}" for k in diff)
-            raise BenchError(f"{out} holds runs of set {pset.name!r} with other settings ({what}); "
-                             f"rename the set, use another --out or --overwrite")
-    before = {s.get("name"): s for s in old.get("samplers", [])}
-    defaults = {f.name: f.default for f in dataclasses.fields(SamplerSpec)}  # for keys added since
-    for spec in exp.samplers:
-        was = before.get(spec.name)
-        diff = [k for k in SAMPLER_PINNED if was is not None and was.get(k, defaults[k]) != getattr(spec, k)]
-        if diff:
-            what = ", ".join(f"{k} {was.get(k, defaults[k])} -> {getattr(spec, k)}" for k in diff)
-            raise BenchError(f"{out} holds runs of sampler {spec.name!r} with other settings ({what}); "
-                             f"rename the sampler, use another --out or --overwrite")
+            change = ", ".join(f"{k} {a} -> {b}" for k, a, b in diff)
+            raise BenchError(f"{out} holds runs of {what} {item.name!r} with other settings ({change}); "
+                             f"rename the {what}, use another --out or --overwrite")
 
 
 def clear_outputs(out: Path) -> None:
