@@ -7,6 +7,7 @@ run without the shared reference data; one test also plans shared MBM problems w
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from click.testing import CliRunner
 
 from firewarp.cli import main, read_results
 from firewarp.datasets.mbm import write_problem
+from firewarp.fire.database import FireDatabase
 from firewarp.robot import FETCH_TUCK, RobotModel
 from firewarp.scene import Primitive, Scene
 
@@ -381,6 +383,31 @@ def test_mine_says_which_problems_it_skips(problems, tmp_path):
     assert (f"skipping 2 problem(s) of {paths} without a valid solved path (1 abort, 1 failed solve's re-check)"
             in r.output)
     assert "1 problem(s) added" in r.output
+
+
+def test_mine_reads_several_directories(problems, tmp_path):
+    """One database from two problem directories (one per scene type): both directories' problems and
+    sources, mined once; a --paths list that does not match the directories is refused."""
+    out = tmp_path / "r.jsonl"
+    r = invoke("plan", "--problems", problems, "--ids", "1,2", "--out", out, "--device", "cpu")
+    assert r.exit_code == 0, r.output
+    first, second = tmp_path / "one.jsonl", tmp_path / "two.jsonl"
+    first.write_text(json.dumps(lines(out)[0]) + "\n")
+    second.write_text(json.dumps(lines(out)[1]) + "\n")
+    other = tmp_path / "other"
+    shutil.copytree(problems, other)
+    db_path = tmp_path / "db.npz"
+    r = invoke("mine", problems, other, "--paths", first, "--paths", second, "--out", db_path,
+               "--pair-problems", "0", "--device", "cpu", "--no-progress")
+    assert r.exit_code == 0, r.output
+    assert "2 problem(s) added" in r.output
+    db = FireDatabase.load(db_path)
+    assert sorted(int(i) for i in db.problem_ids) == [1, 2]
+    assert db.meta["sources"] == [str(problems.resolve()), str(other.resolve())]
+    assert {Path(s).parent for s in db.problem_sources} == {problems.resolve(), other.resolve()}
+    r = invoke("mine", problems, other, "--paths", first, "--out", tmp_path / "x.npz", "--device", "cpu")
+    assert r.exit_code != 0 and "--paths names 1 file(s) for 2 directories" in r.output
+    assert not (tmp_path / "x.npz").exists()
 
 
 def test_solve_help_describes_every_option():

@@ -23,16 +23,19 @@ def _progress_enabled(flag) -> bool:
 
 @click.command("mine", short_help="Build the experience database (Alg. 1) and mine training pairs (Alg. 2); "
                                   "--flame: FLAME's database.")
-@click.argument("directory", type=click.Path(path_type=Path, file_okay=False))
-@click.option("--paths", "paths_file", type=click.Path(path_type=Path, dir_okay=False), default=None,
-              help="Solved paths (JSON Lines from 'firewarp solve'). Default: DIRECTORY/paths.jsonl.")
+@click.argument("directories", metavar="DIRECTORY...", nargs=-1, required=True,
+                type=click.Path(path_type=Path, file_okay=False))
+@click.option("--paths", "paths_files", multiple=True, type=click.Path(path_type=Path, dir_okay=False),
+              help="Solved paths (JSON Lines from 'firewarp solve'), one per DIRECTORY in order. "
+                   "Default: DIRECTORY/paths.jsonl.")
 @click.option("--out", required=True, type=click.Path(path_type=Path, dir_okay=False),
               help="Database file to write (by one firewarp process at a time).")
 @click.option("--append", is_flag=True,
               help="Add these problems' experiences to an existing --out (no pair mining, no retraining).")
 @click.option("--overwrite", is_flag=True, help="Replace an existing --out.")
 @click.option("--pair-problems", type=click.IntRange(min=0), default=None,
-              help="Mine similar/dissimilar pairs among the first N problems (lowest ids). Default: all; "
+              help="Mine similar/dissimilar pairs among the first N problems (directories in order, each by id). "
+                   "Default: all; "
                    "0: none.")
 @click.option("--near-draws", type=click.IntRange(min=1), default=None,
               help="Alg. 2's N: draws x_near ~ N(x_j, sigma^2) per candidate pair (default 100).")
@@ -60,10 +63,11 @@ def _progress_enabled(flag) -> bool:
               help="Warp device (cpu, cuda, cuda:N); default: CUDA if present.")
 @ray_option("every core")
 @click.option("--progress/--no-progress", default=None, help="Progress bars (default: on a terminal).")
-def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, pair_problems, near_draws,
+def mine(directories, paths_files, out: Path, append: bool, overwrite: bool, pair_problems, near_draws,
          target_samples, sigma2, draw_sigma, path_step, neighbourhood, flame: bool, seed: int, backend: str, device,
          ray_address, progress) -> None:
-    """Build FIRE's experience database (Alg. 1) and mine training pairs (Alg. 2).
+    """Build FIRE's experience database (Alg. 1) and mine training pairs (Alg. 2) from the solved
+    problems of one or more directories (e.g. one per scene type: retrieval picks what is relevant).
 
     With --ray, Alg. 2's VALID checks run partitioned by problem on Ray workers (their own device:
     CPU unless they see a GPU), to the same pairs as in one process. With --flame, FLAME's database
@@ -72,24 +76,18 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
 
     from tqdm import tqdm
 
-    from ..datasets.mbm import ProblemFormatError, list_problems, load_problem
     from ..robot import RobotModel
     from ..fire.database import DatabaseFormatError, FireDatabase
     from ..fire.flame import is_flame_database
-    from ..fire.mining import MiningConfig, add_experiences, config_dict, mine_pairs, read_paths, record_path
+    from ..fire.mining import MiningConfig, add_experiences, config_dict, mine_pairs
     from ..parallel import WorkerError, throughput_lines
 
-    paths_file = paths_file or directory / "paths.jsonl"
-    if not paths_file.is_file():
-        raise _fail(f"paths file {paths_file} does not exist (solve the problems first: firewarp solve)")
     if out.exists() and out.is_dir():
         raise _fail(f"--out {out} is a directory")
     if out.exists() and not (append or overwrite):
         raise _fail(f"{out} exists; pass --append to add experiences or --overwrite to replace it")
     if append and overwrite:
         raise _fail("--append and --overwrite exclude each other")
-    if out.resolve() == paths_file.resolve():
-        raise _fail(f"--out {out} is the paths file; name another file for the database")
     if flame:
         fire_only = [name for name, value in (("--pair-problems", pair_problems), ("--near-draws", near_draws),
                                               ("--target-samples", target_samples), ("--sigma2", sigma2),
@@ -100,24 +98,11 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
             raise _fail(f"{', '.join(fire_only)} {'is' if len(fire_only) == 1 else 'are'} for FIRE's database; "
                         f"--flame mines no pairs and draws no TARGET")
     hold_exclusive(out)  # until it is saved: a second mine into --out is refused
-    try:
-        files = {f.id: f for f in list_problems(directory)}
-        records = read_paths(paths_file)
-    except (FileNotFoundError, ValueError) as exc:
-        raise _fail(str(exc)) from None
-    skipped = _unsolved_note(paths_file, {int(r["problem"]) for r in records})
-    if skipped:
-        click.echo(skipped, err=True)
-    missing = sorted({int(r["problem"]) for r in records} - set(files))
-    if missing:
-        raise _fail(f"{paths_file} has paths of problem(s) {missing[:10]}{' ...' if len(missing) > 10 else ''} "
-                    f"that {directory} does not hold")
-    if not records:
-        raise _fail(f"{paths_file} holds no solved paths (status exact_solution)")
-    records.sort(key=lambda r: int(r["problem"]))
+    robot = RobotModel.fetch()
+    t0 = time.perf_counter()
+    problems, paths = _read_solved(directories, paths_files, out, "database", robot, note_unsolved=True)
     # (before Alg. 1, so that a cluster that cannot be reached is named at once; --append mines no pairs)
     executor = make_executor(ray_address, None) if ray_address and not append else None
-    robot = RobotModel.fetch()
     existing = None
     if append and out.exists():
         try:
@@ -128,16 +113,8 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
             raise _fail(f"{out} is a FIRE database (Alg. 1 of the projections); --flame appends to FLAME's only")
         if not flame and is_flame_database(existing):
             raise _fail(f"{out} is a FLAME database; pass --flame to append to it")
-    t0 = time.perf_counter()
-    problems, paths = [], []
-    for rec in records:
-        try:
-            problems.append(load_problem(files[int(rec["problem"])], robot))
-            paths.append(record_path(rec, robot))
-        except (ProblemFormatError, ValueError) as exc:
-            raise _fail(f"problem {rec['problem']}: {exc}") from None
     if flame:
-        _mine_flame(directory, out, existing, problems, paths, robot, seed, backend, device, progress)
+        _mine_flame(directories, out, existing, problems, paths, robot, seed, backend, device, progress)
         return
 
     cfg = MiningConfig(seed=seed, pair_problems=pair_problems)
@@ -180,9 +157,7 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
                f"{counts['samples']} critical + {counts['path_samples']} mining-only path samples, {counts['entries']} "
                f"entries, {t_db:.1f} s", err=True)
     db.meta["mining"] = config_dict(cfg)
-    db.meta.setdefault("sources", [])
-    if str(directory.resolve()) not in db.meta["sources"]:
-        db.meta["sources"].append(str(directory.resolve()))
+    _add_sources(db, directories)
 
     if not append and (pair_problems is None or pair_problems > 0):
         n_pair = db.num_problems if pair_problems is None else min(pair_problems, db.num_problems)
@@ -226,7 +201,7 @@ def mine(directory: Path, paths_file, out: Path, append: bool, overwrite: bool, 
     click.echo("\n".join(db.info_lines()))
 
 
-def _mine_flame(directory: Path, out: Path, existing, problems, paths, robot, seed: int, backend: str, device,
+def _mine_flame(directories, out: Path, existing, problems, paths, robot, seed: int, backend: str, device,
                 progress) -> None:
     """`mine --flame`: FLAME's Alg. 1 (`fire.flame`) into `out`, a new database or `existing` (--append)."""
     from dataclasses import replace
@@ -262,11 +237,60 @@ def _mine_flame(directory: Path, out: Path, existing, problems, paths, robot, se
     click.echo(f"FLAME's Alg. 1: {added} problem(s) added ({counts['skipped']} already in the database), "
                f"{counts['samples']} critical samples, {counts['entries']} entries (a waypoint and an occupied local "
                f"grid its body touches), {time.perf_counter() - t0:.1f} s", err=True)
-    db.meta.setdefault("sources", [])
-    if str(directory.resolve()) not in db.meta["sources"]:
-        db.meta["sources"].append(str(directory.resolve()))
+    _add_sources(db, directories)
     db.save(out)
     click.echo("\n".join(db.info_lines()))
+
+
+def _add_sources(db, directories) -> None:
+    """Record the problem directories a database was mined from (each once, in order)."""
+    sources = db.meta.setdefault("sources", [])
+    for directory in directories:
+        if str(directory.resolve()) not in sources:
+            sources.append(str(directory.resolve()))
+
+
+def _read_solved(directories, paths_files, out: Path, what: str, robot, note_unsolved: bool = False):
+    """The solved problems of `directories` (each with its paths file: `paths_files` in order, or
+    DIRECTORY/paths.jsonl), each directory's by id, in directory order -> (problems, paths); a bad
+    input exits with one line naming it. `note_unsolved` prints which problems give no path."""
+    from ..datasets.mbm import ProblemFormatError, list_problems, load_problem
+    from ..fire.mining import read_paths, record_path
+
+    if paths_files and len(paths_files) != len(directories):
+        raise _fail(f"--paths names {len(paths_files)} file(s) for {len(directories)} director"
+                    f"{'y' if len(directories) == 1 else 'ies'}: give one per DIRECTORY, in order, or none")
+    problems, paths = [], []
+    for i, directory in enumerate(directories):
+        paths_file = paths_files[i] if paths_files else directory / "paths.jsonl"
+        if not directory.is_dir():
+            raise _fail(f"problem directory {directory} does not exist")
+        if not paths_file.is_file():
+            raise _fail(f"paths file {paths_file} does not exist (solve the problems first: firewarp solve)")
+        if out.resolve() == paths_file.resolve():
+            raise _fail(f"--out {out} is the paths file; name another file for the {what}")
+        try:
+            files = {f.id: f for f in list_problems(directory)}
+            records = sorted(read_paths(paths_file), key=lambda r: int(r["problem"]))
+        except (FileNotFoundError, ValueError) as exc:
+            raise _fail(str(exc)) from None
+        if note_unsolved:
+            skipped = _unsolved_note(paths_file, {int(r["problem"]) for r in records})
+            if skipped:
+                click.echo(skipped, err=True)
+        missing = sorted({int(r["problem"]) for r in records} - set(files))
+        if missing:
+            raise _fail(f"{paths_file} has paths of problem(s) {missing[:10]}{' ...' if len(missing) > 10 else ''} "
+                        f"that {directory} does not hold")
+        for rec in records:
+            try:
+                problems.append(load_problem(files[int(rec["problem"])], robot))
+                paths.append(record_path(rec, robot))
+            except (ProblemFormatError, ValueError) as exc:
+                raise _fail(f"{directory} problem {rec['problem']}: {exc}") from None
+    if not problems:
+        raise _fail("no solved paths (status exact_solution) to learn from")
+    return problems, paths
 
 
 def _unsolved_note(paths_file: Path, kept: set[int]) -> str | None:
@@ -367,44 +391,14 @@ def train_mpnet(directories, out: Path, paths_files, epochs: int, batch_problems
 
     Each solved path's consecutive waypoints, in both directions, are (workspace, x_t, x_goal) ->
     x_{t+1} examples; --sampler mpnet --model OUT then samples along the predicted path."""
-    from ..datasets.mbm import ProblemFormatError, list_problems, load_problem
-    from ..fire.mining import read_paths, record_path
     from ..fire.mpnet import MpnetTrainConfig, MpnetTrainingError, build_path_data, train_mpnet as run_training
     from ..robot import RobotModel
 
-    if paths_files and len(paths_files) != len(directories):
-        raise _fail(f"--paths names {len(paths_files)} file(s) for {len(directories)} director"
-                    f"{'y' if len(directories) == 1 else 'ies'}: give one per DIRECTORY, in order, or none")
     if out.exists() and out.is_dir():
         raise _fail(f"--out {out} is a directory")
     robot = RobotModel.fetch()
-    problems, paths = [], []
     t0 = time.perf_counter()
-    for i, directory in enumerate(directories):
-        paths_file = paths_files[i] if paths_files else directory / "paths.jsonl"
-        if not directory.is_dir():
-            raise _fail(f"problem directory {directory} does not exist")
-        if not paths_file.is_file():
-            raise _fail(f"paths file {paths_file} does not exist (solve the problems first: firewarp solve)")
-        if out.resolve() == paths_file.resolve():
-            raise _fail(f"--out {out} is the paths file; name another file for the model")
-        try:
-            files = {f.id: f for f in list_problems(directory)}
-            records = sorted(read_paths(paths_file), key=lambda r: int(r["problem"]))
-        except (FileNotFoundError, ValueError) as exc:
-            raise _fail(str(exc)) from None
-        missing = sorted({int(r["problem"]) for r in records} - set(files))
-        if missing:
-            raise _fail(f"{paths_file} has paths of problem(s) {missing[:10]}{' ...' if len(missing) > 10 else ''} "
-                        f"that {directory} does not hold")
-        for rec in records:
-            try:
-                problems.append(load_problem(files[int(rec["problem"])], robot))
-                paths.append(record_path(rec, robot))
-            except (ProblemFormatError, ValueError) as exc:
-                raise _fail(f"{directory} problem {rec['problem']}: {exc}") from None
-    if not problems:
-        raise _fail("no solved paths (status exact_solution) to learn from")
+    problems, paths = _read_solved(directories, paths_files, out, "model", robot)
     cfg = MpnetTrainConfig(epochs=epochs, batch_problems=batch_problems, lr=lr, val_fraction=val_fraction, seed=seed)
     data = build_path_data(problems, paths, robot, cfg.model)
     t_data = time.perf_counter() - t0
