@@ -394,20 +394,26 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, table: np.ndarray, ra
     wp = init_warp()
     packed = isinstance(target, _PackedTarget)
     order = np.concatenate(groups)
-    group_of = np.concatenate([np.full(len(g), k, np.int32) for k, g in
-                               zip((voxelize.UPRIGHT_BOX, voxelize.BOX, voxelize.UPRIGHT_ROUND), groups)])
+    n = len(order)
     listed_groups = np.concatenate(groups[1:])  # (upright boxes list no voxels)
     capacity = int(np.prod(ranges[listed_groups, 3:6] - ranges[listed_groups, 0:3], axis=1).sum())
-    with _EDGES_LOCK:  # (the kept buffer: one voxelisation at a time lists into it)
+    with _EDGES_LOCK:  # (the kept buffers: one voxelisation at a time lists into them)
         edges, count, count_host, none_listed = _edge_buffer(wp, capacity)
         blocks = target.block_buffers(wp) if packed else none_listed
-        wp.launch(voxelize.KERNELS[wp.uint64 if packed else wp.uint8], dim=1,
-                  inputs=[wp.vec3d(*np.asarray(grid.origin, np.float64)), wp.float64(grid.size), wp.float64(half),
-                          wp.vec3i(*target.offset), wp.float64(_EDGE_TOL),
-                          wp.array(np.ascontiguousarray(table[order]), dtype=wp.float64, device="cpu"),
-                          wp.array(np.ascontiguousarray(ranges[order]), dtype=wp.int32, device="cpu"),
-                          wp.array(group_of, dtype=wp.int32, device="cpu"), int(packed)],
-                  outputs=[target.device_array(wp), edges, count, *blocks[:3]], device="cpu")
+        launch, tables = _voxelizer_launch(wp, voxelize, packed, n)
+        tables["prim"][:n] = table[order]
+        tables["range"][:n] = ranges[order]
+        start = 0
+        for k, g in zip((voxelize.UPRIGHT_BOX, voxelize.BOX, voxelize.UPRIGHT_ROUND), groups):
+            tables["group"][start:start + len(g)] = k
+            start += len(g)
+        for name, value in (("origin", wp.vec3d(*np.asarray(grid.origin, np.float64))), ("size", float(grid.size)),
+                            ("half", float(half)), ("offset", wp.vec3i(*target.offset)), ("num_prims", n),
+                            ("list_blocks", int(packed)), ("occupied_inout", target.device_array(wp)),
+                            ("edge_out", edges), ("edge_count_out", count), ("block_out", blocks[0]),
+                            ("code_out", blocks[1]), ("block_count_out", blocks[2])):
+            launch.set_param_by_name(name, value)
+        launch.launch()
         listed = int(count_host[0])
         edge = edges.numpy()[:listed].copy()
     if packed:
@@ -416,6 +422,33 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, table: np.ndarray, ra
         index = edge[edge[:, 0] == b, 1:].astype(np.int64)
         prim = int(order[b])
         target.set(index[_overlaps_voxels(prims[prim], grid.centers(index), half)])
+
+
+_LAUNCHES: dict = {}  # per target dtype: the voxeliser's recorded launch and its primitive tables (grown to fit)
+
+
+def _voxelizer_launch(wp, voxelize, packed: bool, n: int):
+    """The recorded launch of `voxelize.primitives_kernel` for a packed or dense target, with primitive
+    tables of at least n rows (the caller holds _EDGES_LOCK) -> (launch, host views of the tables);
+    a query sets its parameters instead of packing a launch (~0.3 ms) and uploading new arrays."""
+    kept = _LAUNCHES.get(packed)
+    if kept is None or kept[1]["prim"].shape[0] < n:
+        rows = max(n, 2 * kept[1]["prim"].shape[0] if kept else 64)
+        prim = wp.zeros((rows, 15), dtype=wp.float64, device="cpu")
+        ranges = wp.zeros((rows, 7), dtype=wp.int32, device="cpu")
+        group = wp.zeros(rows, dtype=wp.int32, device="cpu")
+        one = wp.zeros(1, dtype=wp.int32, device="cpu")
+        target = wp.zeros((1, 1, 1), dtype=wp.uint64 if packed else wp.uint8, device="cpu")
+        launch = wp.launch(voxelize.KERNELS[wp.uint64 if packed else wp.uint8], dim=1,
+                           inputs=[wp.vec3d(0.0, 0.0, 0.0), wp.float64(1.0), wp.float64(0.5), wp.vec3i(0, 0, 0),
+                                   wp.float64(_EDGE_TOL), 0, prim, ranges, group, int(packed)],
+                           outputs=[target, wp.zeros((1, 4), dtype=wp.int32, device="cpu"), one,
+                                    wp.zeros((1, 3), dtype=wp.int32, device="cpu"),
+                                    wp.zeros(1, dtype=wp.uint64, device="cpu"), one],
+                           device="cpu", record_cmd=True)
+        kept = _LAUNCHES[packed] = (launch, {"prim": prim.numpy(), "range": ranges.numpy(), "group": group.numpy(),
+                                             "arrays": (prim, ranges, group)})
+    return kept
 
 
 _EDGES: list = []  # the voxeliser's listed-voxel buffer (edges, count, count's host view), grown to fit

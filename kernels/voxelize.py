@@ -356,6 +356,7 @@ def primitives_kernel(
     offset: wp.vec3i,
     edge_tol: wp.float64,
     # In
+    num_prims: int,  # rows of the tables below in use (the host keeps them with room to spare)
     prim_in: wp.array2d(dtype=wp.float64),
     range_in: wp.array2d(dtype=wp.int32),
     group_in: wp.array(dtype=wp.int32),
@@ -372,7 +373,7 @@ def primitives_kernel(
     edge_out rows (b, i, j, k), counted in edge_count_out[0], are the voxels left to the host's
     per-voxel test). Then, when `list_blocks` and nothing was left to the host, a packed target's
     non-empty blocks are listed and cleared (`compact`); else block_count_out[0] = -1."""
-    for b in range(prim_in.shape[0]):
+    for b in range(num_prims):
         group = group_in[b]
         if group == UPRIGHT_BOX:
             upright_box(origin, size, half, offset, prim_in, range_in, occupied_inout, b)

@@ -320,6 +320,11 @@ class _Engine:
             halves.append(chain)
         return nodes[halves[0][::-1] + halves[1]].astype(np.float64)
 
+    def iterations(self, problem: int) -> int:
+        """Problem `problem`'s iterations as of the last reset or search (its instances summed)."""
+        rows = slice(problem * self.config.instances, (problem + 1) * self.config.instances)
+        return int(self._host(self.stats)[rows, self.planners.STAT_ITERATIONS].sum())
+
     def problem_stats(self, problem: int) -> PlanStats:
         rows = slice(problem * self.config.instances, (problem + 1) * self.config.instances)
         s, P = self._host(self.stats)[rows].sum(0), self.planners
@@ -491,7 +496,7 @@ class KernelPlanner:
             -> the most iterations the next chunk may run, or None."""
             if pending_sampler is None or stats.sampler_installed_s is not None:
                 return None
-            iterations = (stats.iterations or 0) + engine.problem_stats(0).iterations
+            iterations = (stats.iterations or 0) + engine.iterations(0)
             if pending_due is not None:
                 due = int(pending_due(iterations))
                 if due > 0:
