@@ -8,6 +8,7 @@ assets/planners/tuned_ranges.yaml).
 
 from __future__ import annotations
 
+import functools
 from importlib import resources
 
 import yaml
@@ -18,11 +19,16 @@ KERNEL_PLANNERS = {"rrtc": Algorithm.RRT_CONNECT, "biest": Algorithm.BIEST}
 PARALLEL_PLANNER = "prrtc"
 
 
+@functools.lru_cache(maxsize=1)
+def _tuned_table() -> dict:
+    """assets/planners/tuned_ranges.yaml, read once (a query's set-up parsed it every time: ~5 ms)."""
+    return yaml.safe_load((resources.files("firewarp.assets") / "planners" / "tuned_ranges.yaml").read_text())
+
+
 def tuned_range(planner: str) -> float:
     """The tuned range of a kernel planner (ompl:RRTConnect shares rrtc's)."""
     key = "rrtc" if planner in ("rrtc", "ompl:RRTConnect") else planner
-    text = (resources.files("firewarp.assets") / "planners" / "tuned_ranges.yaml").read_text()
-    table = yaml.safe_load(text)
+    table = _tuned_table()
     if key not in table:
         raise ValueError(f"no tuned range for {planner!r}; tuned: {', '.join(k for k in table if k != 'source')}")
     return float(table[key]["range"])
