@@ -57,7 +57,7 @@ def test_experiment_files_load(name):
         assert [s.kind for s in exp.samplers].count("mpnet") == name.startswith("cage")
 
 
-@pytest.mark.parametrize("name", ["mbm-seeds", "mbm-seeds-sensed", "mbm-cage-seeds"])
+@pytest.mark.parametrize("name", ["mbm-seeds", "mbm-seeds-sensed", "mbm-cage-seeds", "gen-seeds"])
 def test_seeded_experiment_files_load(name):
     """The three-seed claim runs: the paper's planner and the default one, FIRE both ways."""
     exp = Experiment.load(EXPERIMENTS / f"{name}.yaml")
