@@ -1,7 +1,7 @@
 # mbm-seeds.yaml's samplers and data at OMPL's default range (0.2 x the joint box diagonal, ~2.65 for the
 # Fetch), the issue-22 "both ranges" run: the paper's plain RRT-Connect and BiEST, and RRT-Connect with
 # dynamic domain (what `firewarp plan` runs without --range). Small-Shelf first (V-A), then Tall-Shelf
-# (the transfer set where the paper found FLAME helps); 10 s limit as mbm-seeds. Plain RRT-Connect at
+# (the transfer set where the paper found FLAME helps) and Thin-Shelf; 10 s limit as mbm-seeds. Plain RRT-Connect at
 # this range times out often, so this run takes hours on 2 cores (docs/results/README.md).
 name: mbm-seeds-default
 description: >-
@@ -31,6 +31,7 @@ samplers:
 sets:
   - {name: small-mbm, path: "${SHARED}/mbm/problems/bookshelf_small"}
   - {name: tall-mbm, path: "${SHARED}/mbm/problems/bookshelf_tall"}
+  - {name: thin-mbm, path: "${SHARED}/mbm/problems/bookshelf_thin"}
 quick:
   time_limit: 1.0
   seeds: 1
