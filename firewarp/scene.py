@@ -403,10 +403,8 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, table: np.ndarray, ra
         launch, tables = _voxelizer_launch(wp, voxelize, packed, n)
         tables["prim"][:n] = table[order]
         tables["range"][:n] = ranges[order]
-        start = 0
-        for k, g in zip((voxelize.UPRIGHT_BOX, voxelize.BOX, voxelize.UPRIGHT_ROUND), groups):
-            tables["group"][start:start + len(g)] = k
-            start += len(g)
+        tables["group"][:n] = np.repeat([voxelize.UPRIGHT_BOX, voxelize.BOX, voxelize.UPRIGHT_ROUND],
+                                        [len(g) for g in groups])
         for name, value in (("origin", wp.vec3d(*np.asarray(grid.origin, np.float64))), ("size", float(grid.size)),
                             ("half", float(half)), ("offset", wp.vec3i(*target.offset)), ("num_prims", n),
                             ("list_blocks", int(packed)), ("occupied_inout", target.device_array(wp)),

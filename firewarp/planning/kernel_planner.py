@@ -320,13 +320,16 @@ class _Engine:
             halves.append(chain)
         return nodes[halves[0][::-1] + halves[1]].astype(np.float64)
 
+    def _rows(self, problem: int) -> slice:
+        """The rows (tree-pair instances) of problem `problem` in the per-instance arrays."""
+        return slice(problem * self.config.instances, (problem + 1) * self.config.instances)
+
     def iterations(self, problem: int) -> int:
         """Problem `problem`'s iterations as of the last reset or search (its instances summed)."""
-        rows = slice(problem * self.config.instances, (problem + 1) * self.config.instances)
-        return int(self._host(self.stats)[rows, self.planners.STAT_ITERATIONS].sum())
+        return int(self._host(self.stats)[self._rows(problem), self.planners.STAT_ITERATIONS].sum())
 
     def problem_stats(self, problem: int) -> PlanStats:
-        rows = slice(problem * self.config.instances, (problem + 1) * self.config.instances)
+        rows = self._rows(problem)
         s, P = self._host(self.stats)[rows].sum(0), self.planners
         return PlanStats(iterations=int(s[P.STAT_ITERATIONS]), mixture_samples=int(s[P.STAT_MIXTURE]),
                          uniform_samples=int(s[P.STAT_UNIFORM]), checks=int(self._host(self.checks)[rows].sum()),
