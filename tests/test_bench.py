@@ -76,7 +76,7 @@ def test_default_range_experiment_is_mbm_seeds_at_ompls_range():
     assert default.time_limit == seeds.time_limit
     assert [(p.name, p.planner, p.range, p.dynamic_domain) for p in default.planners] == [
         ("rrtc-default", "rrtc", None, False), ("rrtc-dd-default", "rrtc", None, True), ("biest-default", "biest", None, False)]
-    assert [s.name for s in default.sets] == ["small-mbm", "tall-mbm", "thin-mbm"]
+    assert sorted(s.name for s in default.sets) == sorted(s.name for s in seeds.sets)
     assert all(p.range == "tuned" for p in seeds.planners)
 
 

@@ -1,11 +1,11 @@
 # mbm-seeds.yaml's samplers and data at OMPL's default range (0.2 x the joint box diagonal, ~2.65 for the
 # Fetch), the issue-22 "both ranges" run: the paper's plain RRT-Connect and BiEST, and RRT-Connect with
 # dynamic domain (what `firewarp plan` runs without --range). Small-Shelf first (V-A), then Tall-Shelf
-# (the transfer set where the paper found FLAME helps) and Thin-Shelf; 10 s limit as mbm-seeds. Plain RRT-Connect at
+# (the transfer set where the paper found FLAME helps), Thin-Shelf and Table-Under-Pick (as mbm-seeds); 10 s limit as mbm-seeds. Plain RRT-Connect at
 # this range times out often, so this run takes hours on 2 cores (docs/results/README.md).
 name: mbm-seeds-default
 description: >-
-  The paper's V-A/V-B claims on the shared MBM bookshelf_small and bookshelf_tall sets at OMPL's default range, 3 seeds:
+  The paper's V-A/V-B claims on the shared MBM bookshelf_small, bookshelf_tall, bookshelf_thin and table_under_pick sets at OMPL's default range, 3 seeds:
   uniform, faithful FLAME, STATIC, FIRE (GMM and CONNECT), MPNet-SMP; plain and dynamic-domain RRT-Connect, BiEST.
 paper_time_limit: 180
 time_limit: 10.0          # s per run, retrieval included (as mbm.yaml)
@@ -32,6 +32,7 @@ sets:
   - {name: small-mbm, path: "${SHARED}/mbm/problems/bookshelf_small"}
   - {name: tall-mbm, path: "${SHARED}/mbm/problems/bookshelf_tall"}
   - {name: thin-mbm, path: "${SHARED}/mbm/problems/bookshelf_thin"}
+  - {name: table-mbm, path: "${SHARED}/mbm/problems/table_under_pick"}
 quick:
   time_limit: 1.0
   seeds: 1
