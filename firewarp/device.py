@@ -150,10 +150,12 @@ class RecordedLaunch:
     scene tables), which would dominate small queries.
     """
 
-    def __init__(self, launch, io: dict, capacity: int, device: str, dim: int):
+    def __init__(self, launch, io: dict | None = None, capacity: int = 0, device: str = "cpu", dim: int = 1):
+        io = io or {}
         self.launch_cmd, self.io, self.capacity, self.device = launch, io, capacity, device
         self.views = {k: a.numpy() for k, a in io.items()} if device == "cpu" else None
         self.dim = dim
+        self._args, self._fields, self._values = None, {}, {}  # the packed struct; name -> index; last set
         self._direct = self._bind_cpu_entry() if self.views is not None else None
 
     def _bind_cpu_entry(self):
@@ -173,12 +175,26 @@ class RecordedLaunch:
             forward, packed = cmd.hooks.forward, ctypes.byref(args)
         except (AttributeError, KeyError, TypeError, ValueError):
             return None
-        keep = (args, cmd.params[1:])  # the packed struct points into these
+        self._args = args  # (`set` repacks a field; the struct holds copies of the array descriptors)
+        self._fields = {arg.label: (i, fields[i][0]) for i, arg in enumerate(cmd.kernel.adj.args)}
 
-        def call(keep=keep):
+        def call():
             forward(ctypes.byref(cmd.params[0]), packed)  # params[0]: the launch bounds (set_dim)
 
         return call
+
+    def set(self, **values) -> None:
+        """Kernel parameters by name; one equal to the value last set here (an array: the same object)
+        is skipped, so a query pays for what changed alone."""
+        cmd = self.launch_cmd
+        for name, value in values.items():
+            if name in self._values and _same(self._values[name], value):
+                continue
+            cmd.set_param_by_name(name, value)
+            self._values[name] = value
+            if self._args is not None:
+                i, field = self._fields[name]
+                setattr(self._args, field, cmd.params[1 + i])
 
     def resize(self, batch: int) -> None:
         if batch != self.dim:
@@ -204,3 +220,15 @@ class RecordedLaunch:
         if self.views is not None:
             return self.views[key][:n]
         return self.io[key].numpy()[:n]
+
+
+def _same(a, b) -> bool:
+    """The same array object, or equal plain values (numbers, Warp vectors) of one type."""
+    if a is b:
+        return True
+    if type(a) is not type(b) or hasattr(a, "ptr"):
+        return False
+    try:
+        return tuple(a) == tuple(b) if hasattr(a, "__len__") else bool(a == b)
+    except TypeError:
+        return False

@@ -189,9 +189,10 @@ class VoxelGrid:
 
     def index_range(self, lo, hi) -> tuple[np.ndarray, np.ndarray]:
         """Voxel index box [start, stop) touching the world box [lo, hi], clipped to the grid."""
-        start = np.clip(np.floor((np.asarray(lo) - self.origin) / self.size).astype(int), 0, self.shape)
-        stop = np.clip(np.floor((np.asarray(hi) - self.origin) / self.size).astype(int) + 1, 0, self.shape)
-        return start, stop
+        shape = np.asarray(self.shape)
+        start = np.floor((np.asarray(lo) - self.origin) / self.size).astype(int)
+        stop = np.floor((np.asarray(hi) - self.origin) / self.size).astype(int) + 1
+        return np.minimum(np.maximum(start, 0), shape), np.minimum(np.maximum(stop, 0), shape)  # (np.clip: slower)
 
 
 def workspace_bounds(robot, margin: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
@@ -271,6 +272,17 @@ class _DenseTarget:
         return wp.array(self.array, dtype=wp.uint8, device="cpu", copy=False)
 
 
+@functools.lru_cache(maxsize=64)
+def _packed_layout(origin: tuple, size: float, shape: tuple, side: int):
+    """A grid's place in the world lattice of side^3 blocks -> (lattice index of block 0 (3,) int64, voxel
+    0's place in block 0, the blocks' array shape)."""
+    g0 = np.round(np.asarray(origin) / size).astype(np.int64)  # world index of voxel 0
+    first = np.floor_divide(g0, side)
+    offset = tuple(int(v) for v in g0 - first * side)
+    first.setflags(write=False)
+    return first, offset, tuple(int(n) for n in -(-(np.asarray(shape) + offset) // side))
+
+
 class _PackedTarget:
     """The grid in 4^3-voxel blocks of the world lattice (`PackedOccupancy`), one uint64 per block.
 
@@ -286,11 +298,8 @@ class _PackedTarget:
     _pool_lock = threading.Lock()
 
     def __init__(self, grid: VoxelGrid):
-        s = self.SIDE
-        g0 = np.round(np.asarray(grid.origin) / grid.size).astype(np.int64)  # world index of voxel 0
-        self.first = np.floor_divide(g0, s)  # the lattice index of block 0
-        self.offset = tuple(int(v) for v in g0 - self.first * s)  # voxel 0's place in block 0
-        self.shape = tuple(int(n) for n in -(-(np.asarray(grid.shape) + self.offset) // s))
+        self.first, self.offset, self.shape = _packed_layout(tuple(np.asarray(grid.origin, np.float64).tolist()),
+                                                             float(grid.size), tuple(grid.shape), self.SIDE)
         with self._pool_lock:
             free = self._pool.get(self.shape)
             self._buffers = free.pop() if free else None
@@ -317,16 +326,17 @@ class _PackedTarget:
         """The kernel's list of non-empty blocks: (indices (B, 3), codes (B,), count (1,), count's host view)."""
         if "blocks" not in self._buffers:
             count = wp.zeros(1, dtype=wp.int32, device="cpu")
-            self._buffers["blocks"] = (wp.zeros((self.array.size, 3), dtype=wp.int32, device="cpu"),
-                                       wp.zeros(self.array.size, dtype=wp.uint64, device="cpu"), count, count.numpy())
+            index, codes = (wp.zeros((self.array.size, 3), dtype=wp.int32, device="cpu"),
+                            wp.zeros(self.array.size, dtype=wp.uint64, device="cpu"))
+            self._buffers["blocks"] = (index, codes, count, count.numpy())
+            self._buffers["blocks_host"] = (index.numpy(), codes.numpy())  # (a .numpy() per query costs ~20 µs)
         return self._buffers["blocks"]
 
     def blocks(self) -> tuple[np.ndarray, np.ndarray]:
         """(keys (G, 3) int64 lattice indices, codes (G,) uint64) of the non-empty blocks, C order."""
         if self.listed >= 0:
-            index, codes = self._buffers["blocks"][:2]
-            return (index.numpy()[:self.listed].astype(np.int64) + self.first,
-                    codes.numpy()[:self.listed].copy())
+            index, codes = self._buffers["blocks_host"]
+            return index[:self.listed].astype(np.int64) + self.first, codes[:self.listed].copy()
         flat = self.array.reshape(-1)
         nonempty = np.flatnonzero(flat)
         keys = np.stack(np.unravel_index(nonempty, self.shape), axis=1).astype(np.int64) + self.first
@@ -356,22 +366,23 @@ def _voxelize(scene: "Scene", grid: VoxelGrid, target) -> None:
     if not prims:
         return
     half = grid.size / 2
-    rots = np.stack([p.rotation for p in prims])  # (each kept on its primitive: the checker's upload read it)
+    rots = np.array([p.rotation for p in prims])  # (each kept on its primitive: the checker's upload read it)
     position = np.array([p.position for p in prims], np.float64)
     half_ext = np.array([p.half_extents() for p in prims])
     extent = np.einsum("nij,nj->ni", np.abs(rots), half_ext)  # world_aabb: position -/+ extent
     start, stop = grid.index_range(position - extent, position + extent)  # elementwise: per row as alone
-    kind = np.array([p.kind for p in prims])
+    box = np.array([p.kind == "box" for p in prims])
+    sphere = np.array([p.kind == "sphere" for p in prims])
     upright = (rots[:, 2, 0] == 0.0) & (rots[:, 2, 1] == 0.0) & (rots[:, 0, 2] == 0.0) & (rots[:, 1, 2] == 0.0) \
         & (np.abs(rots[:, 2, 2]) == 1.0)  # turned about z alone (its z axis the world's, exactly)
-    box, sphere, nonempty = kind == "box", kind == "sphere", np.all(stop > start, axis=1)
+    nonempty = (stop > start).all(axis=1)
     # per primitive: the kernels' last table columns (boxes: half extents; a sphere: radius, the cube's
     # half side, 1; an upright cylinder: radius, half height, 0)
     last = np.where(box[:, None], half_ext, 0.0)
     for i in np.flatnonzero(~box):
         last[i] = (prims[i].dims[0], half, 1.0) if sphere[i] else (prims[i].dims[1], prims[i].dims[0] / 2, 0.0)
     table = np.concatenate([position, rots.reshape(-1, 9), last], axis=1)
-    ranges = np.concatenate([start, stop, np.argmax(stop - start, axis=1)[:, None]], axis=1).astype(np.int32)
+    ranges = np.concatenate([start, stop, (stop - start).argmax(axis=1)[:, None]], axis=1).astype(np.int32)
     groups = [np.flatnonzero(nonempty & mask) for mask in (box & upright, box & ~upright, sphere | (~box & upright))]
     for i in np.flatnonzero(nonempty & ~box & ~sphere & ~upright):  # tilted cylinders: every voxel of the box
         index = np.stack(np.meshgrid(*[np.arange(a, b) for a, b in zip(start[i], stop[i])], indexing="ij"),
@@ -396,26 +407,27 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, table: np.ndarray, ra
     order = np.concatenate(groups)
     n = len(order)
     listed_groups = np.concatenate(groups[1:])  # (upright boxes list no voxels)
-    capacity = int(np.prod(ranges[listed_groups, 3:6] - ranges[listed_groups, 0:3], axis=1).sum())
+    sides = ranges[listed_groups, 3:6] - ranges[listed_groups, 0:3]
+    capacity = int((sides[:, 0] * sides[:, 1] * sides[:, 2]).sum())
     with _EDGES_LOCK:  # (the kept buffers: one voxelisation at a time lists into them)
-        edges, count, count_host, none_listed = _edge_buffer(wp, capacity)
+        edges, count, count_host, none_listed, edges_host = _edge_buffer(wp, capacity)
         blocks = target.block_buffers(wp) if packed else none_listed
         launch, tables = _voxelizer_launch(wp, voxelize, packed, n)
         tables["prim"][:n] = table[order]
         tables["range"][:n] = ranges[order]
         tables["group"][:n] = np.repeat([voxelize.UPRIGHT_BOX, voxelize.BOX, voxelize.UPRIGHT_ROUND],
                                         [len(g) for g in groups])
-        for name, value in (("origin", wp.vec3d(*np.asarray(grid.origin, np.float64))), ("size", float(grid.size)),
-                            ("half", float(half)), ("offset", wp.vec3i(*target.offset)), ("num_prims", n),
-                            ("list_blocks", int(packed)), ("occupied_inout", target.device_array(wp)),
-                            ("edge_out", edges), ("edge_count_out", count), ("block_out", blocks[0]),
-                            ("code_out", blocks[1]), ("block_count_out", blocks[2])):
-            launch.set_param_by_name(name, value)
+        launch.set(origin=wp.vec3d(*np.asarray(grid.origin, np.float64)), size=float(grid.size), half=float(half),
+                   offset=wp.vec3i(*target.offset), num_prims=n, list_blocks=int(packed),
+                   occupied_inout=target.device_array(wp), edge_out=edges, edge_count_out=count,
+                   block_out=blocks[0], code_out=blocks[1], block_count_out=blocks[2])
         launch.launch()
         listed = int(count_host[0])
-        edge = edges.numpy()[:listed].copy()
+        edge = edges_host[:listed].copy() if listed else None
     if packed:
         target.listed = int(blocks[3][0])  # -1: not listed (voxels were left to the host)
+    if edge is None:
+        return
     for b in np.unique(edge[:, 0]):
         index = edge[edge[:, 0] == b, 1:].astype(np.int64)
         prim = int(order[b])
@@ -428,7 +440,9 @@ _LAUNCHES: dict = {}  # per target dtype: the voxeliser's recorded launch and it
 def _voxelizer_launch(wp, voxelize, packed: bool, n: int):
     """The recorded launch of `voxelize.primitives_kernel` for a packed or dense target, with primitive
     tables of at least n rows (the caller holds _EDGES_LOCK) -> (launch, host views of the tables);
-    a query sets its parameters instead of packing a launch (~0.3 ms) and uploading new arrays."""
+    a query sets the parameters that changed instead of packing a launch (~0.3 ms) and uploading new arrays."""
+    from .device import RecordedLaunch
+
     kept = _LAUNCHES.get(packed)
     if kept is None or kept[1]["prim"].shape[0] < n:
         rows = max(n, 2 * kept[1]["prim"].shape[0] if kept else 64)
@@ -444,27 +458,28 @@ def _voxelizer_launch(wp, voxelize, packed: bool, n: int):
                                     wp.zeros((1, 3), dtype=wp.int32, device="cpu"),
                                     wp.zeros(1, dtype=wp.uint64, device="cpu"), one],
                            device="cpu", record_cmd=True)
-        kept = _LAUNCHES[packed] = (launch, {"prim": prim.numpy(), "range": ranges.numpy(), "group": group.numpy(),
+        kept = _LAUNCHES[packed] = (RecordedLaunch(launch), {"prim": prim.numpy(), "range": ranges.numpy(), "group": group.numpy(),
                                              "arrays": (prim, ranges, group)})
     return kept
 
 
-_EDGES: list = []  # the voxeliser's listed-voxel buffer (edges, count, count's host view), grown to fit
+_EDGES: list = []  # the voxeliser's listed-voxel buffer (edges, count, count's host view, ..., edges' host view), grown to fit
 _EDGES_LOCK = threading.Lock()
 
 
 def _edge_buffer(wp, capacity: int):
     """The listed voxels' buffer (the caller holds _EDGES_LOCK), rows for at least `capacity`, its count
-    zeroed -> (edges, count, count's host view, stand-in block buffers for a dense target)."""
+    zeroed -> (edges, count, count's host view, stand-in block buffers for a dense target, edges' host view)."""
     if not _EDGES or _EDGES[0][0].shape[0] < capacity:
         count = wp.zeros(1, dtype=wp.int32, device="cpu")
         listed = wp.zeros(1, dtype=wp.int32, device="cpu")
         none = (wp.zeros((1, 3), dtype=wp.int32, device="cpu"), wp.zeros(1, dtype=wp.uint64, device="cpu"), listed,
                 listed.numpy())
-        _EDGES[:] = [(wp.empty((max(capacity, 1024), 4), dtype=wp.int32, device="cpu"), count, count.numpy(), none)]
-    edges, count, host, none = _EDGES[0]
+        edges = wp.empty((max(capacity, 1024), 4), dtype=wp.int32, device="cpu")
+        _EDGES[:] = [(edges, count, count.numpy(), none, edges.numpy())]
+    host = _EDGES[0][2]
     host[0] = 0
-    return edges, count, host, none
+    return _EDGES[0]
 
 
 @dataclass

@@ -69,15 +69,20 @@ def test_seeded_experiment_files_load(name):
     assert ("mpnet", "gmm") in experiences  # MPNet-SMP in every claim run
 
 
-def test_default_range_experiment_is_mbm_seeds_at_ompls_range():
-    """mbm-seeds-default.yaml: mbm-seeds' samplers and seeds, its planners at OMPL's default range."""
-    seeds, default = (Experiment.load(EXPERIMENTS / f"{n}.yaml") for n in ("mbm-seeds", "mbm-seeds-default"))
+@pytest.mark.parametrize("name", ["mbm-seeds", "mbm-cage-seeds"])
+def test_default_range_experiment_is_the_seeded_one_at_ompls_range(name):
+    """<name>-default.yaml: <name>.yaml's samplers, seeds and sets, its planners at OMPL's default range."""
+    seeds, default = (Experiment.load(EXPERIMENTS / f"{n}.yaml") for n in (name, f"{name}-default"))
     assert default.samplers == seeds.samplers and default.seeds == seeds.seeds >= 3
     assert default.time_limit == seeds.time_limit
-    assert [(p.name, p.planner, p.range, p.dynamic_domain) for p in default.planners] == [
-        ("rrtc-default", "rrtc", None, False), ("rrtc-dd-default", "rrtc", None, True), ("biest-default", "biest", None, False)]
     assert sorted(s.name for s in default.sets) == sorted(s.name for s in seeds.sets)
     assert all(p.range == "tuned" for p in seeds.planners)
+    expected = [("rrtc-default", "rrtc", None, False), ("rrtc-dd-default", "rrtc", None, True),
+                ("biest-default", "biest", None, False)]
+    assert [(p.name, p.planner, p.range, p.dynamic_domain) for p in default.planners] == \
+        expected[:len(seeds.planners)]
+    assert [p.name.removesuffix("-default") for p in default.planners] == \
+        [p.name.removesuffix("-tuned") for p in seeds.planners]
 
 
 @pytest.mark.parametrize("name", ["target", "target-cage", "target-thin", "target-validation", "target-cage-validation"])

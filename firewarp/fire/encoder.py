@@ -146,7 +146,7 @@ class InferenceEncoder:
     def _code_part(self, codes: np.ndarray) -> np.ndarray:
         """The occupancy part of distinct codes by `kernels.latent.code_part_kernel` (on the host, no
         BLAS threads: a few hundred new codes per workspace)."""
-        from ..device import init_warp
+        from ..device import RecordedLaunch, init_warp
         from ..kernels import latent
 
         wp = init_warp()
@@ -173,12 +173,13 @@ class InferenceEncoder:
                 capacity = max(n, 64, 2 * (self._staging[0].shape[0] if self._staging else 0))
                 codes_in = wp.zeros(capacity, dtype=wp.uint64, device="cpu")
                 out = wp.zeros((capacity, self._kernel_model[2].shape[1]), dtype=float, device="cpu")
-                launch = wp.launch(latent.code_part_kernel, dim=capacity, inputs=[*self._kernel_model, codes_in],
-                                   outputs=[out], device="cpu", record_cmd=True)
+                launch = RecordedLaunch(wp.launch(latent.code_part_kernel, dim=capacity,
+                                                  inputs=[*self._kernel_model, codes_in], outputs=[out], device="cpu",
+                                                  record_cmd=True), dim=capacity)
                 self._staging = (codes_in.numpy(), out.numpy(), launch)
             codes_host, out_host, launch = self._staging
             codes_host[:n] = codes
-            launch.set_dim(n)
+            launch.resize(n)
             launch.launch()
             return out_host[:n, :self.units].copy()
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..device import init_warp, resolve_device
+from ..device import RecordedLaunch, init_warp, resolve_device
 from ..scene import OccupancyGrid, PackedOccupancy
 
 LW_SIDE_VOXELS = 4  # octomap depth 14 of a depth-16 tree: 2^(16-14) voxels per side
@@ -198,9 +198,11 @@ class Projector:
         self._q = wp.empty((self._capacity, self.dof), dtype=float, device=self.device)
         self._pose = wp.empty((rows, self._num_links), dtype=wp.transform, device=self.device)
         self._out = wp.empty((self._capacity, self.num_projections), dtype=wp.vec3, device=self.device)
-        self._launch = wp.launch(self._kp.projection_points_kernel, dim=self._capacity,
-                                 inputs=[self._robot_arrays, self._links, self._q, self._pose], outputs=[self._out],
-                                 device=self.device, record_cmd=True)
+        self._launch = RecordedLaunch(wp.launch(self._kp.projection_points_kernel, dim=self._capacity,
+                                                inputs=[self._robot_arrays, self._links, self._q, self._pose],
+                                                outputs=[self._out], device=self.device, record_cmd=True),
+                                      device=self.device, dim=self._capacity)
+        self._out_host = self._out.numpy() if self.device == "cpu" else None
         self._q_host = self._q.numpy() if self.device == "cpu" else None  # shares the array's memory
 
     def __call__(self, q) -> np.ndarray:
@@ -214,9 +216,10 @@ class Projector:
                 self._q_host[:len(q)] = q
             else:
                 self.wp.copy(self._q, self.wp.array(q, dtype=float, device=self.device), count=q.size)
-            self._launch.set_dim(len(q))
+            self._launch.resize(len(q))
             self._launch.launch()
-            return self._out.numpy()[:len(q)].astype(np.float64)
+            out = self._out_host if self._out_host is not None else self._out.numpy()
+            return out[:len(q)].astype(np.float64)
 
 
 def contains(centers, points, side: float, device: str | None = None) -> np.ndarray:

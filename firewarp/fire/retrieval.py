@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..device import RecordedLaunch
 from ..planning.samplers import SAMPLER_KINDS, Sampler, check_mixture
 from .database import FireDatabase
 from .primitives import ObjectCache, Projector, local_grids
@@ -185,15 +186,14 @@ class LatentIndex:
         self.queries(n)
         if view.generation != self.generation:
             wp, k = self.wp, self._kernels
-            view.launch = wp.launch(
+            view.launch = RecordedLaunch(wp.launch(
                 k.union_kernel, dim=1,
                 inputs=[self.info, self.lo, self.hi, self.count, self.columns, view.leaf, view.bit, view.sample, 0,
                         QUERY_LEAF_SIZE, QUERY_GROUP_SIZE, 0.0, self._q_tmp, self._q_info, self._q_lo, self._q_hi,
                         self._q_reach, self._q_group, self._stack, self.hitbits, self.done, view.marks],
-                outputs=[self.query, view.rows, view.entries, view.counts], device="cpu", record_cmd=True)
+                outputs=[self.query, view.rows, view.entries, view.counts], device="cpu", record_cmd=True))
             view.generation = self.generation
-        view.launch.set_param_by_name("num_queries", int(n))
-        view.launch.set_param_by_name("r2", float(r2))
+        view.launch.set(num_queries=int(n), r2=float(r2))
         view.launch.launch()
         counts = view.counts_host.copy()
         return view.rows_host[:counts[0]].copy(), int(counts[1]), counts
@@ -340,16 +340,14 @@ class FireRetriever:
         if slot["launch"] is None or slot["generation"] != self.index.generation:
             from ..kernels import latent
 
-            slot["launch"] = self.wp.launch(latent.embed_kernel, dim=1,
-                                            inputs=[*self._model, self.encoder.code_table, workspace.grid_row,
+            slot["launch"] = RecordedLaunch(self.wp.launch(
+                latent.embed_kernel, dim=1, inputs=[*self._model, self.encoder.code_table, workspace.grid_row,
                                                     workspace.grid_center, 0, slot["part"], slot["points"]],
-                                            outputs=[self.index.query], device="cpu", record_cmd=True)
+                outputs=[self.index.query], device="cpu", record_cmd=True))
             slot["generation"] = self.index.generation
         launch = slot["launch"]
-        launch.set_param_by_name("code_table", self.encoder.code_table)  # (replaced when it grows)
-        launch.set_param_by_name("grid_row", workspace.grid_row)
-        launch.set_param_by_name("grid_center", workspace.grid_center)
-        launch.set_param_by_name("num_grids", workspace.num_grids)
+        launch.set(code_table=self.encoder.code_table,  # (replaced when it grows)
+                   grid_row=workspace.grid_row, grid_center=workspace.grid_center, num_grids=workspace.num_grids)
         launch.launch()
 
     def retrieve(self, checker, start, goal) -> tuple[np.ndarray, RetrievalStats]:
