@@ -5,7 +5,8 @@ launch's threads in turn, and one launch costs less than three), each by its tes
 
 - `upright_box` (a box turned about z alone): every separating axis of the box
   and a voxel lies in the xy plane or along z, so the overlap test is a footprint over the bounding
-  box's columns times one run of its layers. The arithmetic is the per-voxel test's, operation for
+  box's columns times one run of its layers; the footprint is taken row by row as the interval its
+  slabs leave, the columns at its ends (and rows an axis nearly along x leaves unclear) tested. The arithmetic is the per-voxel test's, operation for
   operation in float64 (no contraction into fused multiply-adds): on a world axis, where a face can lie
   on the voxel lattice, its dot products and reaches are exact there as here.
 - `any_box` (a box in any orientation): column by column, the run its separating axes' slabs leave.
@@ -118,6 +119,17 @@ def box_reach(rot: wp.mat33d, ext: wp.vec3d, half: wp.float64, a: wp.vec3d) -> w
 
 
 @wp.func
+def column_inside(tx: wp.float64, ty: wp.float64, ax: vec15d, ay: vec15d, reach: vec15d, horizontal: int) -> int:
+    """`_box_overlaps_voxels`'s test of an upright box's horizontal axes at a column (1: it passes)."""
+    inside = int(1)
+    for n in range(15):
+        if (horizontal >> n) & 1 != 0:
+            if wp.abs(tx * ax[n] + ty * ay[n]) > reach[n]:
+                inside = 0
+    return inside
+
+
+@wp.func
 def upright_box(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp.vec3i,
                 prim_in: wp.array2d(dtype=wp.float64), range_in: wp.array2d(dtype=wp.int32), occupied_inout: Any,
                 b: int):
@@ -164,17 +176,61 @@ def upright_box(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp
             last = wp.max(last, k)
     if last < first:
         return
+    # The footprint row by row: each horizontal axis's slab bounds t_y to an interval; columns a voxel
+    # or more inside every interval pass the per-column test (its float error is far below a voxel
+    # times the axis's y component, >= 1e-6 here) and are set untested; the two columns at each end,
+    # and every column of a row an axis with a smaller y component leaves unclear, take the test itself.
+    inf = wp.float64(1.0e300)
+    far = wp.max(wp.abs(centre(origin[1], size, start[1]) - p[1]), wp.abs(centre(origin[1], size, stop[1] - 1) - p[1]))
     for i in range(start[0], stop[0]):
         tx = centre(origin[0], size, i) - p[0]
-        for j in range(start[1], stop[1]):
-            ty = centre(origin[1], size, j) - p[1]
-            inside = int(1)
-            for n in range(15):
-                if (horizontal >> n) & 1 != 0:
-                    if wp.abs(tx * ax[n] + ty * ay[n]) > reach[n]:
-                        inside = 0
-            if inside != 0:
-                mark_run(occupied_inout, offset, i, j, first, last + 1)
+        lo = -inf
+        hi = inf
+        state = int(0)  # 0: intervals, 1: empty, 2: test every column
+        for n in range(15):
+            if (horizontal >> n) & 1 != 0:
+                c = tx * ax[n]
+                y = ay[n]
+                if y == wp.float64(0.0):  # the test reads c alone (t_y * 0 adds nothing)
+                    if wp.abs(c) > reach[n]:
+                        state = 1
+                elif wp.abs(y) < wp.float64(1.0e-6):
+                    slack = wp.abs(y) * far + wp.float64(1.0e-9) * (reach[n] + wp.abs(c))
+                    if wp.abs(c) > reach[n] + slack:
+                        state = 1
+                    elif wp.abs(c) > reach[n] - slack and state == 0:
+                        state = 2
+                else:
+                    t1 = (-reach[n] - c) / y
+                    t2 = (reach[n] - c) / y
+                    lo = wp.max(lo, wp.min(t1, t2))
+                    hi = wp.min(hi, wp.max(t1, t2))
+        if state == 1:
+            continue
+        if state == 2:
+            for j in range(start[1], stop[1]):
+                if column_inside(tx, centre(origin[1], size, j) - p[1], ax, ay, reach, horizontal) != 0:
+                    mark_run(occupied_inout, offset, i, j, first, last + 1)
+            continue
+        bound_lo = wp.float64(start[1] - 2)
+        bound_hi = wp.float64(stop[1] + 1)
+        jl = int(wp.ceil(wp.clamp((lo + p[1] - origin[1]) / size - wp.float64(0.5), bound_lo, bound_hi)))
+        jh = int(wp.floor(wp.clamp((hi + p[1] - origin[1]) / size - wp.float64(0.5), bound_lo, bound_hi)))
+        for j in range(wp.max(jl + 1, start[1]), wp.min(jh - 1, stop[1] - 1) + 1):
+            mark_run(occupied_inout, offset, i, j, first, last + 1)
+        ends_lo = jl - 1
+        ends_hi = jl
+        if jh < jl:  # the intervals cross (nothing a voxel inside): test the columns around them
+            ends_lo = jh - 1
+            ends_hi = jl + 1
+        for end in range(2):
+            for j in range(wp.max(ends_lo, start[1]), wp.min(ends_hi, stop[1] - 1) + 1):
+                if column_inside(tx, centre(origin[1], size, j) - p[1], ax, ay, reach, horizontal) != 0:
+                    mark_run(occupied_inout, offset, i, j, first, last + 1)
+            if jh < jl:
+                break
+            ends_lo = jh
+            ends_hi = jh + 1
 
 
 @wp.func
