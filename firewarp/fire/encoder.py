@@ -188,19 +188,18 @@ class InferenceEncoder:
         first layer's occupancy part is computed once per code and kept (up to CODE_CACHE codes; then
         the table starts afresh and `generation` grows, which makes rows handed out before stale)."""
         codes = np.ascontiguousarray(codes, np.uint64).ravel()
+        distinct, inverse = _distinct(codes)  # (a workspace repeats its codes: ~1,700 grids, ~250 codes)
         with self._codes_lock:
-            rows = self._lookup(codes)
+            rows = self._lookup(distinct)
             absent = rows < 0
             if absent.any():
-                missing, inverse = np.unique(codes[absent], return_inverse=True)
-                if len(self._keys) + len(missing) > self.CODE_CACHE:  # afresh, with these codes alone
+                if len(self._keys) + int(absent.sum()) > self.CODE_CACHE:  # afresh, with these codes alone
                     self._reset()
                     absent[:] = True
-                    missing, inverse = np.unique(codes, return_inverse=True)
-                start = self._filled
+                missing, start = distinct[absent], self._filled
                 self._append(missing, self._code_part(missing))
-                rows[absent] = start + inverse.ravel()
-            return rows, self.generation
+                rows[absent] = np.arange(start, start + len(missing), dtype=np.int32)
+            return rows[inverse], self.generation
 
     def code_part(self, codes) -> np.ndarray:
         """(N,) uint64 codes -> (N, units): the first layer's occupancy part (kept as `code_rows` keeps it)."""
@@ -324,3 +323,13 @@ def load_model(path) -> tuple[FireEncoder, dict]:
         raise ModelFormatError(f"{path}: a damaged FIRE model checkpoint ({type(exc).__name__}: {exc})") from None
     model.eval()
     return model, payload
+
+
+def _distinct(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """np.unique(values, return_inverse=True) for a 1-d array, by one sort and a binary search (faster)."""
+    ordered = np.sort(values)
+    keep = np.empty(len(ordered), bool)
+    keep[:1] = True
+    np.not_equal(ordered[1:], ordered[:-1], out=keep[1:])
+    distinct = ordered[keep]
+    return distinct, np.searchsorted(distinct, values)
