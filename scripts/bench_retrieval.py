@@ -24,7 +24,7 @@ step). `--grow K` times a database K times larger: K copies of every problem, ea
 moved by N(0, 0.05^2) per joint and its entries' x_proj recomputed, the same model (a synthetic
 workload for timing; the retrieved share is not the real one's). `--query-targets goal` queries the
 goal's primitives alone (`plan --query-targets goal`, the default for `--experience connect`). The machine is named first: run it
-with nothing else running.
+with nothing else running. Problem i of every set runs before problem i + 1 of any (the machine's speed drifts).
 """
 
 from __future__ import annotations
@@ -133,47 +133,54 @@ def main() -> None:
             f"{'total':>6s} | {'repeat: prim':>12s} {'embed':>6s} {'query':>6s} {'total':>6s} | "
             f"{'queries':>7s} {'comps':>6s} {'share':>6s}")
     print(head)
-    warm = False
-    for name in args.sets.split(","):
-        files = list_problems(args.problems / name)[:args.count]
-        problems = [load_problem(f, robot) for f in files]
-        rows = {"occ": [], "codes": [], "first": [], "repeat": [], "first_total": [], "repeat_total": []}
-        for i, problem in enumerate(problems):
+    names = args.sets.split(",")
+    problems = {name: [load_problem(f, robot) for f in list_problems(args.problems / name)[:args.count]]
+                for name in names}
+    rows = {name: {"occ": [], "codes": [], "first": [], "repeat": [], "first_total": [], "repeat_total": []}
+            for name in names}
+    first = problems[names[0]][0]  # the process's first retrieval loads kernels: not timed (a checker of its own)
+    retriever.retrieve(Checker(robot, first.scene, device="cpu"), first.start, first.goal)
+    # Problem i of every set before problem i + 1 of any: the machine's speed drifts over a run, and
+    # set by set it would favour some sets.
+    for i in range(max(len(p) for p in problems.values())):
+        for name in names:
+            if i >= len(problems[name]):
+                continue
+            problem, row = problems[name][i], rows[name]
             checker = Checker(robot, problem.scene, device="cpu")
-            if not warm:  # the process's first retrieval loads kernels: not timed (a checker of its own)
-                retriever.retrieve(Checker(robot, problem.scene, device="cpu"), problem.start, problem.goal)
-                warm = True
             t = time.perf_counter()
             checker.packed_occupancy  # built here (the primitives backend has no use for it before)
-            rows["occ"].append(time.perf_counter() - t)
+            row["occ"].append(time.perf_counter() - t)
             t = time.perf_counter()
             retriever.workspace(checker.packed_occupancy)  # as make_sampler prepares it, before the retrieval
-            rows["codes"].append(time.perf_counter() - t)
+            row["codes"].append(time.perf_counter() - t)
             stats, total = timed_retrieval(retriever, checker, problem.start, problem.goal, config)
-            rows["first"].append(stats)
-            rows["first_total"].append(total)
-            other = problems[(i + 1) % len(problems)]
+            row["first"].append(stats)
+            row["first_total"].append(total)
+            other = problems[name][(i + 1) % len(problems[name])]
             stats, total = timed_retrieval(retriever, checker, other.start, other.goal, config)
-            rows["repeat"].append(stats)
-            rows["repeat_total"].append(total)
+            row["repeat"].append(stats)
+            row["repeat_total"].append(total)
 
-        def ms(values):
-            return 1e3 * float(np.median(values))
+    def ms(values):
+        return 1e3 * float(np.median(values))
+
+    for name in names:
+        row = rows[name]
 
         def split(kind):
-            st = rows[kind]
+            st = row[kind]
             return (ms([s.primitives_s for s in st]), ms([s.embed_s for s in st]), ms([s.query_s for s in st]),
-                    ms(rows[f"{kind}_total"]))
+                    ms(row[f"{kind}_total"]))
 
         f, r = split("first"), split("repeat")
-        every = rows["first"] + rows["repeat"]
-        print(f"{name:17s} {len(problems):3d} {ms(rows['occ']):9.2f} {ms(rows['codes']):6.3f} | {f[0]:11.3f} {f[1]:6.3f} {f[2]:6.3f} "
-              f"{f[3]:6.3f} | {r[0]:12.3f} {r[1]:6.3f} {r[2]:6.3f} {r[3]:6.3f} | "
+        every = row["first"] + row["repeat"]
+        print(f"{name:17s} {len(problems[name]):3d} {ms(row['occ']):9.2f} {ms(row['codes']):6.3f} | {f[0]:11.3f} "
+              f"{f[1]:6.3f} {f[2]:6.3f} {f[3]:6.3f} | {r[0]:12.3f} {r[1]:6.3f} {r[2]:6.3f} {r[3]:6.3f} | "
               f"{np.median([s.query_primitives for s in every]):7.0f} "
               f"{np.median([s.gmm_components for s in every]):6.0f} "
               f"{np.median([s.retrieved_entries for s in every]) / max(len(retriever.entry_sample), 1):6.1%}",
               flush=True)
-
 
 if __name__ == "__main__":
     main()
