@@ -1,0 +1,44 @@
+"""`device.RecordedLaunch`: a recorded CPU launch called through its packed entry point, its parameters set
+by name (only those that changed), and Warp's own launch where that entry point is not used."""
+
+import numpy as np
+import pytest
+
+from firewarp.device import RecordedLaunch, init_warp
+
+wp = init_warp()
+
+
+@wp.kernel
+def fill_kernel(value: float, count: int, out: wp.array(dtype=float)):
+    i = wp.tid()
+    if i < count:
+        out[i] = value
+
+
+@pytest.mark.parametrize("direct", [True, False], ids=["packed-entry", "warp-launch"])
+def test_recorded_launch_sets_what_changed(direct, monkeypatch):
+    if not direct:
+        monkeypatch.setattr(RecordedLaunch, "_bind_cpu_entry", lambda self: None)
+    a, b = (wp.zeros(8, dtype=float, device="cpu") for _ in range(2))
+    run = RecordedLaunch(wp.launch(fill_kernel, dim=8, inputs=[0.0, 0, a], device="cpu", record_cmd=True), dim=8)
+    assert (run._direct is not None) == direct
+    calls = []
+    original = run.launch_cmd.set_param_by_name
+    monkeypatch.setattr(run.launch_cmd, "set_param_by_name", lambda name, value: (calls.append(name),
+                                                                                  original(name, value)))
+    run.set(value=2.0, count=3, out=a)
+    run.launch()
+    np.testing.assert_array_equal(a.numpy(), [2, 2, 2, 0, 0, 0, 0, 0])
+    calls.clear()
+    run.set(value=2.0, count=5, out=b)  # the value unchanged: not set again
+    run.launch()
+    assert sorted(calls) == ["count", "out"]
+    np.testing.assert_array_equal(b.numpy(), [2] * 5 + [0] * 3)
+    np.testing.assert_array_equal(a.numpy(), [2, 2, 2, 0, 0, 0, 0, 0])  # the first array no longer written
+    calls.clear()
+    run.set(value=-1.0, count=5, out=b)
+    run.resize(4)  # four threads: the fifth element keeps its value
+    run.launch()
+    assert calls == ["value"]
+    np.testing.assert_array_equal(b.numpy(), [-1] * 4 + [2] + [0] * 3)
