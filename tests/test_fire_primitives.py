@@ -210,6 +210,14 @@ def test_occupancy_matches_testing_every_voxel(shared_data, monkeypatch):
         Primitive("d", "sphere", (0.375,), np.array([3.0, 3.0, 1.0])),
         Primitive("e", "cylinder", (0.75, 0.375), np.array([3.0, 1.0, 3.0]))])
     _assert_occupancy(tied, coarse)
+    # Upright boxes a hair off the world axes (an axis's y component below the row rule's 1e-6, or just
+    # above it), faces on the lattice: rows the per-column test decides alone.
+    nearly = []
+    for i, yaw in enumerate((1e-9, 3e-7, 2e-6, np.pi / 2 - 1e-8, np.pi / 2 + 5e-7, np.pi - 1e-9)):
+        nearly.append(Primitive(f"n{i}", "box", (0.5, 0.75 + 0.25 * (i % 2), 0.5),
+                                np.array([0.5 + 0.5 * i, 1.0 + 0.5 * (i % 3), 1.0 + 0.25 * i]),
+                                np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])))
+    _assert_occupancy(Scene(primitives=nearly), coarse)
     _assert_occupancy(Scene.from_points(rng.uniform(-0.6, 0.4, (300, 3))), grid)
     robot = RobotModel.fetch()
     from firewarp.scene import workspace_bounds
