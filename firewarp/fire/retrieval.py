@@ -219,6 +219,7 @@ class _Workspace:
     grid_row: object  # wp.array (G padded to 8,) int32: rows of `InferenceEncoder.code_table`
     grid_center: object  # wp.array (3, G padded to 8)
     generation: int  # the code table's generation the rows belong to
+    host: tuple = ()  # the numpy arrays the two wrap (zero-copy: kept alive with them)
 
 
 class FireRetriever:
@@ -317,8 +318,8 @@ class FireRetriever:
             rows[g:] = rows[0]
             centre[:, :g] = grids.centers.T
         wp = self.wp
-        return _Workspace(g, wp.array(rows, dtype=wp.int32, device="cpu"), wp.array(centre, dtype=float, device="cpu"),
-                          generation)
+        return _Workspace(g, wp.array(rows, dtype=wp.int32, device="cpu", copy=False),
+                          wp.array(centre, dtype=float, device="cpu", copy=False), generation, (rows, centre))
 
     def workspace(self, occupancy) -> _Workspace:
         """The workspace's local grids and their rows of the encoder's code table (made on first use,
