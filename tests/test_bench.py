@@ -99,7 +99,8 @@ def test_target_experiment_files_load(name):
 @pytest.mark.parametrize("name, datasets", [
     ("small", ["bookshelf_small"] * 2),
     ("transfer", ["bookshelf_tall"] * 2 + ["bookshelf_thin"] * 2 + ["table_under_pick"] * 2),
-    ("cage", ["cage"] * 2)])
+    ("cage", ["cage"] * 2),
+    ("mbm-cage-seeds", ["cage"])])
 def test_sensed_experiment_is_the_geometric_one_in_sensed_workspaces(name, datasets):
     """<name>-sensed.yaml: <name>.yaml's planners, samplers and sets (quick ones too), every set sensed,
     each rendered by its dataset's cameras (named for generated sets, the folder's for MBM's)."""
