@@ -1,9 +1,9 @@
-# mbm-seeds.yaml's claims in sensed workspaces (the paper's setting) on Small and Thin: each problem
+# mbm-seeds.yaml's claims in sensed workspaces (the paper's setting) on its four sets: each problem
 # planned and validated against its depth cameras' point cloud with the voxel backend (small-sensed.yaml's
 # rules); the same planners, samplers and experience files (mined on geometric scenes).
 name: mbm-seeds-sensed
 description: >-
-  Paper Sec. V-A/V-B claims in sensed workspaces on the shared MBM bookshelf_small and bookshelf_thin sets, 3 seeds: uniform,
+  Paper Sec. V-A/V-B claims in sensed workspaces on the shared MBM bookshelf_small, bookshelf_thin, bookshelf_tall and table_under_pick sets, 3 seeds: uniform,
   faithful FLAME, STATIC, FIRE (GMM and CONNECT), MPNet-SMP; plain and dynamic-domain RRT-Connect.
 paper_time_limit: 180
 time_limit: 10.0          # s per run, retrieval included (as mbm.yaml)
@@ -28,6 +28,8 @@ samplers:
 sets:
   - {name: small-mbm, path: "${SHARED}/mbm/problems/bookshelf_small", sensed: true}
   - {name: thin-mbm, path: "${SHARED}/mbm/problems/bookshelf_thin", sensed: true}
+  - {name: tall-mbm, path: "${SHARED}/mbm/problems/bookshelf_tall", sensed: true}
+  - {name: table-mbm, path: "${SHARED}/mbm/problems/table_under_pick", sensed: true}
 quick:
   time_limit: 1.0
   seeds: 1
