@@ -119,14 +119,20 @@ def box_reach(rot: wp.mat33d, ext: wp.vec3d, half: wp.float64, a: wp.vec3d) -> w
 
 
 @wp.func
-def column_inside(tx: wp.float64, ty: wp.float64, ax: vec15d, ay: vec15d, reach: vec15d, horizontal: int) -> int:
-    """`_box_overlaps_voxels`'s test of an upright box's horizontal axes at a column (1: it passes)."""
-    inside = int(1)
-    for n in range(15):
-        if (horizontal >> n) & 1 != 0:
-            if wp.abs(tx * ax[n] + ty * ay[n]) > reach[n]:
-                inside = 0
-    return inside
+def tested_columns(occupied_inout: Any, offset: wp.vec3i, origin_y: wp.float64, size: wp.float64, py: wp.float64,
+                   tx: wp.float64, ax: vec15d, ay: vec15d, reach: vec15d, horizontal: int, i: int, j0: int, j1: int,
+                   first: int, last: int):
+    """Columns j0 <= j <= j1 of row i that pass `_box_overlaps_voxels`'s test of an upright box's horizontal
+    axes get layers first .. last set."""
+    for j in range(j0, j1 + 1):
+        ty = centre(origin_y, size, j) - py
+        inside = int(1)
+        for n in range(15):
+            if (horizontal >> n) & 1 != 0:
+                if wp.abs(tx * ax[n] + ty * ay[n]) > reach[n]:
+                    inside = 0
+        if inside != 0:
+            mark_run(occupied_inout, offset, i, j, first, last + 1)
 
 
 @wp.func
@@ -207,30 +213,26 @@ def upright_box(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp
                     hi = wp.min(hi, wp.max(t1, t2))
         if state == 1:
             continue
+        j_min = start[1]
+        j_max = stop[1] - 1
         if state == 2:
-            for j in range(start[1], stop[1]):
-                if column_inside(tx, centre(origin[1], size, j) - p[1], ax, ay, reach, horizontal) != 0:
-                    mark_run(occupied_inout, offset, i, j, first, last + 1)
+            tested_columns(occupied_inout, offset, origin[1], size, p[1], tx, ax, ay, reach, horizontal, i, j_min,
+                           j_max, first, last)
             continue
         bound_lo = wp.float64(start[1] - 2)
         bound_hi = wp.float64(stop[1] + 1)
         jl = int(wp.ceil(wp.clamp((lo + p[1] - origin[1]) / size - wp.float64(0.5), bound_lo, bound_hi)))
         jh = int(wp.floor(wp.clamp((hi + p[1] - origin[1]) / size - wp.float64(0.5), bound_lo, bound_hi)))
-        for j in range(wp.max(jl + 1, start[1]), wp.min(jh - 1, stop[1] - 1) + 1):
-            mark_run(occupied_inout, offset, i, j, first, last + 1)
-        ends_lo = jl - 1
-        ends_hi = jl
         if jh < jl:  # the intervals cross (nothing a voxel inside): test the columns around them
-            ends_lo = jh - 1
-            ends_hi = jl + 1
-        for end in range(2):
-            for j in range(wp.max(ends_lo, start[1]), wp.min(ends_hi, stop[1] - 1) + 1):
-                if column_inside(tx, centre(origin[1], size, j) - p[1], ax, ay, reach, horizontal) != 0:
-                    mark_run(occupied_inout, offset, i, j, first, last + 1)
-            if jh < jl:
-                break
-            ends_lo = jh
-            ends_hi = jh + 1
+            tested_columns(occupied_inout, offset, origin[1], size, p[1], tx, ax, ay, reach, horizontal, i,
+                           wp.max(jh - 1, j_min), wp.min(jl + 1, j_max), first, last)
+            continue
+        for j in range(wp.max(jl + 1, j_min), wp.min(jh - 1, j_max) + 1):
+            mark_run(occupied_inout, offset, i, j, first, last + 1)
+        tested_columns(occupied_inout, offset, origin[1], size, p[1], tx, ax, ay, reach, horizontal, i,
+                       wp.max(jl - 1, j_min), wp.min(jl, j_max), first, last)
+        tested_columns(occupied_inout, offset, origin[1], size, p[1], tx, ax, ay, reach, horizontal, i,
+                       wp.max(jh, j_min), wp.min(jh + 1, j_max), first, last)
 
 
 @wp.func
