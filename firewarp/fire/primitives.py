@@ -195,15 +195,13 @@ class Projector:
         wp = self.wp
         self._capacity = max(batch, 2 * self._capacity)
         rows = self._capacity if self.device.startswith("cuda") else 1  # the CPU runs its threads in turn
-        self._q = wp.empty((self._capacity, self.dof), dtype=float, device=self.device)
-        self._pose = wp.empty((rows, self._num_links), dtype=wp.transform, device=self.device)
-        self._out = wp.empty((self._capacity, self.num_projections), dtype=wp.vec3, device=self.device)
+        io = {"q": wp.empty((self._capacity, self.dof), dtype=float, device=self.device),
+              "out": wp.empty((self._capacity, self.num_projections), dtype=wp.vec3, device=self.device)}
+        pose = wp.empty((rows, self._num_links), dtype=wp.transform, device=self.device)
         self._launch = RecordedLaunch(wp.launch(self._kp.projection_points_kernel, dim=self._capacity,
-                                                inputs=[self._robot_arrays, self._links, self._q, self._pose],
-                                                outputs=[self._out], device=self.device, record_cmd=True),
-                                      device=self.device, dim=self._capacity)
-        self._out_host = self._out.numpy() if self.device == "cpu" else None
-        self._q_host = self._q.numpy() if self.device == "cpu" else None  # shares the array's memory
+                                                inputs=[self._robot_arrays, self._links, io["q"], pose],
+                                                outputs=[io["out"]], device=self.device, record_cmd=True),
+                                      io, self._capacity, self.device, self._capacity)
 
     def __call__(self, q) -> np.ndarray:
         q = np.asarray(q, np.float32).reshape(-1, self.dof)
@@ -212,14 +210,10 @@ class Projector:
         with self._lock:
             if len(q) > self._capacity:
                 self._grow(len(q))
-            if self._q_host is not None:
-                self._q_host[:len(q)] = q
-            else:
-                self.wp.copy(self._q, self.wp.array(q, dtype=float, device=self.device), count=q.size)
+            self._launch.put("q", q)
             self._launch.resize(len(q))
             self._launch.launch()
-            out = self._out_host if self._out_host is not None else self._out.numpy()
-            return out[:len(q)].astype(np.float64)
+            return self._launch.get("out", len(q)).astype(np.float64)
 
 
 def contains(centers, points, side: float, device: str | None = None) -> np.ndarray:
