@@ -4,7 +4,8 @@ Latent points are rows of `width` floats: the latent padded with zeros to 8, 16 
 vector per 8 dimensions; each kernel instantiates its body for the row width, so loops over it unroll).
 
 - `code_part_kernel`: the encoder's occupancy branch (convolution, ReLU, MaxPool) and the first
-  layer's weights on it, per occupancy code.
+  layer's weights on it, per occupancy code; `code_rows_kernel`: a workspace's codes looked up in the
+  encoder's kept table (a hash table), the new ones computed into it.
 - `embed_kernel`: the encoder's layers after the occupancy branch for the queries of two targets over
   one workspace's local grids, 8 grids per SIMD step: x_proj from the grid centres and the targets'
   projection points, the first layer (the occupancy codes' part gathered from the encoder's table), ReLU, the remaining
@@ -195,7 +196,7 @@ for (int v = 0; v < pooled_vectors; ++v) {
     for (int w = 1; w < 8; ++w) { const vf x = acc[w * pooled_vectors + v]; m = x > m ? x : m; }
     pooled[v] = m;
 }
-float* out = &wp::index(part_out, i, 0);
+float* out = &wp::index(part_out, out_row, 0);
 for (int u = 0; u < unit_vectors; ++u) {
     vf a = 0.0f;
     for (int v = 0; v < pooled_vectors; ++v)
@@ -204,8 +205,26 @@ for (int u = 0; u < unit_vectors; ++u) {
 }
 """))
 def code_part(conv_w: wp.array2d(dtype=float), conv_b: wp.array(dtype=float), code_w: wp.array2d(dtype=float),
-              code_in: wp.array(dtype=wp.uint64), i: int, part_out: wp.array2d(dtype=float)):
-    """part_out[i] = the first layer's occupancy part of code_in[i] (ReLU and MaxPool of the convolution)."""
+              code_in: wp.array(dtype=wp.uint64), i: int, part_out: wp.array2d(dtype=float), out_row: int):
+    """part_out[out_row] = the first layer's occupancy part of code_in[i] (ReLU and MaxPool of the convolution)."""
+    ...
+
+
+@wp.func_native(CUDA_GUARD.format(cuda="return 0;", cpu=r"""
+// Open addressing, linear probing; key 0 marks an empty slot (codes of non-empty grids are non-zero).
+const unsigned long long code = (unsigned long long)wp::index(code_in, i);
+const unsigned long long mask = (unsigned long long)(keys.shape[0] - 1);  // a power of two
+unsigned long long h = code * 0x9E3779B97F4A7C15ull;
+unsigned long long slot = (h ^ (h >> 29)) & mask;
+while (true) {
+    const unsigned long long k = (unsigned long long)wp::index(keys, (int)slot);
+    if (k == code || k == 0ull) return (int)slot;
+    slot = (slot + 1ull) & mask;
+}
+"""))
+def code_slot(keys: wp.array(dtype=wp.uint64), code_in: wp.array(dtype=wp.uint64), i: int) -> int:
+    """The slot of code_in[i] in the hash table `keys`, or the empty slot where it goes (the table is
+    never full: the host keeps it at most half filled)."""
     ...
 
 
@@ -228,7 +247,46 @@ def code_part_kernel(
     code_w (pooled, units padded to a multiple of 8).
     """
     i = wp.tid()
-    code_part(conv_w, conv_b, code_w, code_in, i, part_out)
+    code_part(conv_w, conv_b, code_w, code_in, i, part_out, i)
+
+
+@wp.kernel
+def code_rows_kernel(
+    # Model
+    conv_w: wp.array2d(dtype=float),
+    conv_b: wp.array(dtype=float),
+    code_w: wp.array2d(dtype=float),
+    # In
+    code_in: wp.array(dtype=wp.uint64),
+    count_in: wp.array(dtype=wp.int32),  # [codes, rows the table may fill] (an array: the launch is recorded)
+    # In/Out (the encoder's kept codes: a hash table of codes and their rows of table_inout)
+    key_inout: wp.array(dtype=wp.uint64),
+    key_row_inout: wp.array(dtype=wp.int32),
+    filled_inout: wp.array(dtype=wp.int32),  # [rows in use, 1 if a new code found the table at its limit]
+    table_inout: wp.array2d(dtype=float),
+    # Out
+    row_out: wp.array(dtype=wp.int32),
+):
+    """One thread: row_out[i] = the table row of code_in[i] for i < count_in[0]; a code not yet kept takes
+    the next free row and its occupancy part is computed there (`code_part`), unless count_in[1] rows are
+    in use: then filled_inout[1] = 1 and the rest is left undone. The host keeps the hash table at most
+    half full and table_inout as long as the rows the call can fill."""
+    filled = filled_inout[0]
+    limit = count_in[1]
+    for i in range(count_in[0]):
+        slot = code_slot(key_inout, code_in, i)
+        if key_inout[slot] == code_in[i]:
+            row_out[i] = key_row_inout[slot]
+        elif filled >= limit:
+            filled_inout[1] = 1
+            break
+        else:
+            key_inout[slot] = code_in[i]
+            key_row_inout[slot] = filled
+            code_part(conv_w, conv_b, code_w, code_in, i, table_inout, filled)
+            row_out[i] = filled
+            filled += 1
+    filled_inout[0] = filled
 
 
 _EMBED_LIMITS = f"const int MAX_UNITS = {MAX_UNITS}, MAX_PROJ = {MAX_PROJECTIONS};\n"

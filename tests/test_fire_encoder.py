@@ -45,14 +45,18 @@ def test_inference_encoder_matches_the_trained_network(config):
     small._reset(capacity=16)  # (a first table of 16 rows)
     codes = bits_code(bits)
     direct = fast._code_part(codes)  # per code, no table
-    generations = []
-    for part in (slice(0, 40), slice(0, 150), slice(100, 300), slice(0, 300)):
+    generations, filled = [], []
+    for part in (slice(0, 40), slice(0, 90), slice(60, 110), slice(100, 150), slice(100, 150)):
         np.testing.assert_allclose(small.code_part(codes[part]), direct[part], rtol=1e-6, atol=1e-7)
         rows, generation = small.code_rows(codes[part])
         np.testing.assert_array_equal(small.code_table.numpy()[rows, :small.units], direct[part])
         generations.append(generation)
-    assert small.code_table.shape[0] >= 150 > 16  # grown
-    assert generations[0] < generations[1] == generations[2] == generations[3]  # 40 + 110 > 100: afresh, once
+        filled.append(small._filled)
+    assert small.code_table.shape[0] >= 90 > 16  # grown
+    # 40 | + 50 new | + 20 new > 100: afresh with those 50 | + 40 new | repeated: nothing new
+    assert generations == [generations[0] + k for k in (0, 0, 1, 1, 1)] and filled == [40, 90, 50, 90, 90]
+    with pytest.raises(ValueError, match="more than 100 distinct occupancy codes"):
+        small.code_rows(codes)  # (150 distinct)
 
 
 def test_contrastive_loss_matches_its_definition():

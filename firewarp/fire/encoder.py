@@ -142,15 +142,16 @@ class InferenceEncoder:
         self._reset()  # the kept occupancy parts: `code_rows`, `code_table`
         self._kernel_model = None
         self._staging = None  # `_code_part`'s kept buffers and launch
+        self._rows_staging = None  # `code_rows`'s
 
-    def _code_part(self, codes: np.ndarray) -> np.ndarray:
-        """The occupancy part of distinct codes by `kernels.latent.code_part_kernel` (on the host, no
-        BLAS threads: a few hundred new codes per workspace)."""
-        from ..device import RecordedLaunch, init_warp
+    def _model_arrays(self) -> list:
+        """The occupancy branch as `kernels.latent.code_part`'s arrays (made once): the convolution by
+        nibble, its bias, the first layer's weights on the pooled cells (units padded to 8)."""
+        from ..device import init_warp
         from ..kernels import latent
 
-        wp = init_warp()
         if self._kernel_model is None:
+            wp = init_warp()
             channels = self.conv_w.shape[1] // 64
             if channels > latent.MAX_CHANNELS or self.units > latent.MAX_UNITS:
                 raise ValueError(f"FIRE's occupancy branch holds at most {latent.MAX_CHANNELS} channels and "
@@ -164,17 +165,27 @@ class InferenceEncoder:
             self._kernel_model = [wp.array(np.ascontiguousarray(by_nibble, np.float32), dtype=float, device="cpu"),
                                   wp.array(self.conv_b, dtype=float, device="cpu"),
                                   wp.array(code_w, dtype=float, device="cpu")]
+        return self._kernel_model
+
+    def _code_part(self, codes: np.ndarray) -> np.ndarray:
+        """The occupancy part of codes by `kernels.latent.code_part_kernel`, none of them kept (on the
+        host, no BLAS threads)."""
+        from ..device import RecordedLaunch, init_warp
+        from ..kernels import latent
+
+        wp = init_warp()
+        model = self._model_arrays()
         codes = np.ascontiguousarray(codes, np.uint64).ravel()
         n = len(codes)
         if n == 0:
             return np.zeros((0, self.units), np.float32)
-        with self._codes_lock:  # buffers kept and the launch recorded: a workspace's few new codes cost ~0.1 ms
+        with self._codes_lock:
             if self._staging is None or n > self._staging[0].shape[0]:
                 capacity = max(n, 64, 2 * (self._staging[0].shape[0] if self._staging else 0))
                 codes_in = wp.zeros(capacity, dtype=wp.uint64, device="cpu")
-                out = wp.zeros((capacity, self._kernel_model[2].shape[1]), dtype=float, device="cpu")
+                out = wp.zeros((capacity, model[2].shape[1]), dtype=float, device="cpu")
                 launch = RecordedLaunch(wp.launch(latent.code_part_kernel, dim=capacity,
-                                                  inputs=[*self._kernel_model, codes_in], outputs=[out], device="cpu",
+                                                  inputs=[*model, codes_in], outputs=[out], device="cpu",
                                                   record_cmd=True), dim=capacity)
                 self._staging = (codes_in.numpy(), out.numpy(), launch)
             codes_host, out_host, launch = self._staging
@@ -184,22 +195,57 @@ class InferenceEncoder:
             return out_host[:n, :self.units].copy()
 
     def code_rows(self, codes) -> tuple[np.ndarray, int]:
-        """(N,) uint64 codes -> (their rows of `code_table` (N,) int32, the table's generation): the
-        first layer's occupancy part is computed once per code and kept (up to CODE_CACHE codes; then
-        the table starts afresh and `generation` grows, which makes rows handed out before stale)."""
+        """(N,) non-zero uint64 codes -> (their rows of `code_table` (N,) int32, the table's generation):
+        the first layer's occupancy part is computed once per code and kept (up to CODE_CACHE codes; then
+        the table starts afresh and `generation` grows, which makes rows handed out before stale).
+        One launch of `kernels.latent.code_rows_kernel` (a hash table of the kept codes)."""
         codes = np.ascontiguousarray(codes, np.uint64).ravel()
-        distinct, inverse = _distinct(codes)  # (a workspace repeats its codes: ~1,700 grids, ~250 codes)
+        n = len(codes)
+        if n and not codes.all():
+            raise ValueError("occupancy codes of local grids are non-zero (an empty grid is no local grid)")
         with self._codes_lock:
-            rows = self._lookup(distinct)
-            absent = rows < 0
-            if absent.any():
-                if len(self._keys) + int(absent.sum()) > self.CODE_CACHE:  # afresh, with these codes alone
+            if n == 0:
+                return np.zeros(0, np.int32), self.generation
+            launch, codes_host, count_host, rows_host = self._rows_launch(n)
+            codes_host[:n] = codes
+            count_host[:] = n, self.CODE_CACHE
+            _, filled_host = self._hash[3]
+            for afresh in (False, True):
+                if afresh:  # kept + new codes pass CODE_CACHE: with these codes alone
                     self._reset()
-                    absent[:] = True
-                missing, start = distinct[absent], self._filled
-                self._append(missing, self._code_part(missing))
-                rows[absent] = np.arange(start, start + len(missing), dtype=np.int32)
-            return rows[inverse], self.generation
+                self._reserve(min(int(filled_host[0]) + n, self.CODE_CACHE))
+                filled_host[1] = 0
+                launch.set(table_inout=self._table)  # (replaced when it grows)
+                launch.launch()
+                if not filled_host[1]:
+                    return rows_host[:n].copy(), self.generation
+            raise ValueError(f"more than {self.CODE_CACHE} distinct occupancy codes in one workspace (the encoder "
+                             f"keeps at most that many)")
+
+    @property
+    def _filled(self) -> int:
+        """Rows of `code_table` in use (the kernel's count)."""
+        return int(self._hash[3][1][0])
+
+    def _rows_launch(self, n: int):
+        """`code_rows_kernel`'s recorded launch with staging for at least n codes -> (launch, host views of
+        the codes, the counts and the rows)."""
+        from ..device import RecordedLaunch, init_warp
+        from ..kernels import latent
+
+        if self._rows_staging is None or n > self._rows_staging[1].shape[0]:
+            wp = init_warp()
+            capacity = max(n, 2048, 2 * (self._rows_staging[1].shape[0] if self._rows_staging else 0))
+            codes_in = wp.zeros(capacity, dtype=wp.uint64, device="cpu")
+            count = wp.zeros(2, dtype=wp.int32, device="cpu")
+            rows = wp.zeros(capacity, dtype=wp.int32, device="cpu")
+            keys, key_rows, filled, _ = self._hash
+            launch = RecordedLaunch(wp.launch(latent.code_rows_kernel, dim=1,
+                                              inputs=[*self._model_arrays(), codes_in, count, keys, key_rows, filled,
+                                                      self._table],
+                                              outputs=[rows], device="cpu", record_cmd=True))
+            self._rows_staging = (launch, codes_in.numpy(), count.numpy(), rows.numpy(), (codes_in, count, rows))
+        return self._rows_staging[:4]
 
     def code_part(self, codes) -> np.ndarray:
         """(N,) uint64 codes -> (N, units): the first layer's occupancy part (kept as `code_rows` keeps it)."""
@@ -213,39 +259,33 @@ class InferenceEncoder:
         it. It is replaced when it grows: read it after `code_rows`, under the caller's own lock."""
         return self._table
 
-    def _lookup(self, codes: np.ndarray) -> np.ndarray:
-        """Rows of kept codes, -1 for the others (the keys sorted: one binary search per code)."""
-        if len(self._keys) == 0:
-            return np.full(len(codes), -1, np.int32)
-        at = np.minimum(np.searchsorted(self._keys, codes), len(self._keys) - 1)
-        return np.where(self._keys[at] == codes, self._key_rows[at], -1).astype(np.int32)
-
-    def _append(self, codes: np.ndarray, parts: np.ndarray) -> None:
-        """Keep new codes' parts (codes distinct and sorted): rows after the filled ones, the table
-        doubled when full."""
+    def _reserve(self, rows: int) -> None:
+        """A code table of at least `rows` rows (doubled, the filled rows copied)."""
         from ..device import init_warp
 
-        start, n = self._filled, len(codes)
-        if start + n > self._table.shape[0]:
-            wp = init_warp()
-            grown = wp.zeros((max(2 * self._table.shape[0], start + n), self._table.shape[1]), dtype=float,
-                             device="cpu")
+        if rows > self._table.shape[0]:
+            grown = init_warp().zeros((max(2 * self._table.shape[0], rows), self._table.shape[1]), dtype=float,
+                                      device="cpu")
             host = grown.numpy()
-            host[:start] = self._table_host[:start]
+            host[:self._filled] = self._table_host[:self._filled]
             self._table, self._table_host = grown, host
-        self._table_host[start:start + n, :self.units] = parts
-        at = np.searchsorted(self._keys, codes)  # (codes: distinct, sorted and new: an insertion keeps the order)
-        self._keys = np.insert(self._keys, at, codes)
-        self._key_rows = np.insert(self._key_rows, at, np.arange(start, start + n, dtype=np.int32))
-        self._filled = start + n
 
     def _reset(self, capacity: int = 1024) -> None:
-        """An empty table (a new generation: rows handed out before no longer hold)."""
+        """An empty table (a new generation: rows handed out before no longer hold); the hash table of
+        its codes, 2 x CODE_CACHE slots (at most half full), emptied."""
         from ..device import init_warp
 
-        self._table = init_warp().zeros((capacity, -(-self.units // 8) * 8), dtype=float, device="cpu")
+        wp = init_warp()
+        self._table = wp.zeros((capacity, -(-self.units // 8) * 8), dtype=float, device="cpu")
         self._table_host = self._table.numpy()
-        self._keys, self._key_rows, self._filled = np.zeros(0, np.uint64), np.zeros(0, np.int32), 0
+        if getattr(self, "_hash", None) is None:
+            keys = wp.zeros(2 * self.CODE_CACHE, dtype=wp.uint64, device="cpu")
+            filled = wp.zeros(2, dtype=wp.int32, device="cpu")
+            self._hash = (keys, wp.zeros(2 * self.CODE_CACHE, dtype=wp.int32, device="cpu"), filled,
+                          (keys.numpy(), filled.numpy()))
+        keys_host, filled_host = self._hash[3]
+        keys_host[:] = 0
+        filled_host[:] = 0
         self.generation = getattr(self, "generation", -1) + 1
 
     def target_part(self, x_target) -> np.ndarray:
@@ -324,12 +364,3 @@ def load_model(path) -> tuple[FireEncoder, dict]:
     model.eval()
     return model, payload
 
-
-def _distinct(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """np.unique(values, return_inverse=True) for a 1-d array, by one sort and a binary search (faster)."""
-    ordered = np.sort(values)
-    keep = np.empty(len(ordered), bool)
-    keep[:1] = True
-    np.not_equal(ordered[1:], ordered[:-1], out=keep[1:])
-    distinct = ordered[keep]
-    return distinct, np.searchsorted(distinct, values)
