@@ -96,6 +96,49 @@ class Primitive:
         return self.position - extent, self.position + extent
 
 
+@dataclass(frozen=True)
+class PrimitiveTable:
+    """A scene's primitives as arrays, one row each: what the uploader and the voxeliser read."""
+
+    primitives: tuple  # the Primitive objects of the rows (`Scene.primitive_table` keeps it while they stay)
+    position: np.ndarray  # (n, 3)
+    rotation: np.ndarray  # (n, 3, 3) local -> world
+    half_extents: np.ndarray  # (n, 3) the local bounding box (`Primitive.half_extents`)
+    aabb_half: np.ndarray  # (n, 3) the world bounding box is position -/+ aabb_half
+    size: np.ndarray  # (n, 3) the kernels' sizes: box half extents; cylinder radius, half height, 0; sphere radius, 0, 0
+    bound_radius: np.ndarray  # (n,)
+    is_box: np.ndarray  # (n,) bool
+    is_sphere: np.ndarray
+    upright: np.ndarray  # turned about z alone (its z axis the world's, exactly)
+
+    @classmethod
+    def of(cls, prims) -> "PrimitiveTable":
+        prims = tuple(prims)
+        n = len(prims)
+        rot = np.array([p.rotation for p in prims], np.float64).reshape(n, 3, 3)
+        position = np.array([p.position for p in prims], np.float64).reshape(n, 3)
+        dims = np.zeros((n, 3))
+        for i, p in enumerate(prims):
+            dims[i, :len(p.dims)] = p.dims
+        is_box = np.array([p.kind == "box" for p in prims], bool)
+        is_sphere = np.array([p.kind == "sphere" for p in prims], bool)
+        cylinder = ~is_box & ~is_sphere
+        half = np.where(is_box[:, None], dims / 2, 0.0)
+        half[cylinder] = np.c_[dims[cylinder, 1], dims[cylinder, 1], dims[cylinder, 0] / 2]
+        half[is_sphere] = dims[is_sphere, :1]
+        size = np.where(is_box[:, None], half, 0.0)
+        size[cylinder, :2] = np.c_[dims[cylinder, 1], dims[cylinder, 0] / 2]
+        size[is_sphere, 0] = dims[is_sphere, 0]
+        bound = np.where(is_sphere, dims[:, 0], np.linalg.norm(half, axis=1))
+        upright = (rot[:, 2, 0] == 0.0) & (rot[:, 2, 1] == 0.0) & (rot[:, 0, 2] == 0.0) & (rot[:, 1, 2] == 0.0) \
+            & (np.abs(rot[:, 2, 2]) == 1.0)
+        arrays = (position, rot, half, np.einsum("nij,nj->ni", np.abs(rot), half), size, bound, is_box, is_sphere,
+                  upright)
+        for a in arrays:
+            a.flags.writeable = False
+        return cls(prims, *arrays)
+
+
 @dataclass
 class Scene:
     primitives: list[Primitive] = field(default_factory=list)
@@ -105,6 +148,15 @@ class Scene:
     @property
     def is_point_cloud(self) -> bool:
         return self.points is not None
+
+    def primitive_table(self) -> PrimitiveTable:
+        """The primitives as arrays, made once while `primitives` holds the same objects (the checker's
+        upload makes it; the occupancy grids read it again)."""
+        kept = self.__dict__.get("_table")
+        prims = self.primitives
+        if kept is None or len(kept.primitives) != len(prims) or any(a is not b for a, b in zip(kept.primitives, prims)):
+            kept = self.__dict__["_table"] = PrimitiveTable.of(prims)
+        return kept
 
     @classmethod
     def from_mbm_yaml(cls, path: str | Path) -> "Scene":
@@ -366,22 +418,14 @@ def _voxelize(scene: "Scene", grid: VoxelGrid, target) -> None:
     if not prims:
         return
     half = grid.size / 2
-    rots = np.array([p.rotation for p in prims])  # (each kept on its primitive: the checker's upload read it)
-    position = np.array([p.position for p in prims], np.float64)
-    half_ext = np.array([p.half_extents() for p in prims])
-    extent = np.einsum("nij,nj->ni", np.abs(rots), half_ext)  # world_aabb: position -/+ extent
-    start, stop = grid.index_range(position - extent, position + extent)  # elementwise: per row as alone
-    box = np.array([p.kind == "box" for p in prims])
-    sphere = np.array([p.kind == "sphere" for p in prims])
-    upright = (rots[:, 2, 0] == 0.0) & (rots[:, 2, 1] == 0.0) & (rots[:, 0, 2] == 0.0) & (rots[:, 1, 2] == 0.0) \
-        & (np.abs(rots[:, 2, 2]) == 1.0)  # turned about z alone (its z axis the world's, exactly)
+    t = scene.primitive_table()
+    box, sphere, upright = t.is_box, t.is_sphere, t.upright
+    start, stop = grid.index_range(t.position - t.aabb_half, t.position + t.aabb_half)  # elementwise: per row as alone
     nonempty = (stop > start).all(axis=1)
     # per primitive: the kernels' last table columns (boxes: half extents; a sphere: radius, the cube's
     # half side, 1; an upright cylinder: radius, half height, 0)
-    last = np.where(box[:, None], half_ext, 0.0)
-    for i in np.flatnonzero(~box):
-        last[i] = (prims[i].dims[0], half, 1.0) if sphere[i] else (prims[i].dims[1], prims[i].dims[0] / 2, 0.0)
-    table = np.concatenate([position, rots.reshape(-1, 9), last], axis=1)
+    table = np.concatenate([t.position, t.rotation.reshape(-1, 9), t.size], axis=1)
+    table[sphere, 13:15] = half, 1.0
     ranges = np.concatenate([start, stop, (stop - start).argmax(axis=1)[:, None]], axis=1).astype(np.int32)
     groups = [np.flatnonzero(nonempty & mask) for mask in (box & upright, box & ~upright, sphere | (~box & upright))]
     for i in np.flatnonzero(nonempty & ~box & ~sphere & ~upright):  # tilted cylinders: every voxel of the box

@@ -77,23 +77,17 @@ def put_robot(robot: RobotModel, device: str):
     return a
 
 
-def _primitive_table(prims) -> tuple[np.ndarray, ...]:
-    """Kernel tables of primitives: codes, world->local 4x4, size parameters, bounding spheres."""
-    n = len(prims)
-    codes = np.array([PRIM_CODES[p.kind] for p in prims], np.int32)
-    mats, size = np.tile(np.eye(4), (n, 1, 1)), np.zeros((n, 3))
-    for k, p in enumerate(prims):
-        mats[k, :3, :3] = p.rotation.T
-        mats[k, :3, 3] = -p.rotation.T @ p.position
-        if p.kind == "box":
-            size[k] = np.asarray(p.dims) / 2
-        elif p.kind == "cylinder":
-            size[k] = (p.dims[1], p.dims[0] / 2, 0.0)
-        else:
-            size[k] = (p.dims[0], 0.0, 0.0)
-    centers = np.array([p.position for p in prims]).reshape(n, 3)
-    radii = np.array([p.bounding_radius() for p in prims], np.float64)
-    return codes, mats, size, centers, radii
+def _primitive_table(scenes: list[Scene]) -> tuple[np.ndarray, ...]:
+    """Kernel tables of the scenes' primitives, in order: codes, world->local 4x4, size parameters,
+    bounding spheres (from each scene's `primitive_table`)."""
+    tables = [scene.primitive_table() for scene in scenes]
+    cat = lambda name, shape: np.concatenate([getattr(t, name) for t in tables]) if tables else np.zeros(shape)  # noqa: E731
+    rot, position = cat("rotation", (0, 3, 3)), cat("position", (0, 3))
+    codes = np.array([PRIM_CODES[p.kind] for t in tables for p in t.primitives], np.int32)
+    mats = np.tile(np.eye(4), (len(codes), 1, 1))
+    mats[:, :3, :3] = rot.transpose(0, 2, 1)
+    mats[:, :3, 3] = -np.einsum("nji,nj->ni", rot, position)
+    return codes, mats, cat("size", (0, 3)), position, cat("bound_radius", (0,))
 
 
 def put_scenes(scenes: list[Scene], device: str, backend: str = "primitives", grid: VoxelGrid | None = None,
@@ -114,10 +108,9 @@ def put_scenes(scenes: list[Scene], device: str, backend: str = "primitives", gr
     e = types.EnvArrays()
     e.backend = BACKEND_CODES[backend]
     e.native = int(bool(simd) and str(device) == "cpu" and os.environ.get("FIREWARP_SIMD", "1") != "0")
-    prims = [p for scene in scenes for p in scene.primitives]
     start = np.cumsum([0] + [len(scene.primitives) for scene in scenes]).astype(np.int32)
-    codes, mats, size, centers, radii = _primitive_table(prims)
-    pad = max(len(prims), 1) - len(prims)  # Warp arrays must not be empty
+    codes, mats, size, centers, radii = _primitive_table(scenes)
+    pad = max(len(codes), 1) - len(codes)  # Warp arrays must not be empty
     e.prim_start = wp.array(start, dtype=wp.int32, device=device)
     e.prim_type = wp.array(np.r_[codes, np.zeros(pad, np.int32)], dtype=wp.int32, device=device)
     e.prim_world_to_local = wp.array(_transforms(np.concatenate([mats, np.tile(np.eye(4), (pad, 1, 1))])),
