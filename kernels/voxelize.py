@@ -6,7 +6,7 @@ launch's threads in turn, and one launch costs less than three), each by its tes
 - `upright_box` (a box turned about z alone): every separating axis of the box
   and a voxel lies in the xy plane or along z, so the overlap test is a footprint over the bounding
   box's columns times one run of its layers; the footprint is taken row by row as the interval its
-  slabs leave, the columns at its ends (and rows an axis nearly along x leaves unclear) tested. The arithmetic is the per-voxel test's, operation for
+  slabs leave (a packed target's blocks set one OR each: `mark_span`), the columns at its ends (and rows an axis nearly along x leaves unclear) tested. The arithmetic is the per-voxel test's, operation for
   operation in float64 (no contraction into fused multiply-adds): on a world axis, where a face can lie
   on the voxel lattice, its dot products and reaches are exact there as here.
 - `any_box` (a box in any orientation): column by column, the run its separating axes' slabs leave.
@@ -72,6 +72,38 @@ def mark_run(occupied_inout: wp.array3d(dtype=wp.uint64), offset: wp.vec3i, i: i
         bits = ((wp.uint64(1) << wp.uint64(n)) - wp.uint64(1)) << wp.uint64(base + c % 4)
         occupied_inout[a // 4, b // 4, c // 4] = occupied_inout[a // 4, b // 4, c // 4] | bits
         c += n
+
+
+@wp.func
+def mark_span(occupied_inout: wp.array3d(dtype=wp.uint8), offset: wp.vec3i, i: int, j0: int, j1: int, k0: int,
+              k1: int):
+    """A dense grid: voxels (i, j0 .. j1 - 1, k0 .. k1 - 1) occupied."""
+    for j in range(j0, j1):
+        mark_run(occupied_inout, offset, i, j, k0, k1)
+
+
+@wp.func
+def mark_span(occupied_inout: wp.array3d(dtype=wp.uint64), offset: wp.vec3i, i: int, j0: int, j1: int,  # noqa: F811
+              k0: int, k1: int):
+    """Packed 4^3 blocks: voxels (i, j0 .. j1 - 1, k0 .. k1 - 1) as `mark` sets them, one OR per block
+    they meet (a block's rows j are nibbles apart, so its z bits times a mask of them is exact)."""
+    a = i + offset[0]
+    shift = wp.uint64((a % 4) * 16)
+    b = j0 + offset[1]
+    b_end = j1 + offset[1]
+    while b < b_end:
+        nb = wp.min(b_end - b, 4 - b % 4)  # rows of the span in block column b // 4
+        rows = wp.uint64(0)
+        for t in range(nb):
+            rows = rows | (wp.uint64(1) << wp.uint64(4 * (b % 4 + t)))
+        c = k0 + offset[2]
+        end = k1 + offset[2]
+        while c < end:
+            n = wp.min(end - c, 4 - c % 4)  # voxels of the run in block c // 4
+            bits = ((((wp.uint64(1) << wp.uint64(n)) - wp.uint64(1)) << wp.uint64(c % 4)) * rows) << shift
+            occupied_inout[a // 4, b // 4, c // 4] = occupied_inout[a // 4, b // 4, c // 4] | bits
+            c += n
+        b += nb
 
 
 vec15d = wp.types.vector(length=15, dtype=wp.float64)
@@ -227,8 +259,7 @@ def upright_box(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp
             tested_columns(occupied_inout, offset, origin[1], size, p[1], tx, ax, ay, reach, horizontal, i,
                            wp.max(jh - 1, j_min), wp.min(jl + 1, j_max), first, last)
             continue
-        for j in range(wp.max(jl + 1, j_min), wp.min(jh - 1, j_max) + 1):
-            mark_run(occupied_inout, offset, i, j, first, last + 1)
+        mark_span(occupied_inout, offset, i, wp.max(jl + 1, j_min), wp.min(jh - 1, j_max) + 1, first, last + 1)
         tested_columns(occupied_inout, offset, origin[1], size, p[1], tx, ax, ay, reach, horizontal, i,
                        wp.max(jl - 1, j_min), wp.min(jl, j_max), first, last)
         tested_columns(occupied_inout, offset, origin[1], size, p[1], tx, ax, ay, reach, horizontal, i,
