@@ -110,6 +110,8 @@ class PrimitiveTable:
     is_box: np.ndarray  # (n,) bool
     is_sphere: np.ndarray
     upright: np.ndarray  # turned about z alone (its z axis the world's, exactly)
+    voxel_rows: np.ndarray  # (n, 20) the voxeliser's (`kernels/voxelize.py`'s PRIM_COLUMNS)
+    tilted_cylinders: np.ndarray  # rows the voxeliser leaves to the host's per-voxel test
 
     @classmethod
     def of(cls, prims) -> "PrimitiveTable":
@@ -132,8 +134,12 @@ class PrimitiveTable:
         bound = np.where(is_sphere, dims[:, 0], np.linalg.norm(half, axis=1))
         upright = (rot[:, 2, 0] == 0.0) & (rot[:, 2, 1] == 0.0) & (rot[:, 0, 2] == 0.0) & (rot[:, 1, 2] == 0.0) \
             & (np.abs(rot[:, 2, 2]) == 1.0)
-        arrays = (position, rot, half, np.einsum("nij,nj->ni", np.abs(rot), half), size, bound, is_box, is_sphere,
-                  upright)
+        aabb = np.einsum("nij,nj->ni", np.abs(rot), half)
+        kind = np.where(is_box, 0, np.where(is_sphere, 2, 1))  # (voxelize.KIND_*)
+        rows = np.concatenate([position, rot.reshape(n, 9), size, aabb, kind[:, None], upright[:, None]], axis=1)
+        rows[is_sphere, 14] = 1.0  # (the round test's sphere flag)
+        arrays = (position, rot, half, aabb, size, bound, is_box, is_sphere, upright, rows,
+                  np.flatnonzero(cylinder & ~upright))
         for a in arrays:
             a.flags.writeable = False
         return cls(prims, *arrays)
@@ -419,54 +425,50 @@ def _voxelize(scene: "Scene", grid: VoxelGrid, target) -> None:
         return
     half = grid.size / 2
     t = scene.primitive_table()
-    box, sphere, upright = t.is_box, t.is_sphere, t.upright
-    start, stop = grid.index_range(t.position - t.aabb_half, t.position + t.aabb_half)  # elementwise: per row as alone
-    nonempty = (stop > start).all(axis=1)
-    # per primitive: the kernels' last table columns (boxes: half extents; a sphere: radius, the cube's
-    # half side, 1; an upright cylinder: radius, half height, 0)
-    table = np.concatenate([t.position, t.rotation.reshape(-1, 9), t.size], axis=1)
-    table[sphere, 13:15] = half, 1.0
-    ranges = np.concatenate([start, stop, (stop - start).argmax(axis=1)[:, None]], axis=1).astype(np.int32)
-    groups = [np.flatnonzero(nonempty & mask) for mask in (box & upright, box & ~upright, sphere | (~box & upright))]
-    for i in np.flatnonzero(nonempty & ~box & ~sphere & ~upright):  # tilted cylinders: every voxel of the box
-        index = np.stack(np.meshgrid(*[np.arange(a, b) for a, b in zip(start[i], stop[i])], indexing="ij"),
-                         -1).reshape(-1, 3)
-        target.set(index[_overlaps_voxels(prims[i], grid.centers(index), half)])
-    _fill_by_kernels(target, grid, prims, table, ranges, groups, half)  # (last: it may list a packed target's blocks)
+    for i in t.tilted_cylinders:  # every voxel of the bounding box
+        start, stop = grid.index_range(t.position[i] - t.aabb_half[i], t.position[i] + t.aabb_half[i])
+        if (stop > start).all():
+            index = np.stack(np.meshgrid(*[np.arange(a, b) for a, b in zip(start, stop)], indexing="ij"),
+                             -1).reshape(-1, 3)
+            target.set(index[_overlaps_voxels(prims[i], grid.centers(index), half)])
+    _fill_by_kernels(target, grid, prims, t.voxel_rows, half)  # (last: it may list a packed target's blocks)
 
 
-def _fill_by_kernels(target, grid: VoxelGrid, prims: list, table: np.ndarray, ranges: np.ndarray, groups: list,
-                     half: float) -> None:
-    """Upright boxes, other boxes, and spheres with upright cylinders (`groups`: their rows of the
-    primitives' `table` and `ranges`) by `kernels/voxelize.py`'s one launch into the target's array;
-    the voxels it lists take `_overlaps_voxels`. A packed target whose voxels the kernel set alone
-    gets its blocks listed by the launch too (`_PackedTarget.listed`)."""
-    if not any(len(g) for g in groups):
-        return
+@functools.lru_cache(maxsize=64)
+def _grid_params(wp, origin: tuple, size: float, shape: tuple, offset: tuple) -> dict:
+    """The voxeliser's grid parameters as Warp values (made once per grid: a query only compares them)."""
+    return {"origin": wp.vec3d(*origin), "size": float(size), "half": float(size) / 2, "shape": wp.vec3i(*shape),
+            "offset": wp.vec3i(*offset)}
+
+
+def _fill_by_kernels(target, grid: VoxelGrid, prims: list, rows: np.ndarray, half: float) -> None:
+    """The primitives' `rows` (`PrimitiveTable.voxel_rows`) by `kernels/voxelize.py`'s one launch into the
+    target's array (index boxes and tests chosen there); the voxels it lists take `_overlaps_voxels`. A
+    packed target whose voxels the kernel set alone gets its blocks listed by the launch too
+    (`_PackedTarget.listed`)."""
     from .device import init_warp
     from .kernels import voxelize
 
     wp = init_warp()
     packed = isinstance(target, _PackedTarget)
-    order = np.concatenate(groups)
-    n = len(order)
-    listed_groups = np.concatenate(groups[1:])  # (upright boxes list no voxels)
-    sides = ranges[listed_groups, 3:6] - ranges[listed_groups, 0:3]
-    capacity = int((sides[:, 0] * sides[:, 1] * sides[:, 2]).sum())
+    n = len(rows)
+    params = _grid_params(wp, tuple(np.asarray(grid.origin, np.float64).tolist()), float(grid.size),
+                          tuple(int(v) for v in grid.shape), tuple(int(v) for v in target.offset))
     with _EDGES_LOCK:  # (the kept buffers: one voxelisation at a time lists into them)
-        edges, count, count_host, none_listed, edges_host = _edge_buffer(wp, capacity)
-        blocks = target.block_buffers(wp) if packed else none_listed
         launch, tables = _voxelizer_launch(wp, voxelize, packed, n)
-        tables["prim"][:n] = table[order]
-        tables["range"][:n] = ranges[order]
-        tables["group"][:n] = np.repeat([voxelize.UPRIGHT_BOX, voxelize.BOX, voxelize.UPRIGHT_ROUND],
-                                        [len(g) for g in groups])
-        launch.set(origin=wp.vec3d(*np.asarray(grid.origin, np.float64)), size=float(grid.size), half=float(half),
-                   offset=wp.vec3i(*target.offset), num_prims=n, list_blocks=int(packed),
-                   occupied_inout=target.device_array(wp), edge_out=edges, edge_count_out=count,
-                   block_out=blocks[0], code_out=blocks[1], block_count_out=blocks[2])
-        launch.launch()
-        listed = int(count_host[0])
+        tables["prim"][:n] = rows
+        capacity = 0
+        while True:  # (listed voxels beyond the buffer: again with room for them; setting voxels twice changes nothing)
+            edges, count, count_host, none_listed, edges_host = _edge_buffer(wp, capacity)
+            blocks = target.block_buffers(wp) if packed else none_listed
+            launch.set(**params, num_prims=n, list_blocks=int(packed), occupied_inout=target.device_array(wp),
+                       edge_out=edges, edge_count_out=count, block_out=blocks[0], code_out=blocks[1],
+                       block_count_out=blocks[2])
+            launch.launch()
+            listed = int(count_host[0])
+            if listed <= edges.shape[0]:
+                break
+            capacity = listed
         edge = edges_host[:listed].copy() if listed else None
     if packed:
         target.listed = int(blocks[3][0])  # -1: not listed (voxels were left to the host)
@@ -474,39 +476,36 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, table: np.ndarray, ra
         return
     for b in np.unique(edge[:, 0]):
         index = edge[edge[:, 0] == b, 1:].astype(np.int64)
-        prim = int(order[b])
-        target.set(index[_overlaps_voxels(prims[prim], grid.centers(index), half)])
+        target.set(index[_overlaps_voxels(prims[int(b)], grid.centers(index), half)])
 
 
 _LAUNCHES: dict = {}  # per target dtype: the voxeliser's recorded launch and its primitive tables (grown to fit)
 
 
 def _voxelizer_launch(wp, voxelize, packed: bool, n: int):
-    """The recorded launch of `voxelize.primitives_kernel` for a packed or dense target, with primitive
-    tables of at least n rows (the caller holds _EDGES_LOCK) -> (launch, host views of the tables);
-    a query sets the parameters that changed instead of packing a launch (~0.3 ms) and uploading new arrays."""
+    """The recorded launch of `voxelize.primitives_kernel` for a packed or dense target, with a primitive
+    table of at least n rows (the caller holds _EDGES_LOCK) -> (launch, host view of the table); a
+    query sets the parameters that changed instead of packing a launch (~0.3 ms) and uploading arrays."""
     from .device import RecordedLaunch
 
     kept = _LAUNCHES.get(packed)
     if kept is None or kept[1]["prim"].shape[0] < n:
         rows = max(n, 2 * kept[1]["prim"].shape[0] if kept else 64)
-        prim = wp.zeros((rows, 15), dtype=wp.float64, device="cpu")
-        ranges = wp.zeros((rows, 7), dtype=wp.int32, device="cpu")
-        group = wp.zeros(rows, dtype=wp.int32, device="cpu")
+        prim = wp.zeros((rows, voxelize.PRIM_COLUMNS), dtype=wp.float64, device="cpu")
         one = wp.zeros(1, dtype=wp.int32, device="cpu")
         target = wp.zeros((1, 1, 1), dtype=wp.uint64 if packed else wp.uint8, device="cpu")
         launch = wp.launch(voxelize.KERNELS[wp.uint64 if packed else wp.uint8], dim=1,
                            inputs=[wp.vec3d(0.0, 0.0, 0.0), wp.float64(1.0), wp.float64(0.5), wp.vec3i(0, 0, 0),
-                                   wp.float64(_EDGE_TOL), 0, prim, ranges, group, int(packed)],
+                                   wp.vec3i(0, 0, 0), wp.float64(_EDGE_TOL), 0, prim, int(packed)],
                            outputs=[target, wp.zeros((1, 4), dtype=wp.int32, device="cpu"), one,
                                     wp.zeros((1, 3), dtype=wp.int32, device="cpu"),
                                     wp.zeros(1, dtype=wp.uint64, device="cpu"), one],
                            device="cpu", record_cmd=True)
-        kept = _LAUNCHES[packed] = (RecordedLaunch(launch), {"prim": prim.numpy(), "range": ranges.numpy(), "group": group.numpy(),
-                                             "arrays": (prim, ranges, group)})
+        kept = _LAUNCHES[packed] = (RecordedLaunch(launch), {"prim": prim.numpy(), "arrays": (prim,)})
     return kept
 
 
+_EDGE_ROWS = 1024  # the listed-voxel buffer's first size
 _EDGES: list = []  # the voxeliser's listed-voxel buffer (edges, count, count's host view, ..., edges' host view), grown to fit
 _EDGES_LOCK = threading.Lock()
 
@@ -519,7 +518,7 @@ def _edge_buffer(wp, capacity: int):
         listed = wp.zeros(1, dtype=wp.int32, device="cpu")
         none = (wp.zeros((1, 3), dtype=wp.int32, device="cpu"), wp.zeros(1, dtype=wp.uint64, device="cpu"), listed,
                 listed.numpy())
-        edges = wp.empty((max(capacity, 1024), 4), dtype=wp.int32, device="cpu")
+        edges = wp.empty((max(capacity, _EDGE_ROWS), 4), dtype=wp.int32, device="cpu")
         _EDGES[:] = [(edges, count, count.numpy(), none, edges.numpy())]
     host = _EDGES[0][2]
     host[0] = 0

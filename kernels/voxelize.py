@@ -169,18 +169,13 @@ def tested_columns(occupied_inout: Any, offset: wp.vec3i, origin_y: wp.float64, 
 
 @wp.func
 def upright_box(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp.vec3i,
-                prim_in: wp.array2d(dtype=wp.float64), range_in: wp.array2d(dtype=wp.int32), occupied_inout: Any,
+                prim_in: wp.array2d(dtype=wp.float64), start: wp.vec3i, stop: wp.vec3i, occupied_inout: Any,
                 b: int):
-    """Marks the voxels of its index box that upright box b overlaps.
-
-    prim_in[b] = position (3), rotation (9, row-major), half extents (3); range_in[b] = the index box's
-    start (3) and stop (3).
-    """
+    """Marks the voxels of its index box [start, stop) that upright box b overlaps (prim_in: `primitives_kernel`'s
+    rows; a box's size columns are its half extents)."""
     p = position_of(prim_in, b)
     rot = rotation_of(prim_in, b)
     ext = wp.vec3d(prim_in[b, 12], prim_in[b, 13], prim_in[b, 14])
-    start = wp.vec3i(range_in[b, 0], range_in[b, 1], range_in[b, 2])
-    stop = wp.vec3i(range_in[b, 3], range_in[b, 4], range_in[b, 5])
     # The axes and their reaches depend on the box alone: computed once (the same values as per voxel).
     ax = vec15d()
     ay = vec15d()
@@ -303,20 +298,17 @@ def fill_run(occupied_inout: Any, offset: wp.vec3i, edge_out: wp.array2d(dtype=w
 
 @wp.func
 def any_box(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp.vec3i, edge_tol: wp.float64,
-            prim_in: wp.array2d(dtype=wp.float64), range_in: wp.array2d(dtype=wp.int32), occupied_inout: Any,
+            prim_in: wp.array2d(dtype=wp.float64), start: wp.vec3i, stop: wp.vec3i, a: int, occupied_inout: Any,
             edge_out: wp.array2d(dtype=wp.int32), edge_count_out: wp.array(dtype=wp.int32), b: int):
-    """Box b in any orientation, column by column along axis range_in[b, 6] (its index
-    box's longest side): the run of voxels between the ends of the interval its separating axes'
-    slabs |t . axis| <= reach leave. An axis nearly across the column (component below 1e-5) is one
-    test for the whole column, which is listed whole when that test is within float error of its
-    reach. prim_in, range_in as `upright_box`'s, the axis in range_in's seventh column.
+    """Box b in any orientation, column by column along axis a (its index box's longest side): the run
+    of voxels between the ends of the interval its separating axes' slabs |t . axis| <= reach leave.
+    An axis nearly across the column (component below 1e-5) is one test for the whole column, which is
+    listed whole when that test is within float error of its reach. prim_in, start, stop as
+    `upright_box`'s.
     """
     p = position_of(prim_in, b)
     rot = rotation_of(prim_in, b)
     ext = wp.vec3d(prim_in[b, 12], prim_in[b, 13], prim_in[b, 14])
-    start = wp.vec3i(range_in[b, 0], range_in[b, 1], range_in[b, 2])
-    stop = wp.vec3i(range_in[b, 3], range_in[b, 4], range_in[b, 5])
-    a = range_in[b, 6]
     u = wp.where(a == 0, 1, 0)
     v = wp.where(a == 2, 1, 2)
     e = edge_tol / size
@@ -362,22 +354,19 @@ def any_box(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp.vec
 
 @wp.func
 def upright_round(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp.vec3i, edge_tol: wp.float64,
-                  prim_in: wp.array2d(dtype=wp.float64), range_in: wp.array2d(dtype=wp.int32), occupied_inout: Any,
+                  prim_in: wp.array2d(dtype=wp.float64), start: wp.vec3i, stop: wp.vec3i, occupied_inout: Any,
                   edge_out: wp.array2d(dtype=wp.int32), edge_count_out: wp.array(dtype=wp.int32), b: int):
     """Sphere or upright cylinder b: along each column of its index box, the voxels whose
     centres lie in [p_z - w, p_z + w] (w: the overlap region's half height there beyond `extra`, the
     cube's half side for a sphere, the half height for a cylinder) are set; edge_out rows (b, i, j, k),
     counted in edge_count_out[0], are the voxels left to the per-voxel test.
 
-    prim_in[b] = position (3), rotation (9, row-major), radius, extra, 1 for a sphere (0: a cylinder);
-    range_in[b] = the index box's start (3) and stop (3).
+    prim_in[b]'s size columns: radius, half height (a cylinder), 1 for a sphere (0: a cylinder).
     """
     p = position_of(prim_in, b)
     rot = rotation_of(prim_in, b)
-    start = wp.vec3i(range_in[b, 0], range_in[b, 1], range_in[b, 2])
-    stop = wp.vec3i(range_in[b, 3], range_in[b, 4], range_in[b, 5])
     r = prim_in[b, 12]
-    extra = prim_in[b, 13]
+    extra = wp.where(prim_in[b, 14] != wp.float64(0.0), half, prim_in[b, 13])
     zero = wp.float64(0.0)
     sliver = wp.float64(1.0e-12)
     e = edge_tol / size
@@ -433,7 +422,34 @@ def compact(occupied_inout: wp.array3d(dtype=wp.uint64), block_out: wp.array2d(d
     block_count_out[0] = n
 
 
-UPRIGHT_BOX, BOX, UPRIGHT_ROUND = 0, 1, 2  # group_in: which test a primitive takes
+UPRIGHT_BOX, BOX, UPRIGHT_ROUND, ON_HOST = 0, 1, 2, 3  # which test a primitive takes (`test_of`)
+PRIM_COLUMNS = 20  # prim_in: position (3), rotation (9, row-major), size (3), bounding half extents (3), kind, upright
+KIND_BOX, KIND_CYLINDER, KIND_SPHERE = 0, 1, 2
+
+
+@wp.func
+def test_of(prim_in: wp.array2d(dtype=wp.float64), b: int) -> int:
+    """Primitive b's test: an upright box's, any box's, a sphere's or upright cylinder's; a tilted
+    cylinder is left to the host."""
+    kind = int(prim_in[b, 18])
+    upright = prim_in[b, 19] != wp.float64(0.0)
+    if kind == KIND_BOX:
+        return wp.where(upright, UPRIGHT_BOX, BOX)
+    if kind == KIND_SPHERE or upright:
+        return UPRIGHT_ROUND
+    return ON_HOST
+
+
+@wp.func
+def index_bound(origin: wp.vec3d, size: wp.float64, shape: wp.vec3i, prim_in: wp.array2d(dtype=wp.float64), b: int,
+                sign: wp.float64, extra: int) -> wp.vec3i:
+    """`VoxelGrid.index_range` of primitive b's bounding box: floor((p + sign * extent - origin) / size)
+    + extra per axis, clipped to [0, shape] (the same float64 operations: the same indices)."""
+    out = wp.vec3i(0, 0, 0)
+    for k in range(3):
+        n = int(wp.floor((prim_in[b, k] + sign * prim_in[b, 15 + k] - origin[k]) / size)) + extra
+        out[k] = wp.min(wp.max(n, 0), shape[k])
+    return out
 
 
 @wp.kernel
@@ -443,12 +459,11 @@ def primitives_kernel(
     size: wp.float64,
     half: wp.float64,
     offset: wp.vec3i,
+    shape: wp.vec3i,  # the grid's voxels per axis
     edge_tol: wp.float64,
     # In
-    num_prims: int,  # rows of the tables below in use (the host keeps them with room to spare)
-    prim_in: wp.array2d(dtype=wp.float64),
-    range_in: wp.array2d(dtype=wp.int32),
-    group_in: wp.array(dtype=wp.int32),
+    num_prims: int,  # rows of prim_in in use (the host keeps it with room to spare)
+    prim_in: wp.array2d(dtype=wp.float64),  # PRIM_COLUMNS per primitive (`scene.PrimitiveTable.voxel_rows`)
     list_blocks: int,
     # Out
     occupied_inout: Any,
@@ -458,18 +473,30 @@ def primitives_kernel(
     code_out: wp.array(dtype=wp.uint64),
     block_count_out: wp.array(dtype=wp.int32),
 ):
-    """One thread: every primitive b in turn by its group (`upright_box`, `any_box`, `upright_round`;
-    edge_out rows (b, i, j, k), counted in edge_count_out[0], are the voxels left to the host's
-    per-voxel test). Then, when `list_blocks` and nothing was left to the host, a packed target's
-    non-empty blocks are listed and cleared (`compact`); else block_count_out[0] = -1."""
+    """One thread: every primitive b in turn by its test (`test_of`: `upright_box`, `any_box`,
+    `upright_round`) over its index box; edge_out rows (b, i, j, k), counted in edge_count_out[0] (also
+    beyond edge_out's rows, which then hold the first ones), are the voxels left to the host's per-voxel
+    test. Then, when `list_blocks` and nothing was left to the host, a packed target's non-empty blocks
+    are listed and cleared (`compact`); else block_count_out[0] = -1."""
     for b in range(num_prims):
-        group = group_in[b]
-        if group == UPRIGHT_BOX:
-            upright_box(origin, size, half, offset, prim_in, range_in, occupied_inout, b)
-        elif group == BOX:
-            any_box(origin, size, half, offset, edge_tol, prim_in, range_in, occupied_inout, edge_out, edge_count_out, b)
+        test = test_of(prim_in, b)
+        start = index_bound(origin, size, shape, prim_in, b, wp.float64(-1.0), 0)
+        stop = index_bound(origin, size, shape, prim_in, b, wp.float64(1.0), 1)
+        side = stop - start
+        if test == ON_HOST or side[0] <= 0 or side[1] <= 0 or side[2] <= 0:
+            continue
+        if test == UPRIGHT_BOX:
+            upright_box(origin, size, half, offset, prim_in, start, stop, occupied_inout, b)
+        elif test == BOX:
+            longest = int(0)  # (np.argmax: the first of equal sides)
+            if side[1] > side[longest]:
+                longest = 1
+            if side[2] > side[longest]:
+                longest = 2
+            any_box(origin, size, half, offset, edge_tol, prim_in, start, stop, longest, occupied_inout, edge_out,
+                    edge_count_out, b)
         else:
-            upright_round(origin, size, half, offset, edge_tol, prim_in, range_in, occupied_inout, edge_out,
+            upright_round(origin, size, half, offset, edge_tol, prim_in, start, stop, occupied_inout, edge_out,
                           edge_count_out, b)
     block_count_out[0] = -1
     if list_blocks != 0 and edge_count_out[0] == 0:

@@ -231,3 +231,17 @@ def test_occupancy_matches_testing_every_voxel(shared_data, monkeypatch):
             checked += got.any()
     assert checked >= 28
     assert any(listed_by_kernel) and not all(listed_by_kernel)  # both ways of reading the blocks
+
+
+def test_occupancy_with_more_listed_voxels_than_the_buffer_holds(monkeypatch):
+    """Voxels the kernel leaves to the host beyond its listing buffer: the launch runs again with room
+    for them, and the grid is the reference's."""
+    from firewarp import scene as scene_module
+
+    monkeypatch.setattr(scene_module, "_EDGE_ROWS", 1)
+    monkeypatch.setattr(scene_module, "_EDGES", [])  # (a fresh buffer of one row)
+    grid = VoxelGrid(origin=np.array([-0.51, -0.3, 0.02]), shape=(40, 35, 30))
+    rng = np.random.default_rng(3)
+    for trial in range(3):
+        _assert_occupancy(_random_scene(rng, 15, grid), grid)
+    assert scene_module._EDGES[0][0].shape[0] > 1  # it grew
