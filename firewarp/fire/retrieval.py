@@ -216,10 +216,9 @@ class _Workspace:
     """What a retriever keeps of one workspace: its local grids' rows of the encoder's code table and centres."""
 
     num_grids: int
-    grid_row: object  # wp.array (G padded to 8,) int32: rows of `InferenceEncoder.code_table`
-    grid_center: object  # wp.array (3, G padded to 8)
+    grid_row: np.ndarray  # (G padded to 8,) int32: rows of `InferenceEncoder.code_table`
+    grid_center: np.ndarray  # (3, G padded to 8) float32
     generation: int  # the code table's generation the rows belong to
-    host: tuple = ()  # the numpy arrays the two wrap (zero-copy: kept alive with them)
 
 
 class FireRetriever:
@@ -273,6 +272,7 @@ class FireRetriever:
             self._targets[count] = {"part": part, "points": points, "part_host": part.numpy(),
                                     "points_host": points.numpy(), "launch": None, "generation": -1}
         self._workspaces = ObjectCache(SCENES)
+        self._grids = None  # the embedding's staging of a workspace's grid rows and centres (`embed_queries`)
         self._projectors = ObjectCache(4)  # robots
         self._lock = threading.RLock()  # (re-entrant: `retrieve` takes `workspace`)
 
@@ -316,10 +316,8 @@ class FireRetriever:
         if g:
             rows[:g], generation = self.encoder.code_rows(grids.codes)
             rows[g:] = rows[0]
-            centre[:, :g] = grids.centers.T
-        wp = self.wp
-        return _Workspace(g, wp.array(rows, dtype=wp.int32, device="cpu", copy=False),
-                          wp.array(centre, dtype=float, device="cpu", copy=False), generation, (rows, centre))
+            np.multiply(grids.keys.T + 0.5, grids.side, out=centre[:, :g], casting="unsafe")  # LocalGrids.centers
+        return _Workspace(g, rows, centre, generation)
 
     def workspace(self, occupancy) -> _Workspace:
         """The workspace's local grids and their rows of the encoder's code table (made on first use,
@@ -338,17 +336,27 @@ class FireRetriever:
         slot["part_host"][:] = self.encoder.target_part(targets) + self.encoder.first_b
         slot["points_host"][:] = np.asarray(points, np.float32).reshape(len(targets), -1)
         self.index.queries(len(targets) * workspace.num_grids)
+        padded = len(workspace.grid_row)
+        if self._grids is None or self._grids[2].shape[0] < padded:  # the grids' staging, grown to fit
+            wp = self.wp
+            capacity = max(padded, 2048, 2 * (self._grids[2].shape[0] if self._grids else 0))
+            row, center = wp.zeros(capacity, dtype=wp.int32, device="cpu"), wp.zeros((3, capacity), dtype=float,
+                                                                                     device="cpu")
+            self._grids = (row, center, row.numpy(), center.numpy())
+        row, center, row_host, center_host = self._grids
+        row_host[:padded] = workspace.grid_row
+        center_host[:, :padded] = workspace.grid_center
         if slot["launch"] is None or slot["generation"] != self.index.generation:
             from ..kernels import latent
 
             slot["launch"] = RecordedLaunch(self.wp.launch(
-                latent.embed_kernel, dim=1, inputs=[*self._model, self.encoder.code_table, workspace.grid_row,
-                                                    workspace.grid_center, 0, slot["part"], slot["points"]],
+                latent.embed_kernel, dim=1, inputs=[*self._model, self.encoder.code_table, row, center, 0,
+                                                    slot["part"], slot["points"]],
                 outputs=[self.index.query], device="cpu", record_cmd=True))
             slot["generation"] = self.index.generation
         launch = slot["launch"]
         launch.set(code_table=self.encoder.code_table,  # (replaced when it grows)
-                   grid_row=workspace.grid_row, grid_center=workspace.grid_center, num_grids=workspace.num_grids)
+                   grid_row=row, grid_center=center, num_grids=workspace.num_grids)
         launch.launch()
 
     def retrieve(self, checker, start, goal) -> tuple[np.ndarray, RetrievalStats]:
