@@ -13,7 +13,7 @@ import numpy as np
 from .fire.retrieval import ConcurrentRetrieval, DeferredRetrieval, RetrievalConfig, make_sampler
 from .planning.factory import KERNEL_PLANNERS, PARALLEL_PLANNER, is_kernel_planner, resolve_range
 from .planning.kernel_planner import KernelPlanner, KernelPlannerConfig
-from .planning.samplers import CONNECT_MIX, SAMPLER_KINDS, Experience, Sampler
+from .planning.samplers import CONNECT_MIX, CONNECT_SIGMA2, SAMPLER_KINDS, Experience, Sampler
 from .planning.status import PlanResult
 
 __all__ = ["SAMPLER_KINDS", "Experience", "SamplerSpec", "plan_query", "sampler_label"]
@@ -28,7 +28,7 @@ class SamplerSpec:
     db: str | None = None  # experience database ('firewarp mine')
     model: str | None = None  # encoder checkpoint ('firewarp train'), fire only
     mix: float | None = None  # lambda, the GMM's share of samples; None: the paper's 0.5 (Experience.CONNECT: 0.8)
-    sigma2: float | None = None  # the GMM's variance; None: the paper's 0.2
+    sigma2: float | None = None  # the GMM's variance; None: the paper's 0.2 (Experience.CONNECT: 0.4)
     concurrent: bool = False  # retrieve on a worker thread while planning starts uniformly (not the paper's)
     defer: int = 0  # retrieve only after this many uniform iterations (not the paper's protocol)
     # FIRE's query primitives: "both" (start and goal, the paper's), "goal", or None: the experience's
@@ -40,11 +40,13 @@ class SamplerSpec:
             raise ValueError(f"query targets are 'both' or 'goal', not {self.targets!r}")
 
     def retrieval_config(self, experience: Experience = Experience.GMM) -> RetrievalConfig:
-        """What is retrieved and the mixture made of it; lambda and the query targets default to the
+        """What is retrieved and the mixture made of it; lambda, sigma^2 and the query targets default to the
         experience's."""
-        mix = self.mix if self.mix is not None or experience is Experience.GMM else CONNECT_MIX
-        targets = self.targets or ("goal" if experience is Experience.CONNECT else "both")
-        return RetrievalConfig.with_mixture(mix, self.sigma2, goal_only=targets == "goal")
+        connect = experience is Experience.CONNECT
+        mix = self.mix if self.mix is not None or not connect else CONNECT_MIX
+        sigma2 = self.sigma2 if self.sigma2 is not None or not connect else CONNECT_SIGMA2
+        targets = self.targets or ("goal" if connect else "both")
+        return RetrievalConfig.with_mixture(mix, sigma2, goal_only=targets == "goal")
 
 
 def sampler_label(kind: str, experience: Experience = Experience.GMM) -> str:

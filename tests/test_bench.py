@@ -178,6 +178,7 @@ def test_experiment_errors(tmp_path):
     pairs = [(p.name, s.name) for p, s in connect.combos()]
     assert pairs == [("r", "uniform"), ("b", "uniform"), ("r", "s")]  # CONNECT with rrtc alone
     assert connect.samplers[1].config().goal_only and connect.samplers[1].config().mix == 0.8
+    assert connect.samplers[1].config().sigma2 == 0.4 and base["samplers"] == ["uniform"]  # (CONNECT's own default)
     bad = [({**base, "time_limit": -1}, "time_limit"), ({**base, "colour": 1}, "unknown key"),
            ({**base, "planners": [{"name": "r", "planner": "prm"}]}, "rrtc, biest or ompl"),
            ({**base, "samplers": [{"name": "f", "kind": "fire", "db": "a.npz"}]}, "needs 'model'"),

@@ -13,7 +13,7 @@ from typing import Any
 
 import click
 
-from ..planning.samplers import CONNECT_COMPONENTS, CONNECT_MIX
+from ..planning.samplers import CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_SIGMA2
 from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_label, device_callback, fail, fetch_robot,
                       hold_exclusive, ids_callback, latest_by_problem, load_problem_or_fail, make_checker,
                       planner_callback, planner_label, read_results, select_problems_or_fail, sensed_backend,
@@ -47,12 +47,13 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
               help="fire/flame/static: lambda, the probability of sampling the GMM (else uniform). "
                    f"Default: the paper's 0.5 ({CONNECT_MIX} with --experience connect).")
 @click.option("--sigma2", type=FiniteFloatRange(min=0, min_open=True), default=None,
-              help="fire/flame/static: the GMM's variance sigma^2. Default: the paper's 0.2.")
+              help="fire/flame/static: the GMM's variance sigma^2. "
+                   f"Default: the paper's 0.2 ({CONNECT_SIGMA2} with --experience connect).")
 @click.option("--experience", type=click.Choice(["gmm", "connect"]), default="gmm", show_default=True,
               help="fire/flame/static with rrtc: how the retrieved critical samples are used. gmm: the paper's "
                    "(both trees sample the GMM with probability lambda). connect: firewarp's extension, not the "
                    f"paper's: only the goal tree samples a GMM of the {CONNECT_COMPONENTS} critical samples nearest "
-                   f"the goal (lambda default {CONNECT_MIX}) and grows on towards each such sample; the start tree "
+                   f"the goal (lambda default {CONNECT_MIX}, sigma^2 {CONNECT_SIGMA2}) and grows on towards each such sample; the start tree "
                    "samples uniformly.")
 @click.option("--query-targets", type=click.Choice(["both", "goal"]), default=None,
               help="fire: the query primitives' x_target: both start and goal (the paper's) or the goal alone. "

@@ -16,17 +16,18 @@ plot: {x: group, xlabel: "experiences in the database: Cage / Small-Shelf proble
 planners:
   - {name: rrtc-default, planner: rrtc}                       # range: none given = OMPL's rule
   - {name: rrtc-dd-default, planner: rrtc, dynamic_domain: true}
+# (CONNECT samplers pin sigma2: 0.2, the value these results were recorded with; CONNECT's default is now 0.4.)
 samplers:
   - {name: uniform, kind: uniform, group: uniform}
   - {name: static-500/0, kind: static, method: static, group: 500/0, db: data/cage500_small0.npz}
   - {name: fire-500/0, kind: fire, method: fire, group: 500/0, db: data/cage500_small0.npz, model: data/fire_small1000.pt}
   - {name: fire-connect-500/0, kind: fire, method: "fire, connect", group: 500/0, db: data/cage500_small0.npz,
-     model: data/fire_small1000.pt, experience: connect}
+     model: data/fire_small1000.pt, experience: connect, sigma2: 0.2}
   - {name: static-500/1000, kind: static, method: static, group: 500/1000, db: data/cage500_small1000.npz}
   - {name: fire-500/1000, kind: fire, method: fire, group: 500/1000, db: data/cage500_small1000.npz,
      model: data/fire_small1000.pt}
   - {name: fire-connect-500/1000, kind: fire, method: "fire, connect", group: 500/1000,
-     db: data/cage500_small1000.npz, model: data/fire_small1000.pt, experience: connect}
+     db: data/cage500_small1000.npz, model: data/fire_small1000.pt, experience: connect, sigma2: 0.2}
   - {name: mpnet, kind: mpnet, group: mpnet, model: data/mpnet_small1000.pt}   # MPNet-SMP: Small-Shelf paths only (the paper's)
 sets:
   - {name: cage-mbm, path: "${SHARED}/mbm/problems/cage"}

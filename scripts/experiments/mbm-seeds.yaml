@@ -21,13 +21,14 @@ planners:
   - {name: rrtc-tuned, planner: rrtc, range: tuned}
   - {name: rrtc-dd, planner: rrtc, range: tuned, dynamic_domain: true}
   - {name: biest-tuned, planner: biest, range: tuned}   # the paper's second planner (CONNECT is rrtc's alone)
+# (CONNECT samplers pin sigma2: 0.2, the value these results were recorded with; CONNECT's default is now 0.4.)
 samplers:
   - {name: uniform, kind: uniform}
   - {name: flame, kind: flame, db: data/flame_small1000.npz}
   - {name: static, kind: static, db: data/fire_small1000.npz}
   - {name: fire, kind: fire, db: data/fire_small1000.npz, model: data/fire_small1000.pt}
-  - {name: static-connect, kind: static, db: data/fire_small1000.npz, experience: connect, method: "static, connect"}
-  - {name: fire-connect, kind: fire, db: data/fire_small1000.npz, model: data/fire_small1000.pt, experience: connect,
+  - {name: static-connect, kind: static, db: data/fire_small1000.npz, experience: connect, sigma2: 0.2, method: "static, connect"}
+  - {name: fire-connect, kind: fire, db: data/fire_small1000.npz, model: data/fire_small1000.pt, experience: connect, sigma2: 0.2,
      method: "fire, connect"}
   - {name: mpnet, kind: mpnet, model: data/mpnet_small1000.pt}
 sets:
