@@ -362,13 +362,13 @@ class FireRetriever:
     def retrieve(self, checker, start, goal) -> tuple[np.ndarray, RetrievalStats]:
         """-> (critical samples (K, D), stats); with `config.goal_only` the goal's query primitives alone."""
         dof = self.db.dof
-        targets = np.stack([np.asarray(start, np.float64).ravel(), np.asarray(goal, np.float64).ravel()]) \
-            if np.size(start) == np.size(goal) == dof else None
-        if targets is None:
+        if not np.size(start) == np.size(goal) == dof:
             raise ValueError(f"start and goal must hold {dof} joint values each, got {np.size(start)} and "
                              f"{np.size(goal)}")
-        if self.config.goal_only:
-            targets = targets[1:]
+        targets = np.empty((1 if self.config.goal_only else 2, dof))
+        targets[-1] = np.ravel(goal)
+        if not self.config.goal_only:
+            targets[0] = np.ravel(start)
         with self._lock:
             t0 = time.perf_counter()
             workspace = self.workspace(checker.packed_occupancy)
