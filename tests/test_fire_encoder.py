@@ -59,6 +59,23 @@ def test_inference_encoder_matches_the_trained_network(config):
         small.code_rows(codes)  # (150 distinct)
 
 
+def test_code_rows_through_a_small_hash_table(monkeypatch):
+    """The kept codes' hash table probes past occupied slots: at 4 codes in 8 slots most code sets
+    collide, and every code still gets its own row, its part, and the same row when asked again."""
+    torch.manual_seed(0)
+    model = FireEncoder(EncoderConfig())
+    rng = np.random.default_rng(5)
+    monkeypatch.setattr(InferenceEncoder, "CODE_CACHE", 4)  # (the hash table: 2 x 4 slots)
+    small, direct = InferenceEncoder(model), InferenceEncoder(model)
+    assert small._hash[0].shape[0] == 8
+    for trial in range(12):
+        codes = rng.integers(1, 2**63, 4, dtype=np.uint64)
+        rows, _ = small.code_rows(np.r_[codes, codes[::-1]])
+        assert len(set(rows[:4].tolist())) == 4 and (rows[4:] == rows[:4][::-1]).all()
+        np.testing.assert_array_equal(small.code_table.numpy()[rows[:4], :small.units], direct._code_part(codes))
+        small.code_rows(codes[:1] + np.uint64(1))  # a fifth code: the table starts afresh
+
+
 def test_contrastive_loss_matches_its_definition():
     zi, zj = torch.tensor([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]), torch.tensor([[0.3, 0.4], [0.3, 0.4], [1.0, 0.0]])
     similar = torch.tensor([True, False, False])
