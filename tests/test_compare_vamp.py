@@ -19,3 +19,15 @@ def test_skips_cleanly_without_vamp():
     assert done.returncode == 0, done.stderr
     lines = done.stdout.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("compare_vamp: skipped, VAMP is not importable"), done.stdout
+
+
+def test_sampler_names_carry_a_sigma2():
+    import runpy
+
+    import pytest
+
+    main = runpy.run_path(str(SCRIPT))["main"]
+    for bad in (["--sampler", "uniform~0.3", "--db", "d.npz"], ["--sampler", "static-connect~0", "--db", "d.npz"],
+                ["--sampler", "static-connect~x", "--db", "d.npz"]):
+        with pytest.raises(SystemExit, match="bad --sampler"):
+            main(bad, require_vamp=False)
