@@ -31,8 +31,8 @@ class Experience(enum.Enum):
 
 CONNECT_COMPONENTS = 200  # Experience.CONNECT: critical samples nearest the goal kept as components
 CONNECT_MIX = 0.8  # Experience.CONNECT: the goal tree's default lambda
-# Experience.CONNECT: the default sigma^2 (the paper's GMM: 0.2). On 40 generated problems per set (not
-# the MBM problems), 2 seeds, CONNECT with 0.4 planned 3-10% faster on Tall, Cage and Small and as fast elsewhere.
+# Experience.CONNECT: the default sigma^2 (the paper's GMM: 0.2); chosen on generated problems, not the MBM
+# ones: 7-15% faster than 0.2 on the shelves and Cage, as fast on the easy sets (docs/results/connect-sigma2-validation.txt).
 CONNECT_SIGMA2 = 0.4
 
 
