@@ -339,6 +339,11 @@ auto run = [&](auto tag) {
             vf* h = ha;
             vf* next = hb;
             for (int u = 0; u < units; ++u) h[u] = wp::index(target_part, t, u);
+            if (g0 + 8 < num_grids)  // the next grids' rows on their way (a cold table misses the cache)
+                for (int w = 0; w < 8; ++w) {
+                    const float* next_part = table + (size_t)wp::index(grid_row, g0 + 8 + w) * table_stride;
+                    for (int c = 0; c < units; c += 16) __builtin_prefetch(next_part + c);
+                }
             for (int w = 0; w < 8; ++w) {  // the grids' occupancy parts, gathered from the code table
                 const float* part = table + (size_t)wp::index(grid_row, g0 + w) * table_stride;
                 for (int u = 0; u < units; ++u) h[u][w] += part[u];
