@@ -61,3 +61,26 @@ def test_robot_tables_sort_spheres_by_link():
         assert np.all(robot.sphere_link[start[link]:start[link + 1]] == link)
     assert arrays.dof == robot.dof and arrays.num_links == len(robot.link_names)
     np.testing.assert_array_equal(arrays.link_joint_type.numpy(), robot.link_joint_type)
+
+
+def test_primitive_table_follows_the_scenes_primitives():
+    """A scene's table is made once and made again when its primitives change; its rows are each
+    primitive's own values."""
+    box = Primitive("b", "box", (0.2, 0.4, 0.6), np.array([1.0, 0.0, 0.5]), np.array([0.0, 0.0, 0.3826834, 0.9238795]))
+    cyl = Primitive("c", "cylinder", (0.3, 0.05), np.array([0.5, 0.5, 0.8]), np.array([0.3826834, 0.0, 0.0, 0.9238795]))
+    ball = Primitive("s", "sphere", (0.1,), np.array([0.0, 1.0, 1.0]))
+    scene = Scene(primitives=[box, cyl])
+    first = scene.primitive_table()
+    assert scene.primitive_table() is first
+    scene.primitives.append(ball)
+    table = scene.primitive_table()
+    assert table is not first and table.primitives == (box, cyl, ball)
+    for i, p in enumerate(scene.primitives):
+        lo, hi = p.world_aabb()
+        np.testing.assert_allclose(table.position[i] - table.aabb_half[i], lo)
+        np.testing.assert_allclose(table.position[i] + table.aabb_half[i], hi)
+        np.testing.assert_allclose(table.half_extents[i], p.half_extents())
+        assert table.bound_radius[i] == pytest.approx(p.bounding_radius())
+    assert table.upright.tolist() == [True, False, True] and table.tilted_cylinders.tolist() == [1]
+    scene.primitives[0] = Primitive("b2", "box", (0.2, 0.2, 0.2), np.zeros(3))
+    assert scene.primitive_table() is not table
