@@ -208,18 +208,19 @@ class InferenceEncoder:
                 return np.zeros(0, np.int32), self.generation
             launch, codes_host, count_host, rows_host = self._rows_launch(n)
             codes_host[:n] = codes
-            count_host[:] = n, self.CODE_CACHE
+            limit = min(self.CODE_CACHE, len(self._hash[3][0]) // 2)  # (the hash table at most half full)
+            count_host[:] = n, limit
             _, filled_host = self._hash[3]
             for afresh in (False, True):
                 if afresh:  # kept + new codes pass CODE_CACHE: with these codes alone
                     self._reset()
-                self._reserve(min(int(filled_host[0]) + n, self.CODE_CACHE))
+                self._reserve(min(int(filled_host[0]) + n, limit))
                 filled_host[1] = 0
                 launch.set(table_inout=self._table)  # (replaced when it grows)
                 launch.launch()
                 if not filled_host[1]:
                     return rows_host[:n].copy(), self.generation
-            raise ValueError(f"more than {self.CODE_CACHE} distinct occupancy codes in one workspace (the encoder "
+            raise ValueError(f"more than {limit} distinct occupancy codes in one workspace (the encoder "
                              f"keeps at most that many)")
 
     @property
