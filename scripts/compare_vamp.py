@@ -47,6 +47,7 @@ Both planners' wall times suffer alike from other load; the header prints the lo
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import platform
 import statistics
@@ -252,6 +253,7 @@ def main(argv=None, require_vamp: bool = True) -> int:
             from firewarp.fire.retrieval import preload
 
             preload(c.sampler.kind, c.sampler.db, c.sampler.model, c.sampler.retrieval_config(c.experience))
+    gc.freeze()  # as `firewarp plan` does: the collector's full passes skip what is loaded for good
 
     robot = RobotModel.fetch()
     if vamp is not None:

@@ -7,6 +7,7 @@ first, goal last), ``planner``, ``seed``, ``reason`` (list of strings), ``stats`
 
 from __future__ import annotations
 
+import gc
 import sys
 from pathlib import Path
 from typing import Any
@@ -183,6 +184,9 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
         writer = JsonlAppender(out, 0 if overwrite else good_bytes)  # (drops an unfinished last line)
     except OSError as exc:
         raise fail(f"cannot write {out}: {exc}") from None
+    # Everything loaded so far (the experience, torch, Warp's modules, the problems) lives until the end:
+    # the collector's full passes skip it (one over it took ~0.2 s, landing inside a 5 ms query).
+    gc.freeze()
     with writer:
         bar = tqdm(total=len(problems), desc="plan", unit="problem", file=sys.stderr,
                    disable=(not sys.stderr.isatty()) if progress is None else not progress)
