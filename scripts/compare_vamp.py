@@ -362,6 +362,7 @@ def main(argv=None, require_vamp: bool = True) -> int:
         for k, v in columns.items():
             if v.failures:
                 print(f"  {set_name} {k} unsolved: {', '.join(v.failures)}", file=sys.stderr, flush=True)
+    gc.unfreeze()
 
     pooled = {k: Column() for k in table[0][3]} if table else {}
     for _, _, _, columns in table:

@@ -184,8 +184,8 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
         writer = JsonlAppender(out, 0 if overwrite else good_bytes)  # (drops an unfinished last line)
     except OSError as exc:
         raise fail(f"cannot write {out}: {exc}") from None
-    # Everything loaded so far (the experience, torch, Warp's modules, the problems) lives until the end:
-    # the collector's full passes skip it (one over it took ~0.2 s, landing inside a 5 ms query).
+    # What is loaded so far (the experience, torch, Warp's modules, the problems) lives through the
+    # planning: the collector's full passes skip it meanwhile (one over it took ~0.2 s, inside a 5 ms query).
     gc.freeze()
     with writer:
         bar = tqdm(total=len(problems), desc="plan", unit="problem", file=sys.stderr,
@@ -201,6 +201,7 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
                 bar.update(1)
         finally:
             bar.close()
+            gc.unfreeze()  # (collectable again: OMPL's bindings report objects left in cycles at exit)
 
     records, _, _ = read_results(out)
     wanted = {f.id for f in selected}
