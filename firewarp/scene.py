@@ -101,6 +101,7 @@ class PrimitiveTable:
     """A scene's primitives as arrays, one row each: what the uploader and the voxeliser read."""
 
     primitives: tuple  # the Primitive objects of the rows (`Scene.primitive_table` keeps it while they stay)
+    code: np.ndarray  # (n,) the kernels' shape codes (`kernels.types.PRIM_CODES`)
     position: np.ndarray  # (n, 3)
     rotation: np.ndarray  # (n, 3, 3) local -> world
     half_extents: np.ndarray  # (n, 3) the local bounding box (`Primitive.half_extents`)
@@ -115,31 +116,27 @@ class PrimitiveTable:
 
     @classmethod
     def of(cls, prims) -> "PrimitiveTable":
+        from .kernels.types import PRIM_CODES
+
         prims = tuple(prims)
         n = len(prims)
         rot = np.array([p.rotation for p in prims], np.float64).reshape(n, 3, 3)
         position = np.array([p.position for p in prims], np.float64).reshape(n, 3)
-        dims = np.zeros((n, 3))
-        for i, p in enumerate(prims):
-            dims[i, :len(p.dims)] = p.dims
+        half = np.array([p.half_extents() for p in prims], np.float64).reshape(n, 3)
+        bound = np.array([p.bounding_radius() for p in prims], np.float64)
+        code = np.array([PRIM_CODES[p.kind] for p in prims], np.float64)
         is_box = np.array([p.kind == "box" for p in prims], bool)
         is_sphere = np.array([p.kind == "sphere" for p in prims], bool)
-        cylinder = ~is_box & ~is_sphere
-        half = np.where(is_box[:, None], dims / 2, 0.0)
-        half[cylinder] = np.c_[dims[cylinder, 1], dims[cylinder, 1], dims[cylinder, 0] / 2]
-        half[is_sphere] = dims[is_sphere, :1]
-        size = np.where(is_box[:, None], half, 0.0)
-        size[cylinder, :2] = np.c_[dims[cylinder, 1], dims[cylinder, 0] / 2]
-        size[is_sphere, 0] = dims[is_sphere, 0]
-        bound = np.where(is_sphere, dims[:, 0], np.linalg.norm(half, axis=1))
+        size = np.where(is_box[:, None], half, 0.0)  # (spheres: radius, 0, 0; cylinders: radius, half height, 0)
+        size[~is_box, 0] = half[~is_box, 0]
+        size[~is_box & ~is_sphere, 1] = half[~is_box & ~is_sphere, 2]
         upright = (rot[:, 2, 0] == 0.0) & (rot[:, 2, 1] == 0.0) & (rot[:, 0, 2] == 0.0) & (rot[:, 1, 2] == 0.0) \
             & (np.abs(rot[:, 2, 2]) == 1.0)
         aabb = np.einsum("nij,nj->ni", np.abs(rot), half)
-        kind = np.where(is_box, 0, np.where(is_sphere, 2, 1))  # (voxelize.KIND_*)
-        rows = np.concatenate([position, rot.reshape(n, 9), size, aabb, kind[:, None], upright[:, None]], axis=1)
+        rows = np.concatenate([position, rot.reshape(n, 9), size, aabb, code[:, None], upright[:, None]], axis=1)
         rows[is_sphere, 14] = 1.0  # (the round test's sphere flag)
-        arrays = (position, rot, half, aabb, size, bound, is_box, is_sphere, upright, rows,
-                  np.flatnonzero(cylinder & ~upright))
+        arrays = (code, position, rot, half, aabb, size, bound, is_box, is_sphere, upright, rows,
+                  np.flatnonzero(~is_box & ~is_sphere & ~upright))
         for a in arrays:
             a.flags.writeable = False
         return cls(prims, *arrays)

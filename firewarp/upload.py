@@ -19,7 +19,6 @@ from .robot import RobotModel
 from .scene import OccupancyGrid, Scene, VoxelGrid
 
 BACKEND_CODES = {"primitives": types.BACKEND_PRIMITIVES, "voxels": types.BACKEND_VOXELS}
-PRIM_CODES = {"box": types.PRIM_BOX, "cylinder": types.PRIM_CYLINDER, "sphere": types.PRIM_SPHERE}
 
 
 def _transforms(mats: np.ndarray) -> np.ndarray:
@@ -82,8 +81,7 @@ def _primitive_table(scenes: list[Scene]) -> tuple[np.ndarray, ...]:
     bounding spheres (from each scene's `primitive_table`)."""
     tables = [scene.primitive_table() for scene in scenes]
     cat = lambda name, shape: np.concatenate([getattr(t, name) for t in tables]) if tables else np.zeros(shape)  # noqa: E731
-    rot, position = cat("rotation", (0, 3, 3)), cat("position", (0, 3))
-    codes = np.array([PRIM_CODES[p.kind] for t in tables for p in t.primitives], np.int32)
+    rot, position, codes = cat("rotation", (0, 3, 3)), cat("position", (0, 3)), cat("code", (0,)).astype(np.int32)
     mats = np.tile(np.eye(4), (len(codes), 1, 1))
     mats[:, :3, :3] = rot.transpose(0, 2, 1)
     mats[:, :3, 3] = -np.einsum("nji,nj->ni", rot, position)

@@ -11,6 +11,7 @@ JOINT_PRISMATIC = wp.constant(2)
 PRIM_BOX = wp.constant(0)
 PRIM_CYLINDER = wp.constant(1)
 PRIM_SPHERE = wp.constant(2)
+PRIM_CODES = {"box": PRIM_BOX, "cylinder": PRIM_CYLINDER, "sphere": PRIM_SPHERE}  # (Primitive.kind -> code)
 
 # Collision backends of `EnvArrays.backend`.
 BACKEND_PRIMITIVES = wp.constant(0)

@@ -25,6 +25,8 @@ from typing import Any
 
 import warp as wp
 
+from .types import PRIM_BOX, PRIM_SPHERE
+
 wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
 
@@ -61,17 +63,8 @@ def mark_run(occupied_inout: wp.array3d(dtype=wp.uint8), offset: wp.vec3i, i: in
 @wp.func
 def mark_run(occupied_inout: wp.array3d(dtype=wp.uint64), offset: wp.vec3i, i: int, j: int, k0: int,  # noqa: F811
              k1: int):
-    """Packed 4^3 blocks: voxels (i, j, k0 .. k1 - 1) as `mark` sets them, a block's bits of the run at once."""
-    a = i + offset[0]
-    b = j + offset[1]
-    base = (a % 4) * 16 + (b % 4) * 4
-    c = k0 + offset[2]
-    end = k1 + offset[2]
-    while c < end:
-        n = wp.min(end - c, 4 - c % 4)  # voxels of the run in block c // 4
-        bits = ((wp.uint64(1) << wp.uint64(n)) - wp.uint64(1)) << wp.uint64(base + c % 4)
-        occupied_inout[a // 4, b // 4, c // 4] = occupied_inout[a // 4, b // 4, c // 4] | bits
-        c += n
+    """Packed 4^3 blocks: voxels (i, j, k0 .. k1 - 1) as `mark` sets them (`mark_span` of one row)."""
+    mark_span(occupied_inout, offset, i, j, j + 1, k0, k1)
 
 
 @wp.func
@@ -423,8 +416,7 @@ def compact(occupied_inout: wp.array3d(dtype=wp.uint64), block_out: wp.array2d(d
 
 
 UPRIGHT_BOX, BOX, UPRIGHT_ROUND, ON_HOST = 0, 1, 2, 3  # which test a primitive takes (`test_of`)
-PRIM_COLUMNS = 20  # prim_in: position (3), rotation (9, row-major), size (3), bounding half extents (3), kind, upright
-KIND_BOX, KIND_CYLINDER, KIND_SPHERE = 0, 1, 2
+PRIM_COLUMNS = 20  # prim_in: position (3), rotation (9, row-major), size (3), bounding half extents (3), shape code, upright
 
 
 @wp.func
@@ -433,9 +425,9 @@ def test_of(prim_in: wp.array2d(dtype=wp.float64), b: int) -> int:
     cylinder is left to the host."""
     kind = int(prim_in[b, 18])
     upright = prim_in[b, 19] != wp.float64(0.0)
-    if kind == KIND_BOX:
+    if kind == PRIM_BOX:
         return wp.where(upright, UPRIGHT_BOX, BOX)
-    if kind == KIND_SPHERE or upright:
+    if kind == PRIM_SPHERE or upright:
         return UPRIGHT_ROUND
     return ON_HOST
 
