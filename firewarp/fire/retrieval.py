@@ -386,7 +386,7 @@ class FireRetriever:
             t3 = time.perf_counter()
         stats = RetrievalStats(query_primitives=n, retrieved_entries=int(entries), gmm_components=int(len(rows)),
                                primitives_s=t1 - t0, embed_s=t2 - t1, query_s=t3 - t2)
-        return self.samples[rows], stats
+        return np.take(self.samples, rows, axis=0), stats  # (a third of fancy indexing's time)
 
 
 CACHE_SIZE = 16  # retrievers kept per process: every sampler of an experiment stays loaded

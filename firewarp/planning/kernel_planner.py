@@ -159,7 +159,9 @@ class _Engine:
         self._host_copies: dict[int, np.ndarray] = {}  # CUDA: host copies as of the last reset or search
         self._winner = np.full(problems, -1)  # per problem, its solving instance in the last search
         if self._cpu:  # create the views now (~10 us each): set-up, not planning time
-            for array in (self.status, t.nodes, t.parent, t.count, self.connection, self.stats, self.checks):
+            for array in (self.status, t.nodes, t.parent, t.count, self.connection, self.stats, self.checks,
+                          t.component_count, sampler_arrays.centers, sampler_arrays.center_columns,
+                          sampler_arrays.center_start):
                 self._numpy(array)
         wp.load_module(planners_lanes if self.cooperative else planners, device=device)
         if self.cooperative:
@@ -284,7 +286,7 @@ class _Engine:
             # a chunk sized on small trees must not grow them so far (BiEST's neighbour counts scan the
             # whole tree) that it overruns the time limit.
             growth = min(MAX_CHUNK_GROWTH, cfg.chunk_seconds / max(elapsed, 1e-6))
-            self.chunk = int(np.clip(iterations * growth, 4, 1 << 16)) if iterations == self.chunk else self.chunk
+            self.chunk = int(min(max(iterations * growth, 4), 1 << 16)) if iterations == self.chunk else self.chunk
             per_problem = status.reshape(self.problems, cfg.instances)
             newly = (winner < 0) & active & (per_problem == P.STATUS_SOLVED).any(axis=1)
             if newly.any():
@@ -463,9 +465,10 @@ class KernelPlanner:
 
     def _sampler_arrays(self):
         # CPU: room for GMMs of up to SAMPLER_CAPACITY centres, written in place later (Engine.write_sampler).
+        # The centres' column copy serves BiEST's SIMD scan alone (RRT-Connect never reads it).
         capacity = SAMPLER_CAPACITY if self.device == "cpu" else 0
-        return put_samplers([self.sampler], self.robot.dof, self.device, simd=bool(self.checker.env_arrays.native),
-                            capacity=capacity)
+        simd = bool(self.checker.env_arrays.native) and self.config.algorithm is Algorithm.BIEST
+        return put_samplers([self.sampler], self.robot.dof, self.device, simd=simd, capacity=capacity)
 
     def clear(self) -> None:
         """Forget previous queries: the next solve starts with fresh trees and seeds."""
