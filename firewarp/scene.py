@@ -362,12 +362,17 @@ class _PackedTarget:
             self._buffers = {"array": np.zeros(self.shape, np.uint64)}
         self.array = self._buffers["array"]
         self.listed = -1
+        self.touched = (self.shape, (0, 0, 0))  # blocks [lo, hi) that hold every voxel `set` set
 
     def set(self, index: np.ndarray) -> None:
         if self.listed >= 0:
             raise RuntimeError("the packed target's blocks were listed and cleared: set voxels before")
         a = np.asarray(index, np.int64).reshape(-1, 3) + self.offset
         block, local = np.divmod(a, self.SIDE)
+        if len(block):
+            lo, hi = self.touched
+            self.touched = (tuple(int(v) for v in np.minimum(lo, block.min(0))),
+                            tuple(int(v) for v in np.maximum(hi, block.max(0) + 1)))
         bits = np.left_shift(np.uint64(1), (local[:, 0] * 16 + local[:, 1] * 4 + local[:, 2]).astype(np.uint64))
         np.bitwise_or.at(self.array, tuple(block.T), bits)
 
@@ -458,7 +463,9 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, rows: np.ndarray, hal
         while True:  # (listed voxels beyond the buffer: again with room for them; setting voxels twice changes nothing)
             edges, count, count_host, none_listed, edges_host = _edge_buffer(wp, capacity)
             blocks = target.block_buffers(wp) if packed else none_listed
-            launch.set(**params, num_prims=n, list_blocks=int(packed), occupied_inout=target.device_array(wp),
+            lo, hi = target.touched if packed else ((0, 0, 0), (0, 0, 0))
+            launch.set(**params, num_prims=n, list_blocks=int(packed), host_lo=wp.vec3i(*lo), host_hi=wp.vec3i(*hi),
+                       occupied_inout=target.device_array(wp),
                        edge_out=edges, edge_count_out=count, block_out=blocks[0], code_out=blocks[1],
                        block_count_out=blocks[2])
             launch.launch()
@@ -493,7 +500,8 @@ def _voxelizer_launch(wp, voxelize, packed: bool, n: int):
         target = wp.zeros((1, 1, 1), dtype=wp.uint64 if packed else wp.uint8, device="cpu")
         launch = wp.launch(voxelize.KERNELS[wp.uint64 if packed else wp.uint8], dim=1,
                            inputs=[wp.vec3d(0.0, 0.0, 0.0), wp.float64(1.0), wp.float64(0.5), wp.vec3i(0, 0, 0),
-                                   wp.vec3i(0, 0, 0), wp.float64(_EDGE_TOL), 0, prim, int(packed)],
+                                   wp.vec3i(0, 0, 0), wp.float64(_EDGE_TOL), 0, prim, int(packed), wp.vec3i(0, 0, 0),
+                                   wp.vec3i(0, 0, 0)],
                            outputs=[target, wp.zeros((1, 4), dtype=wp.int32, device="cpu"), one,
                                     wp.zeros((1, 3), dtype=wp.int32, device="cpu"),
                                     wp.zeros(1, dtype=wp.uint64, device="cpu"), one],

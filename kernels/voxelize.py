@@ -389,21 +389,22 @@ def upright_round(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: 
 
 
 @wp.func
-def compact(occupied_inout: wp.array3d(dtype=wp.uint8), block_out: wp.array2d(dtype=wp.int32),
+def compact(occupied_inout: wp.array3d(dtype=wp.uint8), lo: wp.vec3i, hi: wp.vec3i, block_out: wp.array2d(dtype=wp.int32),
             code_out: wp.array(dtype=wp.uint64), block_count_out: wp.array(dtype=wp.int32)):
     """A dense grid: nothing to list (block_count_out[0] = -1)."""
     block_count_out[0] = -1
 
 
 @wp.func
-def compact(occupied_inout: wp.array3d(dtype=wp.uint64), block_out: wp.array2d(dtype=wp.int32),  # noqa: F811
-            code_out: wp.array(dtype=wp.uint64), block_count_out: wp.array(dtype=wp.int32)):
-    """Packed blocks: the non-empty ones listed in C order (block index, code) and cleared;
-    block_count_out[0] = how many."""
+def compact(occupied_inout: wp.array3d(dtype=wp.uint64), lo: wp.vec3i, hi: wp.vec3i,  # noqa: F811
+            block_out: wp.array2d(dtype=wp.int32), code_out: wp.array(dtype=wp.uint64),
+            block_count_out: wp.array(dtype=wp.int32)):
+    """Packed blocks: the non-empty ones, all within blocks [lo, hi), listed in C order (block index,
+    code) and cleared; block_count_out[0] = how many."""
     n = int(0)
-    for i in range(occupied_inout.shape[0]):
-        for j in range(occupied_inout.shape[1]):
-            for k in range(occupied_inout.shape[2]):
+    for i in range(lo[0], hi[0]):
+        for j in range(lo[1], hi[1]):
+            for k in range(lo[2], hi[2]):
                 code = occupied_inout[i, j, k]
                 if code != wp.uint64(0):
                     block_out[n, 0] = i
@@ -457,6 +458,8 @@ def primitives_kernel(
     num_prims: int,  # rows of prim_in in use (the host keeps it with room to spare)
     prim_in: wp.array2d(dtype=wp.float64),  # PRIM_COLUMNS per primitive (`scene.PrimitiveTable.voxel_rows`)
     list_blocks: int,
+    host_lo: wp.vec3i,  # blocks [host_lo, host_hi) hold every voxel the host set before the launch
+    host_hi: wp.vec3i,
     # Out
     occupied_inout: Any,
     edge_out: wp.array2d(dtype=wp.int32),
@@ -469,7 +472,10 @@ def primitives_kernel(
     `upright_round`) over its index box; edge_out rows (b, i, j, k), counted in edge_count_out[0] (also
     beyond edge_out's rows, which then hold the first ones), are the voxels left to the host's per-voxel
     test. Then, when `list_blocks` and nothing was left to the host, a packed target's non-empty blocks
-    are listed and cleared (`compact`); else block_count_out[0] = -1."""
+    are listed and cleared (`compact`, over the blocks the primitives' index boxes and the host's box
+    touch: an MBM scene's are 3-20% of the grid's); else block_count_out[0] = -1."""
+    lo = wp.vec3i(host_lo[0], host_lo[1], host_lo[2])
+    hi = wp.vec3i(host_hi[0], host_hi[1], host_hi[2])
     for b in range(num_prims):
         test = test_of(prim_in, b)
         start = index_bound(origin, size, shape, prim_in, b, wp.float64(-1.0), 0)
@@ -477,6 +483,9 @@ def primitives_kernel(
         side = stop - start
         if test == ON_HOST or side[0] <= 0 or side[1] <= 0 or side[2] <= 0:
             continue
+        for a in range(3):
+            lo[a] = wp.min(lo[a], (start[a] + offset[a]) // 4)
+            hi[a] = wp.max(hi[a], (stop[a] - 1 + offset[a]) // 4 + 1)
         if test == UPRIGHT_BOX:
             upright_box(origin, size, half, offset, prim_in, start, stop, occupied_inout, b)
         elif test == BOX:
@@ -492,7 +501,7 @@ def primitives_kernel(
                           edge_count_out, b)
     block_count_out[0] = -1
     if list_blocks != 0 and edge_count_out[0] == 0:
-        compact(occupied_inout, block_out, code_out, block_count_out)
+        compact(occupied_inout, lo, hi, block_out, code_out, block_count_out)
 
 
 # Both targets: a dense grid of bytes (OccupancyGrid) and packed 4^3 blocks (PackedOccupancy). Launch

@@ -175,6 +175,26 @@ def _assert_occupancy(scene, grid, err_msg=""):
     return got
 
 
+def test_kernel_lists_the_blocks_the_host_set(monkeypatch):
+    """The kernel lists only the blocks the primitives' index boxes and the host's voxels touch: a
+    tilted cylinder (the host's test) and points, each far from the one upright box the kernel sets,
+    are still listed, by the kernel (not the host's read of the whole array)."""
+    from firewarp import scene as scene_module
+    from firewarp.scene import PackedOccupancy, Primitive, Scene
+
+    listed = []
+    blocks = scene_module._PackedTarget.blocks
+    monkeypatch.setattr(scene_module._PackedTarget, "blocks", lambda t: (listed.append(t.listed), blocks(t))[1])
+    grid = VoxelGrid(origin=np.array([-0.51, -0.3, 0.02]), shape=(40, 35, 30))
+    box = Primitive("box", "box", (0.06, 0.05, 0.04), np.array([-0.4, -0.2, 0.1]))
+    tilted = Primitive("tilted", "cylinder", (0.03, 0.08), np.array([0.2, 0.3, 0.5]),
+                       np.array([0.3, 0.2, 0.0, 0.93]))
+    for scene in (Scene(primitives=[box, tilted]),
+                  Scene(primitives=[box], points=np.array([[0.25, 0.35, 0.55], [0.2, -0.25, 0.6]]))):
+        _assert_occupancy(scene, grid)
+        assert listed[-1] > 2  # the kernel listed them (the host's read leaves -1 here)
+
+
 def test_occupancy_matches_testing_every_voxel(shared_data, monkeypatch):
     """OccupancyGrid.from_scene sets exactly the voxels that testing every voxel of each primitive's
     bounding box does (tests/reference.py), and PackedOccupancy.from_scene the same voxels in 4^3
