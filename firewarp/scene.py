@@ -443,6 +443,13 @@ def _grid_params(wp, origin: tuple, size: float, shape: tuple, offset: tuple) ->
             "offset": wp.vec3i(*offset)}
 
 
+@functools.lru_cache(maxsize=64)
+def _vec3i(wp, value: tuple):
+    """One Warp vector per value: the recorded launch skips a parameter set to the same object (comparing
+    two equal vectors costs ~15 us)."""
+    return wp.vec3i(*value)
+
+
 def _fill_by_kernels(target, grid: VoxelGrid, prims: list, rows: np.ndarray, half: float) -> None:
     """The primitives' `rows` (`PrimitiveTable.voxel_rows`) by `kernels/voxelize.py`'s one launch into the
     target's array (index boxes and tests chosen there); the voxels it lists take `_overlaps_voxels`. A
@@ -464,7 +471,7 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, rows: np.ndarray, hal
             edges, count, count_host, none_listed, edges_host = _edge_buffer(wp, capacity)
             blocks = target.block_buffers(wp) if packed else none_listed
             lo, hi = target.touched if packed else ((0, 0, 0), (0, 0, 0))
-            launch.set(**params, num_prims=n, list_blocks=int(packed), host_lo=wp.vec3i(*lo), host_hi=wp.vec3i(*hi),
+            launch.set(**params, num_prims=n, list_blocks=int(packed), host_lo=_vec3i(wp, lo), host_hi=_vec3i(wp, hi),
                        occupied_inout=target.device_array(wp),
                        edge_out=edges, edge_count_out=count, block_out=blocks[0], code_out=blocks[1],
                        block_count_out=blocks[2])
