@@ -280,13 +280,20 @@ class _Engine:
             iterations = self.chunk if cap is None else max(1, min(self.chunk, int(cap)))
             run_chunk.put("iterations", np.array([iterations], np.int32))
             run_chunk.launch()
-            status = self._numpy(self.status).copy()  # synchronises
+            status = self._numpy(self.status)  # (synchronises)
+            status = int(status[0]) if self.batch == 1 else status.copy()
             elapsed = time.perf_counter() - t_launch
             # Adapt the chunk so that one launch takes about chunk_seconds, growing at most 4x a launch:
             # a chunk sized on small trees must not grow them so far (BiEST's neighbour counts scan the
             # whole tree) that it overruns the time limit.
             growth = min(MAX_CHUNK_GROWTH, cfg.chunk_seconds / max(elapsed, 1e-6))
             self.chunk = int(min(max(iterations * growth, 4), 1 << 16)) if iterations == self.chunk else self.chunk
+            if self.batch == 1:  # one tree pair: the bookkeeping below on a scalar (numpy's calls cost more)
+                if status == P.STATUS_SOLVED and winner[0] < 0 and active[0]:
+                    winner[0], found_s[0] = 0, time.perf_counter() - t_run
+                if status != P.STATUS_RUNNING:
+                    break
+                continue
             per_problem = status.reshape(self.problems, cfg.instances)
             newly = (winner < 0) & active & (per_problem == P.STATUS_SOLVED).any(axis=1)
             if newly.any():

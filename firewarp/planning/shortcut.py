@@ -31,7 +31,7 @@ class PathShortcutter:
         wp = checker.wp
         self._lever = wp.array(checker.robot.lever_arms().astype(np.float32), dtype=float, device=checker.device)
         wp.load_module(shortcut, device=checker.device)
-        self._run(TYPICAL_WAYPOINTS)  # record the launch now: set-up, not planning time
+        self._kept = self._run(TYPICAL_WAYPOINTS)  # recorded now (set-up, not planning time) and kept
         self.checks = 0  # configurations checked by the last call
         self.verified = False  # the last call's path has every edge checked densely and free
 
@@ -39,7 +39,8 @@ class PathShortcutter:
         path = np.asarray(path, np.float64)
         if path.ndim != 2 or path.shape[1] != self.checker.robot.dof or len(path) < 2:
             raise ValueError(f"a path must be (N >= 2, {self.checker.robot.dof}), got {path.shape}")
-        run = self._run(len(path))
+        run = self._kept if self._kept.capacity >= self._rows(len(path)) else self._run(len(path))
+        self._kept = run
         run.put("path_in", path.astype(np.float32))
         self.checks = 0
         # Verified shortcutting tries shortcuts coarsely (every 4th dense configuration) and checks only
@@ -59,9 +60,13 @@ class PathShortcutter:
         out[0], out[-1] = path[0], path[-1]  # exact endpoints, not their float32 copies
         return out
 
+    def _rows(self, waypoints: int) -> int:
+        """Rows of the launch's arrays a path of `waypoints` needs."""
+        return max(waypoints + self.rounds + 1, self.candidates, self._kernels.VERIFY_BATCH, 6)  # meta: 6
+
     def _run(self, waypoints: int):
         wp, c, dof = self.checker.wp, self.checker, self.checker.robot.dof
-        rows = max(waypoints + self.rounds + 1, self.candidates, self._kernels.VERIFY_BATCH, 6)  # meta: 6
+        rows = self._rows(waypoints)
         links, spheres = len(c.robot.link_names), c.robot.num_spheres
         columns = {"path_in": ((dof,), float), "meta": ((), wp.int32), "cum": ((), float),
                    "cand_s": ((2,), float), "cand_gain": ((), float), "probe": ((dof,), float),
