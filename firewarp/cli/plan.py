@@ -69,7 +69,7 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
                    "kept). A problem solved before then retrieves nothing. 0: retrieve first, as the paper. "
                    "Not the paper's protocol.")
 @click.option("--dynamic-domain/--no-dynamic-domain", default=True, show_default=True,
-              help="rrtc only: VAMP-style dynamic domain and balanced trees (VAMP's default; "
+              help="rrtc and prrtc: VAMP-style dynamic domain and balanced trees (VAMP's default; "
                    "--no-dynamic-domain is the paper's plain RRT-Connect).")
 @click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True,
               help="rrtc/biest: the kernel planners' seed (every problem's run is reproducible). "
