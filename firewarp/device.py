@@ -186,9 +186,10 @@ class RecordedLaunch:
     def set(self, **values) -> None:
         """Kernel parameters by name; one equal to the value last set here (an array: the same object)
         is skipped, so a query pays for what changed alone."""
-        cmd = self.launch_cmd
+        cmd, kept = self.launch_cmd, self._values
         for name, value in values.items():
-            if name in self._values and _same(self._values[name], value):
+            old = kept.get(name, _UNSET)
+            if old is value or (old is not _UNSET and _same(old, value)):
                 continue
             cmd.set_param_by_name(name, value)
             self._values[name] = value
@@ -220,6 +221,9 @@ class RecordedLaunch:
         if self.views is not None:
             return self.views[key][:n]
         return self.io[key].numpy()[:n]
+
+
+_UNSET = object()  # RecordedLaunch.set: a parameter not set there yet
 
 
 def _same(a, b) -> bool:

@@ -15,6 +15,8 @@ import numpy as np
 import yaml
 from scipy import ndimage
 
+from .device import RecordedLaunch, init_warp
+
 VOXEL_SIZE = 0.02
 PRIMITIVE_KINDS = ("box", "cylinder", "sphere")
 
@@ -242,6 +244,12 @@ class VoxelGrid:
     def centers(self, index: np.ndarray) -> np.ndarray:
         return self.origin + (np.asarray(index) + 0.5) * self.size
 
+    @functools.cached_property
+    def key(self) -> tuple:
+        """(origin, size, shape) in plain floats and ints, made once: the voxeliser's kept layouts and
+        parameters are found by it."""
+        return tuple(np.asarray(self.origin, np.float64).tolist()), float(self.size), tuple(int(v) for v in self.shape)
+
     def index_range(self, lo, hi) -> tuple[np.ndarray, np.ndarray]:
         """Voxel index box [start, stop) touching the world box [lo, hi], clipped to the grid."""
         shape = np.asarray(self.shape)
@@ -353,8 +361,7 @@ class _PackedTarget:
     _pool_lock = threading.Lock()
 
     def __init__(self, grid: VoxelGrid):
-        self.first, self.offset, self.shape = _packed_layout(tuple(np.asarray(grid.origin, np.float64).tolist()),
-                                                             float(grid.size), tuple(grid.shape), self.SIDE)
+        self.first, self.offset, self.shape = _packed_layout(*grid.key, self.SIDE)
         with self._pool_lock:
             free = self._pool.get(self.shape)
             self._buffers = free.pop() if free else None
@@ -396,7 +403,7 @@ class _PackedTarget:
         """(keys (G, 3) int64 lattice indices, codes (G,) uint64) of the non-empty blocks, C order."""
         if self.listed >= 0:
             index, codes = self._buffers["blocks_host"]
-            return index[:self.listed].astype(np.int64) + self.first, codes[:self.listed].copy()
+            return np.add(index[:self.listed], self.first, dtype=np.int64), codes[:self.listed].copy()
         flat = self.array.reshape(-1)
         nonempty = np.flatnonzero(flat)
         keys = np.stack(np.unravel_index(nonempty, self.shape), axis=1).astype(np.int64) + self.first
@@ -455,16 +462,12 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, rows: np.ndarray, hal
     target's array (index boxes and tests chosen there); the voxels it lists take `_overlaps_voxels`. A
     packed target whose voxels the kernel set alone gets its blocks listed by the launch too
     (`_PackedTarget.listed`)."""
-    from .device import init_warp
-    from .kernels import voxelize
-
     wp = init_warp()
     packed = isinstance(target, _PackedTarget)
     n = len(rows)
-    params = _grid_params(wp, tuple(np.asarray(grid.origin, np.float64).tolist()), float(grid.size),
-                          tuple(int(v) for v in grid.shape), tuple(int(v) for v in target.offset))
+    params = _grid_params(wp, *grid.key, target.offset)
     with _EDGES_LOCK:  # (the kept buffers: one voxelisation at a time lists into them)
-        launch, tables = _voxelizer_launch(wp, voxelize, packed, n)
+        launch, tables = _voxelizer_launch(wp, packed, n)
         tables["prim"][:n] = rows
         capacity = 0
         while True:  # (listed voxels beyond the buffer: again with room for them; setting voxels twice changes nothing)
@@ -493,14 +496,14 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, rows: np.ndarray, hal
 _LAUNCHES: dict = {}  # per target dtype: the voxeliser's recorded launch and its primitive tables (grown to fit)
 
 
-def _voxelizer_launch(wp, voxelize, packed: bool, n: int):
+def _voxelizer_launch(wp, packed: bool, n: int):
     """The recorded launch of `voxelize.primitives_kernel` for a packed or dense target, with a primitive
     table of at least n rows (the caller holds _EDGES_LOCK) -> (launch, host view of the table); a
     query sets the parameters that changed instead of packing a launch (~0.3 ms) and uploading arrays."""
-    from .device import RecordedLaunch
-
     kept = _LAUNCHES.get(packed)
     if kept is None or kept[1]["prim"].shape[0] < n:
+        from .kernels import voxelize  # (Warp's modules load on first use, not with the scene module)
+
         rows = max(n, 2 * kept[1]["prim"].shape[0] if kept else 64)
         prim = wp.zeros((rows, voxelize.PRIM_COLUMNS), dtype=wp.float64, device="cpu")
         one = wp.zeros(1, dtype=wp.int32, device="cpu")
