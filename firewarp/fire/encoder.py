@@ -231,10 +231,10 @@ class InferenceEncoder:
     def _rows_launch(self, n: int):
         """`code_rows_kernel`'s recorded launch with staging for at least n codes -> (launch, host views of
         the codes, the counts and the rows)."""
-        from ..device import RecordedLaunch, init_warp
-        from ..kernels import latent
-
         if self._rows_staging is None or n > self._rows_staging[1].shape[0]:
+            from ..device import RecordedLaunch, init_warp
+            from ..kernels import latent
+
             wp = init_warp()
             capacity = max(n, 2048, 2 * (self._rows_staging[1].shape[0] if self._rows_staging else 0))
             codes_in = wp.zeros(capacity, dtype=wp.uint64, device="cpu")
@@ -262,9 +262,9 @@ class InferenceEncoder:
 
     def _reserve(self, rows: int) -> None:
         """A code table of at least `rows` rows (doubled, the filled rows copied)."""
-        from ..device import init_warp
-
         if rows > self._table.shape[0]:
+            from ..device import init_warp
+
             grown = init_warp().zeros((max(2 * self._table.shape[0], rows), self._table.shape[1]), dtype=float,
                                       device="cpu")
             host = grown.numpy()
