@@ -8,6 +8,8 @@ here; callers keep the returned struct and pass it to their launches.
 from __future__ import annotations
 
 import os
+import threading
+import weakref
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -35,9 +37,30 @@ def moving_links(robot: RobotModel) -> np.ndarray:
     return moving
 
 
+_ROBOTS: dict = {}  # (id(robot), device) -> (weak reference to the robot, its RobotArrays)
+_ROBOTS_LOCK = threading.Lock()
+
+
 def put_robot(robot: RobotModel, device: str):
     """The robot's kernel tables (`RobotArrays`): kinematics, spheres sorted by link, per-link
-    bounding spheres, self-collision link pairs and the links tested against obstacles."""
+    bounding spheres, self-collision link pairs and the links tested against obstacles.
+
+    Made once per robot and device and shared (the kernels only read them): a checker per scene then
+    costs the scene's upload alone (the robot's took ~4.6 ms, half a checker's set-up)."""
+    key = (id(robot), str(device))
+    with _ROBOTS_LOCK:
+        kept = _ROBOTS.get(key)
+        if kept is not None and kept[0]() is robot:
+            return kept[1]
+        arrays = _robot_arrays(robot, device)
+        for k in [k for k, (ref, _) in _ROBOTS.items() if ref() is None]:  # (robots since collected)
+            del _ROBOTS[k]
+        _ROBOTS[key] = (weakref.ref(robot), arrays)
+        return arrays
+
+
+def _robot_arrays(robot: RobotModel, device: str):
+    """`put_robot`'s tables, made anew."""
     wp = init_warp()
     r, n = robot, len(robot.link_names)
     moving = moving_links(r)

@@ -63,6 +63,35 @@ def test_robot_tables_sort_spheres_by_link():
     np.testing.assert_array_equal(arrays.link_joint_type.numpy(), robot.link_joint_type)
 
 
+def test_robot_tables_are_made_once_per_robot_and_device():
+    """Checkers of one robot share its tables; another robot object, even an equal one, gets its own, and
+    a collected robot's tables are not handed to a new one."""
+    import dataclasses
+    import gc
+
+    robot = RobotModel.fetch()
+    arrays = put_robot(robot, "cpu")
+    assert put_robot(robot, "cpu") is arrays
+    other = dataclasses.replace(robot)
+    assert put_robot(other, "cpu") is not arrays
+    np.testing.assert_array_equal(put_robot(other, "cpu").link_sphere_start.numpy(), arrays.link_sphere_start.numpy())
+    # A new robot at a collected one's address (id) is not given the collected one's tables.
+    import weakref
+
+    from firewarp import upload
+
+    class Gone:
+        pass
+
+    gone = Gone()
+    dead = weakref.ref(gone)
+    del gone
+    gc.collect()
+    again = dataclasses.replace(robot)
+    upload._ROBOTS[(id(again), "cpu")] = (dead, "stale")
+    assert put_robot(again, "cpu") != "stale"
+
+
 def test_primitive_table_follows_the_scenes_primitives():
     """A scene's table is made once and made again when its primitives change; its rows are each
     primitive's own values."""
