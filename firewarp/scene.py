@@ -15,6 +15,7 @@ import numpy as np
 import yaml
 from scipy import ndimage
 
+from . import yamlio
 from .device import RecordedLaunch, init_warp
 
 VOXEL_SIZE = 0.02
@@ -167,7 +168,7 @@ class Scene:
     def from_mbm_yaml(cls, path: str | Path) -> "Scene":
         path = Path(path)
         try:
-            data = yaml.safe_load(path.read_text())
+            data = yamlio.safe_load(path.read_text())
         except (OSError, yaml.YAMLError) as exc:
             raise SceneFormatError(f"{path}: cannot read scene YAML: {exc}") from exc
         if not isinstance(data, dict) or not isinstance(data.get("world"), dict):  # (a cut file often lacks it)

@@ -9,7 +9,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Lowest first; a module may import its own layer and the layers below it.
 LAYERS = [
-    ("firewarp.device", "firewarp.jsonl", "firewarp.parallel", "firewarp.kernels", "firewarp.assets"),
+    ("firewarp.device", "firewarp.jsonl", "firewarp.yamlio", "firewarp.parallel", "firewarp.kernels",
+     "firewarp.assets"),
     ("firewarp.robot", "firewarp.scene"),
     ("firewarp.upload", "firewarp.collision"),
     ("firewarp.planning",),

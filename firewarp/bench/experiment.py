@@ -45,6 +45,7 @@ from typing import Any
 
 import yaml
 
+from .. import yamlio
 from ..datasets.spec import DATASETS
 from ..fire.retrieval import RetrievalConfig
 from ..planning.samplers import SAMPLER_KINDS, Experience
@@ -220,7 +221,7 @@ class Experiment:
     def load(cls, path: str | Path, quick: bool = False) -> "Experiment":
         path = Path(path)
         try:
-            data = yaml.safe_load(path.read_text())
+            data = yamlio.safe_load(path.read_text())
         except OSError as exc:
             raise ExperimentError(f"cannot read experiment {path}: {exc}") from None
         except yaml.YAMLError as exc:

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .. import yamlio
 from ..robot import RobotModel
 from ..scene import Scene, SceneFormatError
 
@@ -61,7 +62,7 @@ def list_problems(directory: str | Path) -> list[ProblemFiles]:
 def read_request(path: Path, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
     """Start and goal of an MBM motion-plan request, in the robot's group order (unclamped)."""
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        data = yamlio.safe_load(Path(path).read_text())
         joint_state = data["start_state"]["joint_state"]
         start_map = dict(zip(joint_state["name"], joint_state["position"], strict=True))
         constraints = data["goal_constraints"][0]["joint_constraints"]
@@ -167,6 +168,6 @@ def write_problem(directory: str | Path, problem_id: int, scene: Scene, start_st
                          directory / f"request{problem_id:04d}.yaml")
     for path, doc in ((files.scene, scene_doc), (files.request, request_doc)):
         tmp = path.with_suffix(".yaml.tmp")
-        tmp.write_text(yaml.safe_dump(doc, sort_keys=False))
+        tmp.write_text(yamlio.safe_dump(doc, sort_keys=False))
         tmp.replace(path)
     return files

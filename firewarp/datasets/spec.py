@@ -29,6 +29,7 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
+from .. import yamlio
 from ..scene import Scene
 from .ik import PoseRegion, pose_matrix
 
@@ -43,7 +44,7 @@ class DatasetSpecError(ValueError):
 
 def _read_yaml(path: Path):
     try:
-        return yaml.safe_load(Path(path).read_text())
+        return yamlio.safe_load(Path(path).read_text())
     except (OSError, yaml.YAMLError) as exc:
         raise DatasetSpecError(f"{path}: cannot read YAML: {exc}") from exc
 

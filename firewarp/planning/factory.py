@@ -11,8 +11,7 @@ from __future__ import annotations
 import functools
 from importlib import resources
 
-import yaml
-
+from .. import yamlio
 from .kernel_planner import Algorithm
 
 KERNEL_PLANNERS = {"rrtc": Algorithm.RRT_CONNECT, "biest": Algorithm.BIEST}
@@ -22,7 +21,7 @@ PARALLEL_PLANNER = "prrtc"
 @functools.lru_cache(maxsize=1)
 def _tuned_table() -> dict:
     """assets/planners/tuned_ranges.yaml, read once (a query's set-up parsed it every time: ~5 ms)."""
-    return yaml.safe_load((resources.files("firewarp.assets") / "planners" / "tuned_ranges.yaml").read_text())
+    return yamlio.safe_load((resources.files("firewarp.assets") / "planners" / "tuned_ranges.yaml").read_text())
 
 
 def tuned_range(planner: str) -> float:
