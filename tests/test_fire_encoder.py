@@ -23,7 +23,8 @@ def test_parameter_count_is_about_3500():
 
 
 @pytest.mark.parametrize("config", [EncoderConfig(), EncoderConfig(hidden=(), output_relu=True),
-                                    EncoderConfig(hidden=(12,), conv_channels=4, output_relu=True)])
+                                    EncoderConfig(hidden=(12,), conv_channels=4, output_relu=True),
+                                    EncoderConfig(conv_channels=16)])
 def test_inference_encoder_matches_the_trained_network(config):
     torch.manual_seed(0)
     model = FireEncoder(config)
