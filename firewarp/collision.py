@@ -232,34 +232,38 @@ class Checker:
         return run.get("out", len(a)).astype(bool)
 
     def _sphere_report(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        wp = self.wp
-        clearance = wp.empty((len(q), self.robot.num_spheres), dtype=float, device=self.device)
-        nearest = wp.empty((len(q), self.robot.num_spheres), dtype=wp.int32, device=self.device)
-        wp.launch(self._collide.sphere_report_kernel, dim=len(q),
-                  inputs=[self._robot_arrays, self._env_arrays, wp.array(q, dtype=float, device=self.device),
-                          self._link_pose_scratch(len(q)), self._sphere_scratch(len(q))],
-                  outputs=[clearance, nearest], device=self.device)
-        return clearance.numpy(), nearest.numpy()
+        """Per sphere of each row of q: clearance (m) and nearest primitive (one recorded launch)."""
+        wp, r, n = self.wp, self.robot, len(q)
+        links, spheres = len(r.link_names), r.num_spheres
+        columns = {"q": ((r.dof,), float), "pose": ((links,), wp.transform), "sphere": ((spheres + links,), wp.vec3),
+                   "clearance": ((spheres,), float), "nearest": ((spheres,), wp.int32)}
+        run = self.recorded_launch("sphere-report", self._collide.sphere_report_kernel, n, columns,
+                                   lambda io, c: [self._robot_arrays, self._env_arrays, io["q"], io["pose"],
+                                                  io["sphere"], io["clearance"], io["nearest"]])
+        run.put("q", q)
+        run.launch()
+        return run.get("clearance", n).copy(), run.get("nearest", n).copy()
+
+    def _fk_run(self, q):
+        """The forward kinematics of each row of q, launched (recorded): its "pose" and "center" columns."""
+        wp, r, q = self.wp, self.robot, self._batch(q)
+        columns = {"q": ((r.dof,), float), "pose": ((len(r.link_names),), wp.transform),
+                   "center": ((r.num_spheres,), wp.vec3)}
+        run = self.recorded_launch("sphere-centers", self._fk.sphere_centers_kernel, len(q), columns,
+                                   lambda io, c: [self._robot_arrays, io["q"], io["pose"], io["center"]])
+        run.put("q", q)
+        run.launch()
+        return run, len(q)
 
     def sphere_centers(self, q) -> np.ndarray:
         """(B, S, 3) world centres of the robot's spheres."""
-        wp, q = self.wp, self._batch(q)
-        out = wp.empty((len(q), self.robot.num_spheres), dtype=wp.vec3, device=self.device)
-        poses = wp.empty((len(q), len(self.robot.link_names)), dtype=wp.transform, device=self.device)
-        wp.launch(self._fk.sphere_centers_kernel, dim=len(q),
-                  inputs=[self._robot_arrays, wp.array(q, dtype=float, device=self.device)],
-                  outputs=[poses, out], device=self.device)
-        return out.numpy()
+        run, n = self._fk_run(q)
+        return run.get("center", n).copy()
 
     def link_poses(self, q) -> np.ndarray:
         """(B, L, 7) world poses (position, quaternion xyzw) of every link."""
-        wp, q = self.wp, self._batch(q)
-        poses = wp.empty((len(q), len(self.robot.link_names)), dtype=wp.transform, device=self.device)
-        centers = wp.empty((len(q), self.robot.num_spheres), dtype=wp.vec3, device=self.device)
-        wp.launch(self._fk.sphere_centers_kernel, dim=len(q),
-                  inputs=[self._robot_arrays, wp.array(q, dtype=float, device=self.device)],
-                  outputs=[poses, centers], device=self.device)
-        return poses.numpy()
+        run, n = self._fk_run(q)
+        return run.get("pose", n).copy()
 
     def clearance(self, q) -> np.ndarray:
         """float (B,): smallest environment clearance over all spheres (m; < 0 = penetration)."""
