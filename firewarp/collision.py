@@ -6,6 +6,8 @@ kernel launch, so callers should batch (a launch costs 10-25 us on the CPU, a st
 
 from __future__ import annotations
 
+import threading
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +54,7 @@ class Checker:
         self._occupancy: OccupancyGrid | None = None
         self._packed: PackedOccupancy | None = None
         self._scratch: dict[str, object] = {}
+        self._reports_lock = threading.Lock()  # the sphere reports' and FK's recorded launches
         self._moving = moving_links(robot)
         self._robot_arrays = put_robot(robot, self.device)
         fields = [self.occupancy.distance_field()] if backend == "voxels" else None
@@ -237,33 +240,33 @@ class Checker:
         links, spheres = len(r.link_names), r.num_spheres
         columns = {"q": ((r.dof,), float), "pose": ((links,), wp.transform), "sphere": ((spheres + links,), wp.vec3),
                    "clearance": ((spheres,), float), "nearest": ((spheres,), wp.int32)}
-        run = self.recorded_launch("sphere-report", self._collide.sphere_report_kernel, n, columns,
-                                   lambda io, c: [self._robot_arrays, self._env_arrays, io["q"], io["pose"],
-                                                  io["sphere"], io["clearance"], io["nearest"]])
-        run.put("q", q)
-        run.launch()
-        return run.get("clearance", n).copy(), run.get("nearest", n).copy()
+        with self._reports_lock:
+            run = self.recorded_launch("sphere-report", self._collide.sphere_report_kernel, n, columns,
+                                       lambda io, c: [self._robot_arrays, self._env_arrays, io["q"], io["pose"],
+                                                      io["sphere"], io["clearance"], io["nearest"]])
+            run.put("q", q)
+            run.launch()
+            return run.get("clearance", n).copy(), run.get("nearest", n).copy()
 
-    def _fk_run(self, q):
-        """The forward kinematics of each row of q, launched (recorded): its "pose" and "center" columns."""
+    def _forward_kinematics(self, q, what: str) -> np.ndarray:
+        """Each row of q's link poses (`what` = "pose") or sphere centres ("center"), one recorded launch."""
         wp, r, q = self.wp, self.robot, self._batch(q)
         columns = {"q": ((r.dof,), float), "pose": ((len(r.link_names),), wp.transform),
                    "center": ((r.num_spheres,), wp.vec3)}
-        run = self.recorded_launch("sphere-centers", self._fk.sphere_centers_kernel, len(q), columns,
-                                   lambda io, c: [self._robot_arrays, io["q"], io["pose"], io["center"]])
-        run.put("q", q)
-        run.launch()
-        return run, len(q)
+        with self._reports_lock:  # (a retrieval worker may ask while the planner's thread explains a state)
+            run = self.recorded_launch("sphere-centers", self._fk.sphere_centers_kernel, len(q), columns,
+                                       lambda io, c: [self._robot_arrays, io["q"], io["pose"], io["center"]])
+            run.put("q", q)
+            run.launch()
+            return run.get(what, len(q)).copy()
 
     def sphere_centers(self, q) -> np.ndarray:
         """(B, S, 3) world centres of the robot's spheres."""
-        run, n = self._fk_run(q)
-        return run.get("center", n).copy()
+        return self._forward_kinematics(q, "center")
 
     def link_poses(self, q) -> np.ndarray:
         """(B, L, 7) world poses (position, quaternion xyzw) of every link."""
-        run, n = self._fk_run(q)
-        return run.get("pose", n).copy()
+        return self._forward_kinematics(q, "pose")
 
     def clearance(self, q) -> np.ndarray:
         """float (B,): smallest environment clearance over all spheres (m; < 0 = penetration)."""
