@@ -7,7 +7,6 @@ kernel launch, so callers should batch (a launch costs 10-25 us on the CPU, a st
 from __future__ import annotations
 
 import threading
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -234,31 +233,32 @@ class Checker:
         run.launch()
         return run.get("out", len(a)).astype(bool)
 
+    def _report(self, name: str, kernel, q: np.ndarray, columns: dict, params, outputs: tuple) -> tuple:
+        """A diagnostic launch over the rows of q (recorded; under the checker's lock, since a retrieval
+        worker may run FK while the planner's thread explains a state) -> copies of its `outputs` columns."""
+        with self._reports_lock:
+            run = self.recorded_launch(name, kernel, len(q), columns, params)
+            run.put("q", q)
+            run.launch()
+            return tuple(run.get(key, len(q)).copy() for key in outputs)
+
     def _sphere_report(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per sphere of each row of q: clearance (m) and nearest primitive (one recorded launch)."""
-        wp, r, n = self.wp, self.robot, len(q)
+        """Per sphere of each row of q: clearance (m) and nearest primitive."""
+        wp, r = self.wp, self.robot
         links, spheres = len(r.link_names), r.num_spheres
         columns = {"q": ((r.dof,), float), "pose": ((links,), wp.transform), "sphere": ((spheres + links,), wp.vec3),
                    "clearance": ((spheres,), float), "nearest": ((spheres,), wp.int32)}
-        with self._reports_lock:
-            run = self.recorded_launch("sphere-report", self._collide.sphere_report_kernel, n, columns,
-                                       lambda io, c: [self._robot_arrays, self._env_arrays, io["q"], io["pose"],
-                                                      io["sphere"], io["clearance"], io["nearest"]])
-            run.put("q", q)
-            run.launch()
-            return run.get("clearance", n).copy(), run.get("nearest", n).copy()
+        return self._report("sphere-report", self._collide.sphere_report_kernel, q, columns,
+                            lambda io, c: [self._robot_arrays, self._env_arrays, io["q"], io["pose"], io["sphere"],
+                                           io["clearance"], io["nearest"]], ("clearance", "nearest"))
 
     def _forward_kinematics(self, q, what: str) -> np.ndarray:
-        """Each row of q's link poses (`what` = "pose") or sphere centres ("center"), one recorded launch."""
-        wp, r, q = self.wp, self.robot, self._batch(q)
+        """Each row of q's link poses (`what` = "pose") or sphere centres ("center")."""
+        wp, r = self.wp, self.robot
         columns = {"q": ((r.dof,), float), "pose": ((len(r.link_names),), wp.transform),
                    "center": ((r.num_spheres,), wp.vec3)}
-        with self._reports_lock:  # (a retrieval worker may ask while the planner's thread explains a state)
-            run = self.recorded_launch("sphere-centers", self._fk.sphere_centers_kernel, len(q), columns,
-                                       lambda io, c: [self._robot_arrays, io["q"], io["pose"], io["center"]])
-            run.put("q", q)
-            run.launch()
-            return run.get(what, len(q)).copy()
+        return self._report("sphere-centers", self._fk.sphere_centers_kernel, self._batch(q), columns,
+                            lambda io, c: [self._robot_arrays, io["q"], io["pose"], io["center"]], (what,))[0]
 
     def sphere_centers(self, q) -> np.ndarray:
         """(B, S, 3) world centres of the robot's spheres."""

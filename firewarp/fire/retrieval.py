@@ -316,7 +316,7 @@ class FireRetriever:
         if g:
             rows[:g], generation = self.encoder.code_rows(grids.codes)
             rows[g:] = rows[0]
-            np.multiply(grids.keys.T + 0.5, grids.side, out=centre[:, :g])  # (= grids.centers.T, one pass fewer)
+            centre[:, :g] = grids.centers.T
         return _Workspace(g, rows, centre, generation)
 
     def workspace(self, occupancy) -> _Workspace:
