@@ -13,7 +13,7 @@ import numpy as np
 from .fire.retrieval import ConcurrentRetrieval, DeferredRetrieval, RetrievalConfig, make_sampler
 from .planning.factory import KERNEL_PLANNERS, PARALLEL_PLANNER, is_kernel_planner, resolve_range
 from .planning.kernel_planner import KernelPlanner, KernelPlannerConfig
-from .planning.samplers import CONNECT_MIX, CONNECT_SIGMA2, SAMPLER_KINDS, Experience, Sampler
+from .planning.samplers import CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2, SAMPLER_KINDS, Experience, Sampler
 from .planning.status import PlanResult
 
 __all__ = ["SAMPLER_KINDS", "Experience", "SamplerSpec", "plan_query", "sampler_label"]
@@ -34,19 +34,25 @@ class SamplerSpec:
     # FIRE's query primitives: "both" (start and goal, the paper's), "goal", or None: the experience's
     # (goal for Experience.CONNECT, which uses samples near the goal alone; both for the paper's GMM)
     targets: str | None = None
+    # FIRE's query primitives from the local grids within `near` m of a target's projection points; None: the
+    # experience's (CONNECT_NEAR for Experience.CONNECT, every grid for the paper's GMM); inf: every grid
+    near: float | None = None
 
     def __post_init__(self):
         if self.targets not in (None, "both", "goal"):
             raise ValueError(f"query targets are 'both' or 'goal', not {self.targets!r}")
+        if self.near is not None and not self.near > 0:
+            raise ValueError(f"query primitives come from grids within a positive distance, got near={self.near}")
 
     def retrieval_config(self, experience: Experience = Experience.GMM) -> RetrievalConfig:
-        """What is retrieved and the mixture made of it; lambda, sigma^2 and the query targets default to the
-        experience's."""
+        """What is retrieved and the mixture made of it; lambda, sigma^2, the query targets and the grids they
+        come from default to the experience's."""
         connect = experience is Experience.CONNECT
         mix = self.mix if self.mix is not None or not connect else CONNECT_MIX
         sigma2 = self.sigma2 if self.sigma2 is not None or not connect else CONNECT_SIGMA2
         targets = self.targets or ("goal" if connect else "both")
-        return RetrievalConfig.with_mixture(mix, sigma2, goal_only=targets == "goal")
+        near = self.near if self.near is not None or not connect else CONNECT_NEAR
+        return RetrievalConfig.with_mixture(mix, sigma2, goal_only=targets == "goal", near=near)
 
 
 def sampler_label(kind: str, experience: Experience = Experience.GMM) -> str:

@@ -6,9 +6,9 @@ vector per 8 dimensions; each kernel instantiates its body for the row width, so
 - `code_part_kernel`: the encoder's occupancy branch (convolution, ReLU, MaxPool) and the first
   layer's weights on it, per occupancy code; `code_rows_kernel`: a workspace's codes looked up in the
   encoder's kept table (a hash table), the new ones computed into it.
-- `embed_kernel`: the encoder's layers after the occupancy branch for the queries of two targets over
-  one workspace's local grids, 8 grids per SIMD step: x_proj from the grid centres and the targets'
-  projection points, the first layer (the occupancy codes' part gathered from the encoder's table), ReLU, the remaining
+- `embed_kernel`: the encoder's layers after the occupancy branch for the queries of one or two targets
+  over one workspace's local grids (all, or those near the target's projection points), 8 grids per
+  SIMD step: x_proj from the grid centres and the targets' projection points, the first layer (the occupancy codes' part gathered from the encoder's table), ReLU, the remaining
   layers, then the retriever's orthonormal basis.
 - `build_tree_kernel`: a K-D tree over the database's rows (split at the midpoint of the widest side,
   tight boxes, nodes breadth-first so a parent precedes its children, leaves of at most 32).
@@ -323,12 +323,38 @@ auto dense = [](const vf* in, int n_in, const float* w, int n_out, vf* out, bool
 };
 auto run = [&](auto tag) {
 """ + _WIDTH + r"""
+    int* kept = &wp::index(kept_scratch, 0);
+    int base = 0;  // query rows written so far (the targets' primitives follow one another)
     for (int t = 0; t < target_part.shape[0]; ++t) {
         const float* point = &wp::index(target_points, t, 0);
+        // The grids this target's primitives come from: all, or those within `near` of a projection point.
+        int kept_count = 0;
         for (int g0 = 0; g0 < num_grids; g0 += 8) {
-            vf in[3 + MAX_PROJ];  // [v, x_proj] of 8 grids
+            const int lanes = num_grids - g0 < 8 ? num_grids - g0 : 8;
+            if (near2 < 0.0f) {
+                for (int w = 0; w < lanes; ++w) kept[kept_count++] = g0 + w;
+                continue;
+            }
             const vf cx = load(&wp::index(grid_center, 0, g0)), cy = load(&wp::index(grid_center, 1, g0));
             const vf cz = load(&wp::index(grid_center, 2, g0));
+            vf nearest = 3.0e38f;
+            for (int p = 0; p < projections; ++p) {
+                const vf dx = cx - point[3 * p], dy = cy - point[3 * p + 1], dz = cz - point[3 * p + 2];
+                nearest = __builtin_elementwise_min(nearest, dx * dx + dy * dy + dz * dz);
+            }
+            for (int w = 0; w < lanes; ++w)
+                if (nearest[w] <= near2) kept[kept_count++] = g0 + w;
+        }
+        for (int i0 = 0; i0 < kept_count; i0 += 8) {
+            int grid[8];  // the 8 grids of this step (the last one repeated past the end)
+            for (int w = 0; w < 8; ++w) grid[w] = kept[i0 + w < kept_count ? i0 + w : kept_count - 1];
+            vf in[3 + MAX_PROJ];  // [v, x_proj] of 8 grids
+            vf cx, cy, cz;
+            for (int w = 0; w < 8; ++w) {
+                cx[w] = wp::index(grid_center, 0, grid[w]);
+                cy[w] = wp::index(grid_center, 1, grid[w]);
+                cz[w] = wp::index(grid_center, 2, grid[w]);
+            }
             in[0] = cx; in[1] = cy; in[2] = cz;
             for (int p = 0; p < projections; ++p) {
                 const vf dx = cx - point[3 * p], dy = cy - point[3 * p + 1], dz = cz - point[3 * p + 2];
@@ -339,13 +365,12 @@ auto run = [&](auto tag) {
             vf* h = ha;
             vf* next = hb;
             for (int u = 0; u < units; ++u) h[u] = wp::index(target_part, t, u);
-            if (g0 + 8 < num_grids)  // the next grids' rows on their way (a cold table misses the cache)
-                for (int w = 0; w < 8; ++w) {
-                    const float* next_part = table + (size_t)wp::index(grid_row, g0 + 8 + w) * table_stride;
-                    for (int c = 0; c < units; c += 16) __builtin_prefetch(next_part + c);
-                }
+            for (int w = 0; w < 8 && i0 + 8 + w < kept_count; ++w) {  // the next grids' rows on their way
+                const float* next_part = table + (size_t)wp::index(grid_row, kept[i0 + 8 + w]) * table_stride;
+                for (int c = 0; c < units; c += 16) __builtin_prefetch(next_part + c);
+            }
             for (int w = 0; w < 8; ++w) {  // the grids' occupancy parts, gathered from the code table
-                const float* part = table + (size_t)wp::index(grid_row, g0 + w) * table_stride;
+                const float* part = table + (size_t)wp::index(grid_row, grid[w]) * table_stride;
                 for (int u = 0; u < units; ++u) h[u][w] += part[u];
             }
             dense(in, 3 + projections, &wp::index(first_w, 0, 0), units, h, layers > 0 || output_relu);
@@ -362,22 +387,27 @@ auto run = [&](auto tag) {
             vf z[MAX_UNITS];
             for (int k = 0; k < latent; ++k) z[k] = 0.0f;
             dense(next, latent, &wp::index(basis, 0, 0), latent, z, false);
-            const int lanes = num_grids - g0 < 8 ? num_grids - g0 : 8;
+            const int lanes = kept_count - i0 < 8 ? kept_count - i0 : 8;
             for (int w = 0; w < lanes; ++w) {
-                float* row = &wp::index(query_out, t * num_grids + g0 + w, 0);
+                float* row = &wp::index(query_out, base + i0 + w, 0);
                 for (int k = 0; k < width; ++k) row[k] = k < latent ? z[k][w] : 0.0f;
             }
         }
+        base += kept_count;
     }
+    wp::index(count_out, 0) = base;
 };
 """ + _DISPATCH.format(width="query_out.shape[1]", ret="")))
 def embed_queries(first_w: wp.array2d(dtype=float), layer_w: wp.array(dtype=float),
                   layer_dims: wp.array2d(dtype=wp.int32), output_relu: int, basis_mean: wp.array(dtype=float),
                   basis: wp.array2d(dtype=float), code_table: wp.array2d(dtype=float),
                   grid_row: wp.array(dtype=wp.int32), grid_center: wp.array2d(dtype=float), num_grids: int,
-                  target_part: wp.array2d(dtype=float),
-                  target_points: wp.array2d(dtype=float), query_out: wp.array2d(dtype=float)):
-    """query_out[t * num_grids + g] = the latent point of grid g with x_target t, in the basis."""
+                  target_part: wp.array2d(dtype=float), target_points: wp.array2d(dtype=float), near2: float,
+                  kept_scratch: wp.array(dtype=wp.int32), query_out: wp.array2d(dtype=float),
+                  count_out: wp.array(dtype=wp.int32)):
+    """query_out: the latent points of target t's primitives (grid g with x_target t, in the basis), target
+    after target in grid order, over the grids within sqrt(near2) of one of t's projection points (near2 < 0:
+    every grid); count_out[0]: how many rows."""
     ...
 
 
@@ -397,20 +427,26 @@ def embed_kernel(
     num_grids: int,
     target_part: wp.array2d(dtype=float),
     target_points: wp.array2d(dtype=float),
+    near2: float,
+    # Scratch
+    kept_scratch: wp.array(dtype=wp.int32),
     # Out
     query_out: wp.array2d(dtype=float),
+    count_out: wp.array(dtype=wp.int32),
 ):
     """One thread: `embed_queries`.
 
     first_w[i, u]: the first layer's weights on [v (3), x_proj (P)] (the standardisation folded in);
     code_table[grid_row[g], u]: its value from grid g's occupancy code (grid_row and the centres
     grid_center[:, g] padded to a multiple of 8 grids, the padding any valid row); target_part[t, u]:
-    from x_target t, the bias included; target_points[t]: t's projection points (x, y, z each);
+    from x_target t, the bias included; target_points[t]: t's projection points (x, y, z each); near2: the
+    squared distance from a grid centre to t's nearest projection point within which the grid gives t a
+    primitive (< 0: every grid), kept_scratch: room for a target's grids (num_grids);
     layer_dims[l] = (inputs, outputs, weight offset, bias offset) into layer_w (row-major weights);
     the latent point z goes out as (z - basis_mean) @ basis, zero-padded to the row width.
     """
     embed_queries(first_w, layer_w, layer_dims, output_relu, basis_mean, basis, code_table, grid_row, grid_center,
-                  num_grids, target_part, target_points, query_out)
+                  num_grids, target_part, target_points, near2, kept_scratch, query_out, count_out)
 
 
 @wp.func_native(CUDA_GUARD.format(cuda="", cpu=_HEAD + r"""

@@ -23,8 +23,9 @@ The database and the encoder are loaded and embedded once, before any timing (th
 step). `--grow K` times a database K times larger: K copies of every problem, each copy's x_target
 moved by N(0, 0.05^2) per joint and its entries' x_proj recomputed, the same model (a synthetic
 workload for timing; the retrieved share is not the real one's). `--query-targets goal` queries the
-goal's primitives alone (`plan --query-targets goal`, the default for `--experience connect`). The machine is named first: run it
-with nothing else running. Problem i of every set runs before problem i + 1 of any (the machine's speed drifts).
+goal's primitives alone (`plan --query-targets goal`, the default for `--experience connect`), and
+`--query-near 0.2` only those of the grids within 0.2 m of its projection points (that default's too).
+The machine is named first: run it with nothing else running. Problem i of every set runs before problem i + 1 of any (the machine's speed drifts).
 """
 
 from __future__ import annotations
@@ -105,6 +106,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--query-targets", choices=("both", "goal"), default="both",
                     help="Query primitives of the start and the goal (the paper's), or of the goal alone.")
+    ap.add_argument("--query-near", type=float, default=None, metavar="M",
+                    help="Query primitives only from the grids within M m of a target's projection points "
+                         "(`plan --query-near`; --experience connect's default: 0.2). Default: every grid.")
     args = ap.parse_args()
 
     from firewarp.collision import Checker
@@ -116,7 +120,7 @@ def main() -> None:
 
     print(f"machine: {machine()}")
     robot = RobotModel.fetch()
-    config = RetrievalConfig(goal_only=args.query_targets == "goal")
+    config = RetrievalConfig(goal_only=args.query_targets == "goal", near=args.query_near)
     t0 = time.perf_counter()
     db = FireDatabase.load(args.db)
     if args.grow > 1:
@@ -127,7 +131,8 @@ def main() -> None:
           f"{len(retriever.entry_sample)} entries retrieval uses, {len(retriever.z)} distinct primitives, "
           f"{int(db.sample_critical.sum())} critical samples; model {args.model} "
           f"(R = {retriever.radius}); loaded, embedded and indexed in {time.perf_counter() - t0:.2f} s")
-    print(f"query primitives of: {args.query_targets}; medians, ms (first = the workspace's first retrieval; "
+    print(f"query primitives of: {args.query_targets}"
+          f"{'' if args.query_near is None else f', from the grids within {args.query_near:g} m'}; medians, ms (first = the workspace's first retrieval; "
           f"repeat = the next at it, other targets):")
     head = (f"{'set':17s} {'n':>3s} {'occupancy':>9s} {'codes':>6s} | {'first: prim':>11s} {'embed':>6s} {'query':>6s} "
             f"{'total':>6s} | {'repeat: prim':>12s} {'embed':>6s} {'query':>6s} {'total':>6s} | "

@@ -221,6 +221,14 @@ def test_concurrent_retrieval_needs_an_experience_sampler(problems, tmp_path):
                                   "--sampler", "static", "--db", str(tmp_path / "db.npz"), "--concurrent-retrieval",
                                   "--retrieve-after", "100"])
     assert r.exit_code != 0 and "choose one" in r.output and not (tmp_path / "o.jsonl").exists(), r.output
+    # FIRE's query options are FIRE's; a distance is positive (inf: every grid) and a number
+    for flags, why in ((["--sampler", "static", "--query-near", "0.2"], "--query-near is for --sampler fire"),
+                       (["--sampler", "static", "--query-targets", "goal"], "--query-targets is for --sampler fire"),
+                       (["--sampler", "fire", "--query-near", "0"], "not in the range x>0"), (["--sampler", "fire", "--query-near", "nan"],
+                                                                          "not a finite number")):
+        r = CliRunner().invoke(main, ["plan", "--problems", str(problems), "--out", str(tmp_path / "o.jsonl"),
+                                      "--db", str(tmp_path / "db.npz"), *flags])
+        assert r.exit_code != 0 and why in r.output and not (tmp_path / "o.jsonl").exists(), r.output
 
 
 def test_damaged_experience_files_stop_plan_before_planning(problems, tmp_path):

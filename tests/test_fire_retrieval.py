@@ -116,10 +116,11 @@ def test_fire_retrieves_the_latent_radius_neighbours(setup):
     # Reference: the new problem's primitives in numpy, squared latent distance < R.
     grids = decompose(checker.occupancy)
     index = [robot.link_names.index(n) for n in robot.projection_links]
-    rows = []
+    rows, nearest = [], []
     for target in (p.start, p.goal):
         pts = robot._link_frames_at(target)[index, :3, 3]
         xp = np.linalg.norm(grids.centers[:, None] - pts[None], axis=2)
+        nearest.append(xp.min(1))
         rows.append(np.concatenate([code_bits(grids.codes), grids.centers, np.tile(target, (len(grids), 1)), xp], 1))
     zq = model.embed(np.concatenate(rows).astype(np.float32))
     usable = db.retrieval_entries  # not the mining-only path samples
@@ -139,6 +140,17 @@ def test_fire_retrieves_the_latent_radius_neighbours(setup):
     assert goal.stats.query_primitives == len(grids) and goal.sampler.is_uniform == (len(hit) == 0)
     if len(hit):
         np.testing.assert_array_equal(goal.sampler.centers, db.samples[hit])
+    # near (CONNECT's): the goal's primitives of the grids within 0.25 m of its projection points alone.
+    keep = nearest[1] <= 0.25
+    close = make_sampler("fire", p.scene, p.start, p.goal, checker, db_path, model_path,
+                         RetrievalConfig(goal_only=True, near=0.25))
+    hit = np.unique(db.entry_sample[usable][np.nonzero(d2[len(grids):][keep] < 0.1)[1]])
+    assert 0 < close.stats.query_primitives == keep.sum() < len(grids)
+    assert close.sampler.is_uniform == (len(hit) == 0)
+    if len(hit):
+        np.testing.assert_array_equal(close.sampler.centers, db.samples[hit])
+    with pytest.raises(ValueError, match="positive distance"):
+        RetrievalConfig(near=0.0)
     from firewarp.query import Experience, SamplerSpec
 
     spec = SamplerSpec("fire", str(db_path), str(model_path))
@@ -245,6 +257,15 @@ def test_query_embedding_matches_the_encoder(setup):
             for t, pts in zip(targets, points)]
     expected = (model.embed(np.concatenate(rows)) - retriever.basis_mean) @ retriever.basis
     np.testing.assert_allclose(got, expected, rtol=1e-4, atol=2e-5)
+    # With `near`, each target's primitives only from the grids within 0.3 m of one of its projection
+    # points: the matching rows of the same reference, target after target.
+    from firewarp.fire.retrieval import RetrievalConfig
+
+    near = FireRetriever.from_files(db_path, model_path, RetrievalConfig(near=0.3))
+    keep = np.concatenate([np.linalg.norm(grids.centers[:, None] - pts[None], axis=2).min(1) <= 0.3 for pts in points])
+    n = near.embed_queries(near._workspace(checker.occupancy), targets, points)
+    assert n == keep.sum() and 0 < n < len(keep)
+    np.testing.assert_allclose(near.index.query_host[:n, :8], expected[keep], rtol=1e-4, atol=2e-5)
 
 
 def test_a_workspace_is_prepared_once(setup):

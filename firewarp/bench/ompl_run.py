@@ -373,6 +373,8 @@ def kernel_settings(kernel: KernelPlanner, sampler: SamplerSpec, exp: Experiment
                       "firewarp.experience": sampler.experience.value})
         if r.goal_only:
             items["firewarp.query_targets"] = "goal"
+        if r.near is not None and sampler.kind == "fire":
+            items["firewarp.query_near"] = f"{r.near:g}"
         if sampler.db:  # (mpnet reads a model alone)
             items["firewarp.db"] = Path(str(exp.resolve(sampler.db))).name
         if sampler.model:

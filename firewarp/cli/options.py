@@ -18,11 +18,16 @@ BACKENDS = ("primitives", "voxels")
 
 
 class FiniteFloatRange(click.FloatRange):
-    """click.FloatRange that also refuses nan and inf (nan passes every range comparison)."""
+    """click.FloatRange that also refuses nan and inf (nan passes every range comparison); `allow_inf`
+    lets inf through where it means "no limit"."""
+
+    def __init__(self, *args, allow_inf: bool = False, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.allow_inf = allow_inf
 
     def convert(self, value, param, ctx):
         number = super().convert(value, param, ctx)
-        if not math.isfinite(number):
+        if math.isnan(number) or (math.isinf(number) and not self.allow_inf):
             self.fail(f"{value!r} is not a finite number", param, ctx)
         return number
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import click
 
-from ..planning.samplers import CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_SIGMA2
+from ..planning.samplers import CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2
 from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_label, device_callback, fail, fetch_robot,
                       hold_exclusive, ids_callback, latest_by_problem, load_problem_or_fail, make_checker,
                       planner_callback, planner_label, read_results, select_problems_or_fail, sensed_backend,
@@ -59,6 +59,10 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
 @click.option("--query-targets", type=click.Choice(["both", "goal"]), default=None,
               help="fire: the query primitives' x_target: both start and goal (the paper's) or the goal alone. "
                    "Default: goal with --experience connect (it uses samples near the goal alone), else both.")
+@click.option("--query-near", type=FiniteFloatRange(min=0, min_open=True, allow_inf=True), default=None,
+              help="fire: a target's query primitives only from the local grids within this distance (m) of "
+                   "one of its projection points (firewarp's, not the paper's; inf: every grid). "
+                   f"Default: {CONNECT_NEAR} with --experience connect, else every grid.")
 @click.option("--concurrent-retrieval", is_flag=True,
               help="fire/flame/static: retrieve on a second thread while the planner starts with uniform "
                    "samples, switching to the retrieved GMM when it is ready (not the paper's protocol; "
@@ -97,7 +101,7 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
 @click.option("--overwrite", is_flag=True, help="Start the results file afresh instead of resuming.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
 def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, mix, sigma2,
-         experience: str, query_targets: str | None, concurrent_retrieval: bool, retrieve_after: int, dynamic_domain,
+         experience: str, query_targets: str | None, query_near: float | None, concurrent_retrieval: bool, retrieve_after: int, dynamic_domain,
          seed, backend: str, sensed: bool, device,
          simplify: bool, edge_step: float, out: Path, overwrite: bool, progress) -> None:
     """Plan MBM problems and append one JSON line per problem to --out."""
@@ -133,8 +137,9 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
                                  or experience != "gmm" or retrieve_after):
         raise click.BadParameter("--mix, --sigma2, --experience, --concurrent-retrieval and --retrieve-after are "
                                  "for fire, flame or static (and mpnet)", param_hint="--sampler")
-    if query_targets is not None and sampler != "fire":
-        raise click.BadParameter("--query-targets is for --sampler fire", param_hint="--query-targets")
+    for value, option in ((query_targets, "--query-targets"), (query_near, "--query-near")):
+        if value is not None and sampler != "fire":
+            raise click.BadParameter(f"{option} is for --sampler fire", param_hint=option)
     if concurrent_retrieval and retrieve_after:
         raise click.BadParameter("--retrieve-after defers a retrieval on the planner's thread; "
                                  "--concurrent-retrieval runs it on another: choose one", param_hint="--retrieve-after")
@@ -145,7 +150,7 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
         raise click.BadParameter("prrtc takes its sampler before it starts: no --concurrent-retrieval or "
                                  "--retrieve-after", param_hint="--planner")
     spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model), mix, sigma2,
-                       concurrent_retrieval, retrieve_after, query_targets)
+                       concurrent_retrieval, retrieve_after, query_targets, query_near)
     if sampler != "uniform":  # a damaged database or model stops here, before any problem is planned
         from ..fire.retrieval import preload
 

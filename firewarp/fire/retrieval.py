@@ -52,17 +52,25 @@ class RetrievalConfig:
     # FIRE: query primitives with x_target = the goal alone, not the start too (firewarp's, for
     # Experience.CONNECT, which uses only samples near the goal: half the embedding and the union)
     goal_only: bool = False
+    # FIRE: a target's query primitives only from the local grids whose centre lies within `near` m of
+    # one of its projection points (firewarp's, for Experience.CONNECT: the way out of the goal's region
+    # is read from the obstacles there); None: every non-empty grid, the paper's
+    near: float | None = None
 
     def __post_init__(self):
         check_mixture(self.sigma2, self.mix)
         if self.radius is not None and not self.radius > 0:
             raise ValueError(f"the retrieval radius must be positive, got {self.radius}")
+        if self.near is not None and not self.near > 0:
+            raise ValueError(f"query primitives come from grids within a positive distance, got near={self.near}")
 
     @classmethod
     def with_mixture(cls, mix: float | None = None, sigma2: float | None = None,
-                     goal_only: bool = False) -> "RetrievalConfig":
-        """The paper's retrieval, with these GMM settings where given (and goal-side queries alone)."""
-        return cls(goal_only=goal_only, **{k: v for k, v in (("mix", mix), ("sigma2", sigma2)) if v is not None})
+                     goal_only: bool = False, near: float | None = None) -> "RetrievalConfig":
+        """The paper's retrieval, with these GMM settings where given (and goal-side queries alone, from
+        the grids near the target)."""
+        return cls(goal_only=goal_only, near=None if near == float("inf") else near,
+                   **{k: v for k, v in (("mix", mix), ("sigma2", sigma2)) if v is not None})
 
 
 def row_width(latent: int) -> int:
@@ -273,6 +281,9 @@ class FireRetriever:
                                     "points_host": points.numpy(), "launch": None, "generation": -1}
         self._workspaces = ObjectCache(SCENES)
         self._grids = None  # the embedding's staging of a workspace's grid rows and centres (`embed_queries`)
+        self._near2 = -1.0 if config.near is None else float(config.near) ** 2
+        self._count = wp.zeros(1, dtype=wp.int32, device="cpu")  # the embedding's query rows
+        self._count_host = self._count.numpy()
         self._projectors = ObjectCache(4)  # robots
         self._lock = threading.RLock()  # (re-entrant: `retrieve` takes `workspace`)
 
@@ -329,9 +340,10 @@ class FireRetriever:
                 self._workspaces.put(occupancy, workspace)
             return workspace
 
-    def embed_queries(self, workspace: _Workspace, targets: np.ndarray, points: np.ndarray) -> None:
-        """The workspace's T x G primitives (targets (T, D), T = 1 or 2, their projection points (T, P, 3))
-        embedded into the index's query rows t * G + g."""
+    def embed_queries(self, workspace: _Workspace, targets: np.ndarray, points: np.ndarray) -> int:
+        """The workspace's primitives of targets (T, D), T = 1 or 2 (their projection points (T, P, 3)),
+        embedded into the index's query rows, target after target: every grid's, or with `config.near`
+        those of the grids near the target -> rows written."""
         slot = self._targets[len(targets)]
         slot["part_host"][:] = self.encoder.target_part(targets) + self.encoder.first_b
         slot["points_host"][:] = np.asarray(points, np.float32).reshape(len(targets), -1)
@@ -342,8 +354,8 @@ class FireRetriever:
             capacity = max(padded, 2048, 2 * (self._grids[2].shape[0] if self._grids else 0))
             row, center = wp.zeros(capacity, dtype=wp.int32, device="cpu"), wp.zeros((3, capacity), dtype=float,
                                                                                      device="cpu")
-            self._grids = (row, center, row.numpy(), center.numpy())
-        row, center, row_host, center_host = self._grids
+            self._grids = (row, center, row.numpy(), center.numpy(), wp.zeros(capacity, dtype=wp.int32, device="cpu"))
+        row, center, row_host, center_host, kept = self._grids
         row_host[:padded] = workspace.grid_row
         center_host[:, :padded] = workspace.grid_center
         if slot["launch"] is None or slot["generation"] != self.index.generation:
@@ -351,16 +363,18 @@ class FireRetriever:
 
             slot["launch"] = RecordedLaunch(self.wp.launch(
                 latent.embed_kernel, dim=1, inputs=[*self._model, self.encoder.code_table, row, center, 0,
-                                                    slot["part"], slot["points"]],
-                outputs=[self.index.query], device="cpu", record_cmd=True))
+                                                    slot["part"], slot["points"], self._near2, kept],
+                outputs=[self.index.query, self._count], device="cpu", record_cmd=True))
             slot["generation"] = self.index.generation
         launch = slot["launch"]
         launch.set(code_table=self.encoder.code_table,  # (replaced when it grows)
-                   grid_row=row, grid_center=center, num_grids=workspace.num_grids)
+                   grid_row=row, grid_center=center, kept_scratch=kept, num_grids=workspace.num_grids)
         launch.launch()
+        return int(self._count_host[0])
 
     def retrieve(self, checker, start, goal) -> tuple[np.ndarray, RetrievalStats]:
-        """-> (critical samples (K, D), stats); with `config.goal_only` the goal's query primitives alone."""
+        """-> (critical samples (K, D), stats); with `config.goal_only` the goal's query primitives alone,
+        with `config.near` those of the grids near the target."""
         dof = self.db.dof
         if not np.size(start) == np.size(goal) == dof:
             raise ValueError(f"start and goal must hold {dof} joint values each, got {np.size(start)} and "
@@ -374,9 +388,7 @@ class FireRetriever:
             workspace = self.workspace(checker.packed_occupancy)
             points = self.projector(checker)(targets) if workspace.num_grids else None
             t1 = time.perf_counter()
-            n = len(targets) * workspace.num_grids
-            if n:
-                self.embed_queries(workspace, targets, points)
+            n = self.embed_queries(workspace, targets, points) if workspace.num_grids else 0
             t2 = time.perf_counter()
             rows, entries = (self.index.run(self._entries, n, self.radius)[:2] if n
                              else (np.zeros(0, np.int32), 0))
@@ -395,7 +407,7 @@ _CACHE_LOCK = threading.Lock()  # the retrieval worker (ConcurrentRetrieval) and
 
 
 def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
-    """One retriever per (kind, files, modification times, radius, unique, FIRE's goal_only) and process, the least
+    """One retriever per (kind, files, modification times, radius, unique, FIRE's goal_only and near) and process, the least
     recently used dropped beyond CACHE_SIZE: the mixture's sigma2 and lambda are applied to what it
     retrieves, so samplers that differ only there share it. -> (retriever, seconds spent loading)."""
     from .baselines import FlameRetriever, StaticRetriever
@@ -412,7 +424,7 @@ def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
     with _CACHE_LOCK:
         paths = [Path(p).resolve() for p in (db_path, model_path) if p is not None]
         key = (kind, tuple((str(p), p.stat().st_mtime_ns) for p in paths), config.radius, config.unique,
-               config.goal_only and kind == "fire")
+               config.goal_only and kind == "fire", config.near if kind == "fire" else None)
         hit = _CACHE.get(key)
         if hit is not None:
             _CACHE.move_to_end(key)

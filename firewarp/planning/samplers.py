@@ -34,6 +34,9 @@ CONNECT_MIX = 0.8  # Experience.CONNECT: the goal tree's default lambda
 # Experience.CONNECT: the default sigma^2 (the paper's GMM: 0.2); chosen on generated problems, not the MBM
 # ones: 7-15% faster than 0.2 on the shelves and Cage, as fast on the easy sets (docs/results/connect-sigma2-validation.txt).
 CONNECT_SIGMA2 = 0.4
+# Experience.CONNECT with FIRE: query primitives only from the local grids within this distance (m) of one of
+# the goal's projection points (the paper: every grid); chosen on generated problems (docs/results/connect-near-validation.txt).
+CONNECT_NEAR = 0.2
 
 
 def check_mixture(sigma2: float, mix: float) -> None:
