@@ -81,6 +81,11 @@ class Checker:
         return self._occupancy
 
     @property
+    def packed_occupancy_if_built(self) -> PackedOccupancy | None:
+        """`packed_occupancy` if something has built it already, else None (nothing is built here)."""
+        return self._packed
+
+    @property
     def packed_occupancy(self) -> PackedOccupancy:
         """The same grid as its non-empty 4^3-voxel blocks (FIRE's local grids), voxelised directly
         (built on first use; no dense grid)."""

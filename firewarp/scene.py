@@ -337,6 +337,7 @@ class _DenseTarget:
 
 
 @functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=64)
 def _packed_layout(origin: tuple, size: float, shape: tuple, side: int):
     """A grid's place in the world lattice of side^3 blocks -> (lattice index of block 0 (3,) int64, voxel
     0's place in block 0, the blocks' array shape)."""
@@ -422,13 +423,15 @@ class _PackedTarget:
         self._buffers = self.array = None
 
 
-def _voxelize(scene: "Scene", grid: VoxelGrid, target) -> None:
+def _voxelize(scene: "Scene", grid: VoxelGrid, target, clip: tuple | None = None) -> None:
     """Mark in `target` (_DenseTarget or _PackedTarget) the voxels of the scene's points and those its
-    primitives overlap (`_overlaps_voxels`), as `OccupancyGrid.from_scene` documents. The primitives'
-    tables are built for all of them at once (per-primitive Python cost more than the kernels)."""
+    primitives overlap (`_overlaps_voxels`), as `OccupancyGrid.from_scene` documents; with `clip`
+    ((3,) start, (3,) stop voxel indices) only those of that box. The primitives' tables are built for
+    all of them at once (per-primitive Python cost more than the kernels)."""
+    lo, hi = ((0, 0, 0), tuple(grid.shape)) if clip is None else clip
     if scene.is_point_cloud:
         idx = np.floor((scene.points - grid.origin) / grid.size).astype(int)
-        inside = np.all((idx >= 0) & (idx < grid.shape), axis=1)
+        inside = np.all((idx >= lo) & (idx < hi), axis=1)
         target.set(idx[inside])
     prims = scene.primitives
     if not prims:
@@ -437,18 +440,18 @@ def _voxelize(scene: "Scene", grid: VoxelGrid, target) -> None:
     t = scene.primitive_table()
     for i in t.tilted_cylinders:  # every voxel of the bounding box
         start, stop = grid.index_range(t.position[i] - t.aabb_half[i], t.position[i] + t.aabb_half[i])
+        start, stop = np.maximum(start, lo), np.minimum(stop, hi)  # (within the clip box)
         if (stop > start).all():
             index = np.stack(np.meshgrid(*[np.arange(a, b) for a, b in zip(start, stop)], indexing="ij"),
                              -1).reshape(-1, 3)
             target.set(index[_overlaps_voxels(prims[i], grid.centers(index), half)])
-    _fill_by_kernels(target, grid, prims, t.voxel_rows, half)  # (last: it may list a packed target's blocks)
+    _fill_by_kernels(target, grid, prims, t.voxel_rows, half, (tuple(lo), tuple(hi)))  # (last: it may list a packed target's blocks)
 
 
 @functools.lru_cache(maxsize=64)
 def _grid_params(wp, origin: tuple, size: float, shape: tuple, offset: tuple) -> dict:
     """The voxeliser's grid parameters as Warp values (made once per grid: a query only compares them)."""
-    return {"origin": wp.vec3d(*origin), "size": float(size), "half": float(size) / 2, "shape": wp.vec3i(*shape),
-            "offset": wp.vec3i(*offset)}
+    return {"origin": wp.vec3d(*origin), "size": float(size), "half": float(size) / 2, "offset": wp.vec3i(*offset)}
 
 
 @functools.lru_cache(maxsize=64)
@@ -458,9 +461,10 @@ def _vec3i(wp, value: tuple):
     return wp.vec3i(*value)
 
 
-def _fill_by_kernels(target, grid: VoxelGrid, prims: list, rows: np.ndarray, half: float) -> None:
+def _fill_by_kernels(target, grid: VoxelGrid, prims: list, rows: np.ndarray, half: float, clip: tuple) -> None:
     """The primitives' `rows` (`PrimitiveTable.voxel_rows`) by `kernels/voxelize.py`'s one launch into the
-    target's array (index boxes and tests chosen there); the voxels it lists take `_overlaps_voxels`. A
+    target's array (index boxes, within the `clip` box (start, stop), and tests chosen there); the voxels it
+    lists take `_overlaps_voxels`. A
     packed target whose voxels the kernel set alone gets its blocks listed by the launch too
     (`_PackedTarget.listed`)."""
     wp = init_warp()
@@ -475,7 +479,8 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, rows: np.ndarray, hal
             edges, count, count_host, none_listed, edges_host = _edge_buffer(wp, capacity)
             blocks = target.block_buffers(wp) if packed else none_listed
             lo, hi = target.touched if packed else ((0, 0, 0), (0, 0, 0))
-            launch.set(**params, num_prims=n, list_blocks=int(packed), host_lo=_vec3i(wp, lo), host_hi=_vec3i(wp, hi),
+            launch.set(**params, num_prims=n, clip_lo=_vec3i(wp, clip[0]), clip_hi=_vec3i(wp, clip[1]),
+                       list_blocks=int(packed), host_lo=_vec3i(wp, lo), host_hi=_vec3i(wp, hi),
                        occupied_inout=target.device_array(wp),
                        edge_out=edges, edge_count_out=count, block_out=blocks[0], code_out=blocks[1],
                        block_count_out=blocks[2])
@@ -511,8 +516,8 @@ def _voxelizer_launch(wp, packed: bool, n: int):
         target = wp.zeros((1, 1, 1), dtype=wp.uint64 if packed else wp.uint8, device="cpu")
         launch = wp.launch(voxelize.KERNELS[wp.uint64 if packed else wp.uint8], dim=1,
                            inputs=[wp.vec3d(0.0, 0.0, 0.0), wp.float64(1.0), wp.float64(0.5), wp.vec3i(0, 0, 0),
-                                   wp.vec3i(0, 0, 0), wp.float64(_EDGE_TOL), 0, prim, int(packed), wp.vec3i(0, 0, 0),
-                                   wp.vec3i(0, 0, 0)],
+                                   wp.float64(_EDGE_TOL), wp.vec3i(0, 0, 0), wp.vec3i(0, 0, 0), 0, prim, int(packed),
+                                   wp.vec3i(0, 0, 0), wp.vec3i(0, 0, 0)],
                            outputs=[target, wp.zeros((1, 4), dtype=wp.int32, device="cpu"), one,
                                     wp.zeros((1, 3), dtype=wp.int32, device="cpu"),
                                     wp.zeros(1, dtype=wp.uint64, device="cpu"), one],
@@ -594,11 +599,18 @@ class PackedOccupancy:
     codes: np.ndarray  # (G,) uint64, non-zero
 
     @classmethod
-    def from_scene(cls, scene: Scene, grid: VoxelGrid) -> "PackedOccupancy":
+    def from_scene(cls, scene: Scene, grid: VoxelGrid, blocks: tuple | None = None) -> "PackedOccupancy":
         """The blocks of `OccupancyGrid.from_scene(scene, grid)`, written by the voxeliser directly
-        (no dense grid, no decomposition)."""
+        (no dense grid, no decomposition); with `blocks` = (lo, hi) lattice indices (3,) only the blocks
+        in [lo, hi), each as the whole grid's (the voxeliser clipped to them: a query near one place)."""
         target = _PackedTarget(grid)
-        _voxelize(scene, grid, target)  # (an error leaves the buffers to the collector, not the pool)
+        clip = None
+        if blocks is not None:  # (plain ints: numpy costs more on three numbers)
+            side = _PackedTarget.SIDE
+            start = [int(f) * side + o for f, o in zip(target.first, target.offset)]  # grid voxel 0's world index
+            clip = tuple(tuple(min(max(int(b) * side - s0, 0), n) for b, s0, n in zip(box, start, grid.shape))
+                         for box in blocks)
+        _voxelize(scene, grid, target, clip)  # (an error leaves the buffers to the collector, not the pool)
         keys, codes = target.blocks()
         target.release()
         return cls(grid=grid, keys=keys, codes=codes)

@@ -434,14 +434,14 @@ def test_of(prim_in: wp.array2d(dtype=wp.float64), b: int) -> int:
 
 
 @wp.func
-def index_bound(origin: wp.vec3d, size: wp.float64, shape: wp.vec3i, prim_in: wp.array2d(dtype=wp.float64), b: int,
-                sign: wp.float64, extra: int) -> wp.vec3i:
+def index_bound(origin: wp.vec3d, size: wp.float64, clip_lo: wp.vec3i, clip_hi: wp.vec3i,
+                prim_in: wp.array2d(dtype=wp.float64), b: int, sign: wp.float64, extra: int) -> wp.vec3i:
     """`VoxelGrid.index_range` of primitive b's bounding box: floor((p + sign * extent - origin) / size)
-    + extra per axis, clipped to [0, shape] (the same float64 operations: the same indices)."""
+    + extra per axis (the same float64 operations: the same indices), clipped to [clip_lo, clip_hi]."""
     out = wp.vec3i(0, 0, 0)
     for k in range(3):
         n = int(wp.floor((prim_in[b, k] + sign * prim_in[b, 15 + k] - origin[k]) / size)) + extra
-        out[k] = wp.min(wp.max(n, 0), shape[k])
+        out[k] = wp.min(wp.max(n, clip_lo[k]), clip_hi[k])
     return out
 
 
@@ -452,9 +452,10 @@ def primitives_kernel(
     size: wp.float64,
     half: wp.float64,
     offset: wp.vec3i,
-    shape: wp.vec3i,  # the grid's voxels per axis
     edge_tol: wp.float64,
     # In
+    clip_lo: wp.vec3i,  # voxels [clip_lo, clip_hi) of the grid (within [0, its shape]) are voxelised, the others left empty
+    clip_hi: wp.vec3i,
     num_prims: int,  # rows of prim_in in use (the host keeps it with room to spare)
     prim_in: wp.array2d(dtype=wp.float64),  # PRIM_COLUMNS per primitive (`scene.PrimitiveTable.voxel_rows`)
     list_blocks: int,
@@ -469,7 +470,7 @@ def primitives_kernel(
     block_count_out: wp.array(dtype=wp.int32),
 ):
     """One thread: every primitive b in turn by its test (`test_of`: `upright_box`, `any_box`,
-    `upright_round`) over its index box; edge_out rows (b, i, j, k), counted in edge_count_out[0] (also
+    `upright_round`) over its index box (within the clip box); edge_out rows (b, i, j, k), counted in edge_count_out[0] (also
     beyond edge_out's rows, which then hold the first ones), are the voxels left to the host's per-voxel
     test. Then, when `list_blocks` and nothing was left to the host, a packed target's non-empty blocks
     are listed and cleared (`compact`, over the blocks the primitives' index boxes and the host's box
@@ -478,8 +479,8 @@ def primitives_kernel(
     hi = wp.vec3i(host_hi[0], host_hi[1], host_hi[2])
     for b in range(num_prims):
         test = test_of(prim_in, b)
-        start = index_bound(origin, size, shape, prim_in, b, wp.float64(-1.0), 0)
-        stop = index_bound(origin, size, shape, prim_in, b, wp.float64(1.0), 1)
+        start = index_bound(origin, size, clip_lo, clip_hi, prim_in, b, wp.float64(-1.0), 0)
+        stop = index_bound(origin, size, clip_lo, clip_hi, prim_in, b, wp.float64(1.0), 1)
         side = stop - start
         if test == ON_HOST or side[0] <= 0 or side[1] <= 0 or side[2] <= 0:
             continue

@@ -24,7 +24,9 @@ step). `--grow K` times a database K times larger: K copies of every problem, ea
 moved by N(0, 0.05^2) per joint and its entries' x_proj recomputed, the same model (a synthetic
 workload for timing; the retrieved share is not the real one's). `--query-targets goal` queries the
 goal's primitives alone (`plan --query-targets goal`, the default for `--experience connect`), and
-`--query-near 0.2` only those of the grids within 0.2 m of its projection points (that default's too).
+`--query-near 0.2` only those of the grids within 0.2 m of its projection points (that default's too):
+then the retrieval voxelises and codes the blocks near the target itself, and "occupancy" is that
+(the codes included; each query builds its own: the repeat's is not shown).
 The machine is named first: run it with nothing else running. Problem i of every set runs before problem i + 1 of any (the machine's speed drifts).
 """
 
@@ -85,14 +87,15 @@ def grow(db, factor: int, robot, rng):
 
 
 def timed_retrieval(retriever, checker, start, goal, config):
-    """One retrieval as make_sampler times it: (stats, total seconds with the GMM)."""
+    """One retrieval as make_sampler times it: (stats, total seconds with the GMM; the occupancy a
+    `--query-near` retrieval builds itself left out, as make_sampler reports it apart)."""
     from firewarp.planning.samplers import Sampler
 
     t0 = time.perf_counter()
     centres, stats = retriever.retrieve(checker, start, goal)
     if len(centres):
         Sampler.gmm(centres, sigma2=config.sigma2, mix=config.mix, name="fire")
-    return stats, time.perf_counter() - t0
+    return stats, time.perf_counter() - t0 - stats.occupancy_s
 
 
 def main() -> None:
@@ -153,13 +156,16 @@ def main() -> None:
                 continue
             problem, row = problems[name][i], rows[name]
             checker = Checker(robot, problem.scene, device="cpu")
-            t = time.perf_counter()
-            checker.packed_occupancy  # built here (the primitives backend has no use for it before)
-            row["occ"].append(time.perf_counter() - t)
-            t = time.perf_counter()
-            retriever.workspace(checker.packed_occupancy)  # as make_sampler prepares it, before the retrieval
-            row["codes"].append(time.perf_counter() - t)
+            if config.near is None:
+                t = time.perf_counter()
+                checker.packed_occupancy  # built here (the primitives backend has no use for it before)
+                row["occ"].append(time.perf_counter() - t)
+                t = time.perf_counter()
+                retriever.workspace(checker.packed_occupancy)  # as make_sampler prepares it, before the retrieval
+                row["codes"].append(time.perf_counter() - t)
             stats, total = timed_retrieval(retriever, checker, problem.start, problem.goal, config)
+            if config.near is not None:  # the retrieval voxelised and coded the blocks near its targets itself
+                row["occ"].append(stats.occupancy_s)
             row["first"].append(stats)
             row["first_total"].append(total)
             other = problems[name][(i + 1) % len(problems[name])]
@@ -180,7 +186,8 @@ def main() -> None:
 
         f, r = split("first"), split("repeat")
         every = row["first"] + row["repeat"]
-        print(f"{name:17s} {len(problems[name]):3d} {ms(row['occ']):9.2f} {ms(row['codes']):6.3f} | {f[0]:11.3f} "
+        codes = f"{ms(row['codes']):6.3f}" if row["codes"] else f"{'incl.':>6s}"
+        print(f"{name:17s} {len(problems[name]):3d} {ms(row['occ']):9.2f} {codes} | {f[0]:11.3f} "
               f"{f[1]:6.3f} {f[2]:6.3f} {f[3]:6.3f} | {r[0]:12.3f} {r[1]:6.3f} {r[2]:6.3f} {r[3]:6.3f} | "
               f"{np.median([s.query_primitives for s in every]):7.0f} "
               f"{np.median([s.gmm_components for s in every]):6.0f} "

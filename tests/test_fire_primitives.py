@@ -159,9 +159,10 @@ def _random_scene(rng, n: int, grid: VoxelGrid):
     return Scene(primitives=prims)
 
 
-def _assert_occupancy(scene, grid, err_msg=""):
+def _assert_occupancy(scene, grid, err_msg="", region: bool = True):
     """Both voxelisers against testing every voxel (tests/reference.py): the dense grid voxel for voxel,
-    the packed one block for block against `decompose` of the reference."""
+    the packed one block for block against `decompose` of the reference (and, with `region`, clipped to
+    the inner blocks)."""
     from reference import occupancy_reference
 
     from firewarp.scene import PackedOccupancy
@@ -172,6 +173,12 @@ def _assert_occupancy(scene, grid, err_msg=""):
     packed, blocks = PackedOccupancy.from_scene(scene, grid), decompose(OccupancyGrid(grid, want))
     np.testing.assert_array_equal(packed.keys, blocks.keys, err_msg=err_msg)
     np.testing.assert_array_equal(packed.codes, blocks.codes, err_msg=err_msg)
+    if region and len(blocks.keys):  # the voxeliser clipped to a box of blocks: those blocks, each as the whole grid's
+        lo, hi = blocks.keys.min(0) + 1, blocks.keys.max(0)
+        inside = np.all((blocks.keys >= lo) & (blocks.keys < hi), axis=1)
+        part = PackedOccupancy.from_scene(scene, grid, blocks=(lo, hi))
+        np.testing.assert_array_equal(part.keys, blocks.keys[inside], err_msg=err_msg)
+        np.testing.assert_array_equal(part.codes, blocks.codes[inside], err_msg=err_msg)
     return got
 
 
@@ -191,7 +198,7 @@ def test_kernel_lists_the_blocks_the_host_set(monkeypatch):
                        np.array([0.3, 0.2, 0.0, 0.93]))
     for scene in (Scene(primitives=[box, tilted]),
                   Scene(primitives=[box], points=np.array([[0.25, 0.35, 0.55], [0.2, -0.25, 0.6]]))):
-        _assert_occupancy(scene, grid)
+        _assert_occupancy(scene, grid, region=False)
         assert listed[-1] > 2  # the kernel listed them (the host's read leaves -1 here)
 
 

@@ -149,6 +149,14 @@ def test_fire_retrieves_the_latent_radius_neighbours(setup):
     assert close.sampler.is_uniform == (len(hit) == 0)
     if len(hit):
         np.testing.assert_array_equal(close.sampler.centers, db.samples[hit])
+    # A checker that has not built its workspace: the blocks around the goal alone are voxelised (the
+    # query's occupancy, reported apart), and the same samples come back.
+    fresh = Checker(robot, p.scene, device="cpu")
+    region = make_sampler("fire", p.scene, p.start, p.goal, fresh, db_path, model_path,
+                          RetrievalConfig(goal_only=True, near=0.25))
+    assert fresh.packed_occupancy_if_built is None and region.occupancy_s > 0 and region.stats.occupancy_s > 0
+    assert region.stats.query_primitives == close.stats.query_primitives
+    np.testing.assert_array_equal(region.sampler.centers, close.sampler.centers)
     with pytest.raises(ValueError, match="positive distance"):
         RetrievalConfig(near=0.0)
     from firewarp.query import Experience, SamplerSpec
@@ -335,7 +343,9 @@ def test_a_deferred_retrieval_waits_for_its_iterations(setup):
         assert result.status.solved and validate_path(result.path, p.start, p.goal, checker, robot).valid
         s = result.stats
         assert s.iterations_before_sampler == 1 and s.deferred_iterations == 1 and s.gmm_components > 0
-        assert s.retrieval_s > 0 and s.occupancy_s > 0 and checker._packed is not None
+        assert s.retrieval_s > 0 and s.occupancy_s > 0
+        # the paper's GMM: the whole workspace; CONNECT: the grids near the goal alone (not kept)
+        assert (checker.packed_occupancy_if_built is not None) == (experience is Experience.GMM)
         assert result.time_s > s.retrieval_s + s.occupancy_s  # both inside the query's time
     checker = Checker(robot, p.scene, device="cpu")
     never = plan_query("rrtc", robot, checker, p, 5.0, seed=3, dynamic_domain=True,

@@ -18,6 +18,9 @@ class RetrievalStats:
     primitives_s: float = 0.0  # projections (and the workspace's local grids and code rows, if not built before)
     embed_s: float = 0.0
     query_s: float = 0.0  # latent search and the GMM's rows
+    # FIRE with `near`: the local grids near the targets that this call voxelised and coded itself (the
+    # workspace had not been built), seconds inside the call that `Retrieval` reports as occupancy
+    occupancy_s: float = 0.0
 
 
 @dataclass

@@ -32,7 +32,7 @@ import numpy as np
 from ..device import RecordedLaunch
 from ..planning.samplers import SAMPLER_KINDS, Sampler, check_mixture
 from .database import FireDatabase
-from .primitives import ObjectCache, Projector, local_grids
+from .primitives import LW_SIDE_VOXELS, ObjectCache, Projector, local_grids
 from .results import Retrieval, RetrievalStats
 
 LEAF_SIZE = 32  # database points per K-D tree leaf (at most kernels.latent.MAX_LEAF)
@@ -340,6 +340,41 @@ class FireRetriever:
                 self._workspaces.put(occupancy, workspace)
             return workspace
 
+    def _near_workspace(self, checker, points: np.ndarray) -> _Workspace:
+        """The local grids within `config.near` of the targets' projection points (T, P, 3) with their code
+        rows: from the checker's whole workspace if built, else voxelised in the lattice blocks around the
+        points alone (each block as the whole workspace's); codes of those grids only. Not kept: the
+        grids depend on the targets (a superset of what the embedding keeps, which decides exactly)."""
+        from ..scene import PackedOccupancy
+
+        near = float(self.config.near)
+        side = LW_SIDE_VOXELS * checker.grid.size
+        p = np.asarray(points, np.float64).reshape(-1, 3)
+        lo = np.ceil((p.min(0) - near) / side - 0.5).astype(np.int64)  # blocks whose centre may lie within near
+        hi = np.floor((p.max(0) + near) / side - 0.5).astype(np.int64) + 1
+        occupancy = checker.packed_occupancy_if_built
+        if occupancy is None:
+            occupancy = PackedOccupancy.from_scene(checker.scene, checker.grid, blocks=(lo, hi))
+            keys, codes = occupancy.keys, occupancy.codes
+        else:
+            inside = np.all((occupancy.keys >= lo) & (occupancy.keys < hi), axis=1)
+            keys, codes = occupancy.keys[inside], occupancy.codes[inside]
+        centre = (np.ascontiguousarray(keys.T) + 0.5) * side  # (3, G): rows of G (numpy's slow on rows of 3)
+        d2 = (centre[0][None] - p[:, 0, None]) ** 2  # (points, G)
+        d2 += (centre[1][None] - p[:, 1, None]) ** 2
+        d2 += (centre[2][None] - p[:, 2, None]) ** 2
+        keep = np.flatnonzero(d2.min(0) <= near * near * (1 + 1e-5) + 1e-9) if len(keys) else np.zeros(0, np.int64)
+        g = len(keep)  # (the margin: the kernel decides in float32)
+        padded = max(-(-g // 8) * 8, 8)
+        rows = np.zeros(padded, np.int32)
+        centres = np.zeros((3, padded), np.float32)
+        generation = self.encoder.generation
+        if g:
+            rows[:g], generation = self.encoder.code_rows(codes[keep])
+            rows[g:] = rows[0]
+            centres[:, :g] = centre[:, keep]
+        return _Workspace(g, rows, centres, generation)
+
     def embed_queries(self, workspace: _Workspace, targets: np.ndarray, points: np.ndarray) -> int:
         """The workspace's primitives of targets (T, D), T = 1 or 2 (their projection points (T, P, 3)),
         embedded into the index's query rows, target after target: every grid's, or with `config.near`
@@ -383,10 +418,17 @@ class FireRetriever:
         targets[-1] = np.ravel(goal)
         if not self.config.goal_only:
             targets[0] = np.ravel(start)
+        occupancy_s = 0.0
         with self._lock:
             t0 = time.perf_counter()
-            workspace = self.workspace(checker.packed_occupancy)
-            points = self.projector(checker)(targets) if workspace.num_grids else None
+            if self.config.near is None:
+                workspace = self.workspace(checker.packed_occupancy)
+                points = self.projector(checker)(targets) if workspace.num_grids else None
+            else:
+                points = self.projector(checker)(targets)
+                t_near = time.perf_counter()
+                workspace = self._near_workspace(checker, points)
+                occupancy_s = time.perf_counter() - t_near
             t1 = time.perf_counter()
             n = self.embed_queries(workspace, targets, points) if workspace.num_grids else 0
             t2 = time.perf_counter()
@@ -397,7 +439,8 @@ class FireRetriever:
                 rows = self.entry_sample[hit]
             t3 = time.perf_counter()
         stats = RetrievalStats(query_primitives=n, retrieved_entries=int(entries), gmm_components=int(len(rows)),
-                               primitives_s=t1 - t0, embed_s=t2 - t1, query_s=t3 - t2)
+                               primitives_s=t1 - t0 - occupancy_s, embed_s=t2 - t1, query_s=t3 - t2,
+                               occupancy_s=occupancy_s)
         return np.take(self.samples, rows, axis=0), stats  # (a third of fancy indexing's time)
 
 
@@ -512,6 +555,8 @@ def _workspace_time(kind: str, retriever, checker) -> float:
     in local grids (an input, as the paper's octomap) and, for FIRE, the encoder's occupancy part of
     each grid (kept per workspace: a robot at one shelf plans many queries there). STATIC reads none."""
     t0 = time.perf_counter()
+    if kind == "fire" and retriever.config.near is not None:
+        return 0.0  # the retrieval voxelises and codes the grids near its targets (`FireRetriever._near_workspace`)
     if kind != "static":
         checker.packed_occupancy
         if kind == "fire":
@@ -528,7 +573,9 @@ def _retrieve(kind: str, retriever, checker, start, goal, config: RetrievalConfi
         sampler = Sampler.gmm(centers, sigma2=config.sigma2, mix=config.mix, name=kind)
     else:
         sampler = Sampler.uniform(checker.robot.dof)  # nothing retrieved: uniform (as FLAME)
-    return Retrieval(sampler, time.perf_counter() - t0, stats, *prepared)
+    setup_s, occupancy_s = prepared
+    return Retrieval(sampler, time.perf_counter() - t0 - stats.occupancy_s, stats, setup_s,
+                     occupancy_s + stats.occupancy_s)
 
 
 _WORKER: list[ThreadPoolExecutor] = []
