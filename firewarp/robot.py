@@ -247,10 +247,13 @@ class RobotModel:
     def _compute_lever_arms(self) -> np.ndarray:
         """Upper bound on any sphere centre's speed per unit speed of each joint.
 
-        A revolute joint moves a downstream point at most by the point's distance from the joint
-        origin, which the triangle inequality along the chain of link frames bounds whatever the
-        other joints do (frame-to-frame offsets are fixed; prismatic joints add their travel).
-        A prismatic joint moves every downstream point by exactly its displacement.
+        A revolute joint moves a downstream point at its distance from the joint's axis. In the joint's
+        link frame the point is the first offset down the chain (the next joint's origin, or the sphere's
+        centre on that link) plus the rest, whose length the triangle inequality along the chain of link
+        frames bounds whatever the other joints do (frame-to-frame offsets are fixed; prismatic joints
+        add their travel): so the first offset's distance from the axis plus that bound (a roll joint's
+        first offset lies along its axis). A prismatic joint moves every downstream point by exactly its
+        displacement.
         """
         n = len(self.link_names)
         travel = np.zeros(n)
@@ -259,14 +262,20 @@ class RobotModel:
                 travel[i] = max(abs(self.lower[q]), abs(self.upper[q]))
         levers = np.zeros(self.dof)
         for s in range(self.num_spheres):
-            reach = np.linalg.norm(self.sphere_center[s])  # from the sphere's link frame
+            first = np.asarray(self.sphere_center[s], np.float64)  # in the sphere's link frame
+            rest = 0.0  # bound on the length of what lies below `first` on the chain
             link = self.sphere_link[s]
             while link >= 0:
                 q = self.link_q_index[link]
                 if q >= 0:
-                    lever = 1.0 if self.link_joint_type[link] == JOINT_PRISMATIC else reach
+                    if self.link_joint_type[link] == JOINT_PRISMATIC:
+                        lever = 1.0
+                    else:
+                        axis = self.link_axis[link] / np.linalg.norm(self.link_axis[link])
+                        lever = np.linalg.norm(first - (first @ axis) * axis) + rest
                     levers[q] = max(levers[q], lever)
-                reach += np.linalg.norm(self.link_origin[link][:3, 3]) + travel[link]
+                rest += np.linalg.norm(first) + travel[link]
+                first = np.asarray(self.link_origin[link][:3, 3], np.float64)
                 link = self.link_parent[link]
         return levers
 

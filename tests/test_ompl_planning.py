@@ -174,6 +174,28 @@ def test_validate_catches_collision_and_endpoints(robot, checker, start):
     assert not validate_path(np.zeros((2, 7)), start, GOAL, checker, robot).valid
 
 
+def test_lever_arms_bound_every_sphere_centre_speed(robot):
+    """No sphere centre moves faster than lever_arms()[j] per unit speed of joint j (finite differences
+    of the numpy forward kinematics at random configurations), and the bound is not loose everywhere."""
+    lever = robot.lever_arms()
+    rng = np.random.default_rng(3)
+
+    def centres(q):
+        frames = robot._link_frames_at(q)[robot.sphere_link]  # (S, 4, 4)
+        return np.einsum("sij,sj->si", frames[:, :3, :3], robot.sphere_center) + frames[:, :3, 3]
+
+    h, fastest = 1e-5, np.zeros(robot.dof)
+    for q in robot.sample_uniform(200, rng):
+        base = centres(q)
+        for j in range(robot.dof):
+            step = np.zeros(robot.dof)
+            step[j] = h if q[j] + h <= robot.upper[j] else -h
+            speed = np.linalg.norm(centres(q + step) - base, axis=1).max() / h
+            fastest[j] = max(fastest[j], speed)
+    assert np.all(fastest <= lever * (1 + 1e-4)), (fastest, lever)
+    assert np.all(fastest >= 0.5 * lever), (fastest, lever)
+
+
 def test_densify_respects_step(robot):
     lever = robot.lever_arms()
     rng = np.random.default_rng(0)
