@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import ctypes
+
 import contextlib
 import os
 import re
@@ -230,7 +232,11 @@ def _same(a, b) -> bool:
     """The same array object, or equal plain values (numbers, Warp vectors) of one type."""
     if a is b:
         return True
-    if type(a) is not type(b) or hasattr(a, "ptr"):
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, ctypes.Array):  # Warp vectors and matrices: their bytes (iterating one, or its swizzle
+        return bytes(a) == bytes(b)  # lookup of a missing attribute, costs ~10 µs)
+    if hasattr(a, "ptr"):
         return False
     try:
         return tuple(a) == tuple(b) if hasattr(a, "__len__") else bool(a == b)

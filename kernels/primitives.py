@@ -50,3 +50,38 @@ def contains_kernel(
         if d[k] < -half_side or d[k] >= half_side:
             inside = 0
     contains_out[g, w, p] = wp.int8(inside)
+
+
+@wp.kernel
+def near_grids_kernel(
+    # In
+    key_in: wp.array2d(dtype=wp.int64),
+    code_in: wp.array(dtype=wp.uint64),
+    num_grids: int,
+    side: float,
+    point_in: wp.array(dtype=wp.vec3),
+    num_points: int,
+    near2: float,
+    # Out
+    center_out: wp.array2d(dtype=float),
+    code_out: wp.array(dtype=wp.uint64),
+    count_out: wp.array(dtype=wp.int32),
+):
+    """One thread: the local grids g < num_grids (lattice key_in[g], side `side`, code code_in[g]) whose
+    centre lies within sqrt(near2) of one of point_in[:num_points], in order: centre to center_out[:, n],
+    code to code_out[n]; count_out[0] = n."""
+    n = int(0)
+    for g in range(num_grids):
+        c = wp.vec3((float(key_in[g, 0]) + 0.5) * side, (float(key_in[g, 1]) + 0.5) * side,
+                    (float(key_in[g, 2]) + 0.5) * side)
+        close = bool(False)
+        for p in range(num_points):
+            d = c - point_in[p]
+            if wp.dot(d, d) <= near2:
+                close = True
+        if close:
+            for k in range(3):
+                center_out[k, n] = c[k]
+            code_out[n] = code_in[g]
+            n += 1
+    count_out[0] = n

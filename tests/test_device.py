@@ -42,3 +42,13 @@ def test_recorded_launch_sets_what_changed(direct, monkeypatch):
     run.launch()
     assert calls == ["value"]
     np.testing.assert_array_equal(b.numpy(), [-1] * 4 + [2] + [0] * 3)
+
+
+def test_equal_values_are_recognised_as_unchanged():
+    """`_same`: equal Warp vectors and numbers of one type, the same array object; nothing else."""
+    from firewarp.device import _same
+
+    assert _same(wp.vec3i(1, 2, 3), wp.vec3i(1, 2, 3)) and not _same(wp.vec3i(1, 2, 3), wp.vec3i(1, 2, 4))
+    assert not _same(wp.vec3i(1, 2, 3), wp.vec3d(1.0, 2.0, 3.0)) and _same(2.5, 2.5) and not _same(2, 2.0)
+    a = wp.zeros(3, dtype=float, device="cpu")
+    assert _same(a, a) and not _same(a, wp.zeros(3, dtype=float, device="cpu"))

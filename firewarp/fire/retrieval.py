@@ -20,6 +20,7 @@ the database and building the tree happen once per process (cached) and are repo
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections import OrderedDict
@@ -282,6 +283,7 @@ class FireRetriever:
         self._workspaces = ObjectCache(SCENES)
         self._grids = None  # the embedding's staging of a workspace's grid rows and centres (`embed_queries`)
         self._near2 = -1.0 if config.near is None else float(config.near) ** 2
+        self._near_run: RecordedLaunch | None = None  # `_near_workspace`'s grid selection
         self._count = wp.zeros(1, dtype=wp.int32, device="cpu")  # the embedding's query rows
         self._count_host = self._count.numpy()
         self._projectors = ObjectCache(4)  # robots
@@ -347,33 +349,47 @@ class FireRetriever:
         grids depend on the targets (a superset of what the embedding keeps, which decides exactly)."""
         from ..scene import PackedOccupancy
 
-        near = float(self.config.near)
-        side = LW_SIDE_VOXELS * checker.grid.size
-        p = np.asarray(points, np.float64).reshape(-1, 3)
-        lo = np.ceil((p.min(0) - near) / side - 0.5).astype(np.int64)  # blocks whose centre may lie within near
-        hi = np.floor((p.max(0) + near) / side - 0.5).astype(np.int64) + 1
+        near, side = float(self.config.near), LW_SIDE_VOXELS * checker.grid.size
+        p = np.asarray(points, np.float32).reshape(-1, 3)
         occupancy = checker.packed_occupancy_if_built
-        if occupancy is None:
-            occupancy = PackedOccupancy.from_scene(checker.scene, checker.grid, blocks=(lo, hi))
-            keys, codes = occupancy.keys, occupancy.codes
-        else:
-            inside = np.all((occupancy.keys >= lo) & (occupancy.keys < hi), axis=1)
-            keys, codes = occupancy.keys[inside], occupancy.codes[inside]
-        centre = (np.ascontiguousarray(keys.T) + 0.5) * side  # (3, G): rows of G (numpy's slow on rows of 3)
-        d2 = (centre[0][None] - p[:, 0, None]) ** 2  # (points, G)
-        d2 += (centre[1][None] - p[:, 1, None]) ** 2
-        d2 += (centre[2][None] - p[:, 2, None]) ** 2
-        keep = np.flatnonzero(d2.min(0) <= near * near * (1 + 1e-5) + 1e-9) if len(keys) else np.zeros(0, np.int64)
-        g = len(keep)  # (the margin: the kernel decides in float32)
-        padded = max(-(-g // 8) * 8, 8)
+        if occupancy is None:  # the blocks whose centre may lie within `near` of a point (plain floats: 6 numbers)
+            low, high = p.min(0).tolist(), p.max(0).tolist()
+            blocks = ([math.ceil((v - near) / side - 0.5) for v in low],
+                      [math.floor((v + near) / side - 0.5) + 1 for v in high])
+            occupancy = PackedOccupancy.from_scene(checker.scene, checker.grid, blocks=blocks)
+        g = len(occupancy.codes)
+        near_run = self._near_run
+        if near_run is None or near_run.capacity < max(g, len(p)):
+            near_run = self._near_run = self._near_launch(max(g, len(p), 2 * (near_run.capacity if near_run else 512)))
+        near_run.views["key"][:g] = occupancy.keys
+        near_run.views["code"][:g] = occupancy.codes
+        near_run.views["point"][:len(p)] = p
+        near_run.set(num_grids=g, side=float(side), num_points=len(p), near2=near * near * (1 + 1e-5) + 1e-9)
+        near_run.launch()  # (the margin: the embedding decides in float32, in its own order)
+        kept = int(near_run.views["count"][0])
+        padded = max(-(-kept // 8) * 8, 8)
         rows = np.zeros(padded, np.int32)
-        centres = np.zeros((3, padded), np.float32)
         generation = self.encoder.generation
-        if g:
-            rows[:g], generation = self.encoder.code_rows(codes[keep])
-            rows[g:] = rows[0]
-            centres[:, :g] = centre[:, keep]
-        return _Workspace(g, rows, centres, generation)
+        if kept:
+            rows[:kept], generation = self.encoder.code_rows(near_run.views["kept_code"][:kept])
+            rows[kept:] = rows[0]
+        return _Workspace(kept, rows, near_run.views["center"][:, :padded], generation)
+
+    def _near_launch(self, capacity: int) -> RecordedLaunch:
+        """`kernels.primitives.near_grids_kernel`'s recorded launch with room for `capacity` grids and points."""
+        from ..kernels import primitives
+
+        wp = self.wp
+        io = {"key": wp.zeros((capacity, 3), dtype=wp.int64, device="cpu"),
+              "code": wp.zeros(capacity, dtype=wp.uint64, device="cpu"),
+              "point": wp.zeros(capacity, dtype=wp.vec3, device="cpu"),
+              "center": wp.zeros((3, capacity + 8), dtype=float, device="cpu"),  # (+8: a padded SIMD block)
+              "kept_code": wp.zeros(capacity, dtype=wp.uint64, device="cpu"),
+              "count": wp.zeros(1, dtype=wp.int32, device="cpu")}
+        launch = wp.launch(primitives.near_grids_kernel, dim=1,
+                           inputs=[io["key"], io["code"], 0, 0.0, io["point"], 0, 0.0],
+                           outputs=[io["center"], io["kept_code"], io["count"]], device="cpu", record_cmd=True)
+        return RecordedLaunch(launch, io, capacity)
 
     def embed_queries(self, workspace: _Workspace, targets: np.ndarray, points: np.ndarray) -> int:
         """The workspace's primitives of targets (T, D), T = 1 or 2 (their projection points (T, P, 3)),
