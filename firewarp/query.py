@@ -13,7 +13,8 @@ import numpy as np
 from .fire.retrieval import ConcurrentRetrieval, DeferredRetrieval, RetrievalConfig, make_sampler
 from .planning.factory import KERNEL_PLANNERS, PARALLEL_PLANNER, is_kernel_planner, resolve_range
 from .planning.kernel_planner import KernelPlanner, KernelPlannerConfig
-from .planning.samplers import CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2, SAMPLER_KINDS, Experience, Sampler
+from .planning.samplers import (CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2, SAMPLER_KINDS,
+                                Experience, Sampler)
 from .planning.status import PlanResult
 
 __all__ = ["SAMPLER_KINDS", "Experience", "SamplerSpec", "plan_query", "sampler_label"]
@@ -37,12 +38,16 @@ class SamplerSpec:
     # FIRE's query primitives from the local grids within `near` m of a target's projection points; None: the
     # experience's (CONNECT_NEAR for Experience.CONNECT, every grid for the paper's GMM); inf: every grid
     near: float | None = None
+    # Experience.CONNECT: the critical samples nearest the goal kept as the goal tree's components; None: CONNECT_COMPONENTS
+    components: int | None = None
 
     def __post_init__(self):
         if self.targets not in (None, "both", "goal"):
             raise ValueError(f"query targets are 'both' or 'goal', not {self.targets!r}")
         if self.near is not None and not self.near > 0:
             raise ValueError(f"query primitives come from grids within a positive distance, got near={self.near}")
+        if self.components is not None and not (int(self.components) == self.components and self.components >= 1):
+            raise ValueError(f"CONNECT keeps a whole number >= 1 of components, not {self.components!r}")
 
     def retrieval_config(self, experience: Experience = Experience.GMM) -> RetrievalConfig:
         """What is retrieved and the mixture made of it; lambda, sigma^2, the query targets and the grids they
@@ -86,7 +91,8 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         experience = experience if sampler.kind != "uniform" else Experience.GMM  # nothing retrieved to use
         config = KernelPlannerConfig(algorithm=KERNEL_PLANNERS[name], range=range_, seed=seed or 0,
                                      simplify=simplify, dynamic_domain=dynamic_domain, balance=dynamic_domain,
-                                     experience=experience)
+                                     experience=experience,
+                                     experience_components=int(sampler.components or CONNECT_COMPONENTS))
         # Uniform until told otherwise (a concurrent retrieval: until it is ready); allocation untimed. The
         # uniform sampler carries the mixture's sigma^2 and lambda, so the retrieved GMM is written in place.
         retrieval = sampler.retrieval_config(experience)

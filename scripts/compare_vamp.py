@@ -75,12 +75,13 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "several columns (default: default)")
     ap.add_argument("--dynamic-domain", action=argparse.BooleanOptionalAction, default=True,
                     help="firewarp rrtc's dynamic domain (default on, as the CLI)")
-    ap.add_argument("--sampler", dest="samplers", action="append", default=None, metavar="KIND[-connect][/N][:both|:goal][~S][^M]",
+    ap.add_argument("--sampler", dest="samplers", action="append", default=None, metavar="KIND[-connect][/N][:both|:goal][~S][^M][%K]",
                     help="firewarp sampler: uniform, fire, flame, static or mpnet (--mpnet-model); '-connect' for firewarp's CONNECT "
                          "experience (`plan --experience connect`) instead of the paper's GMM; '/N' to retrieve "
                          "only after N uniform iterations (`plan --retrieve-after N`); ':both' / ':goal' for FIRE's "
                          "query targets (`plan --query-targets`); '~S' for the GMM's sigma^2 (`plan --sigma2 S`); '^M' for the "
-                         "distance of FIRE's query grids from a target (`plan --query-near M`, 'inf': every grid); repeat for "
+                         "distance of FIRE's query grids from a target (`plan --query-near M`, 'inf': every grid); '%K' for "
+                         "CONNECT's components (`plan --connect-components K`); repeat for "
                          "side-by-side columns (default uniform)")
     ap.add_argument("--db", default=None, help="experience database (firewarp mine) for fire/flame/static")
     ap.add_argument("--model", default=None, help="encoder checkpoint (firewarp train) for fire")
@@ -224,7 +225,8 @@ def main(argv=None, require_vamp: bool = True) -> int:
 
     configs = []
     for name in args.samplers:
-        rest, _, near = name.partition("^")
+        rest, _, components = name.partition("%")
+        rest, _, near = rest.partition("^")
         spec, _, sigma2 = rest.partition("~")
         name_, _, targets = spec.partition(":")
         kind, _, after = name_.partition("/")
@@ -234,13 +236,15 @@ def main(argv=None, require_vamp: bool = True) -> int:
             experience = Experience(how or "gmm")
             sigma2 = float(sigma2) if sigma2 else None
             near = float(near) if near else None
+            components = int(components) if components else None
             if sampler not in ("uniform", "fire", "flame", "static", "mpnet") or not defer >= 0 or \
                     (sampler == "uniform" and (how or after or sigma2)) or targets not in ("", "both", "goal") or \
-                    (sigma2 is not None and not 0 < sigma2 < float("inf")) or (near is not None and not near > 0):
+                    (sigma2 is not None and not 0 < sigma2 < float("inf")) or (near is not None and not near > 0) or \
+                    (components is not None and (components < 1 or experience is not Experience.CONNECT)):
                 raise ValueError
         except ValueError:
-            raise SystemExit(f"compare_vamp: bad --sampler {name!r} (KIND[-connect][/N][:both|:goal][~S][^M], KIND one "
-                             "of uniform, fire, flame, static, mpnet; S, M > 0)") from None
+            raise SystemExit(f"compare_vamp: bad --sampler {name!r} (KIND[-connect][/N][:both|:goal][~S][^M][%K], KIND one "
+                             "of uniform, fire, flame, static, mpnet; S, M > 0; K >= 1 with -connect)") from None
         for range_ in args.ranges:
             range_ = None if range_ is None or range_.lower() == "default" else range_
             label = f"{args.planner}:{name}" + ("" if range_ is None else f"@{range_}")
@@ -248,7 +252,7 @@ def main(argv=None, require_vamp: bool = True) -> int:
             model = {"fire": args.model, "mpnet": args.mpnet_model}.get(sampler)
             configs.append(Config(label, SamplerSpec(sampler, None if sampler == "mpnet" else args.db, model,
                                                      sigma2=sigma2, defer=defer, targets=targets or None,
-                                                     near=near),
+                                                     near=near, components=components),
                                   resolved, experience))
     if len({c.label for c in configs}) < len(configs):
         raise SystemExit("compare_vamp: the same --sampler/--range given twice")

@@ -194,6 +194,8 @@ def test_experiment_errors(tmp_path):
            ({**base, "samplers": ["uniform", {"name": "s", "kind": "static", "db": "d", "experience": "pull"}]},
             "experience must be one of gmm, connect"),
            ({**base, "samplers": [{"name": "uniform", "experience": "connect"}]}, "experience is for fire"),
+           ({**base, "samplers": ["uniform", {"name": "f", "kind": "fire", "db": "d", "model": "m", "near": 0.3}]},
+            "unknown key.s. near"),  # (plan's query options an experiment's runs do not take)
            ({**base, "seed": "one"}, "seed must be a whole number"), ({**base, "seed": 1.5}, "whole number"),
            ({**base, "plot_x": "group"}, "unknown key.s. plot_x"), ({**base, "plot": {"y": 1}}, "plot must be"),
            ({**base, "quick": {"experience": {"path": "p", "epoch": 2}}}, "quick.experience: unknown key.s. epoch"),

@@ -414,7 +414,9 @@ def _planner(item, where) -> PlannerSpec:
 
 
 def _sampler(item, where) -> SamplerSpec:
-    item = _mapping(item, "sampler", where, [f.name for f in fields(SamplerSpec)])
+    # (the query options an experiment's runs do not honour -- targets, near, components, defer -- are refused)
+    item = _mapping(item, "sampler", where, ["name", "kind", "db", "model", "mix", "sigma2", "concurrent", "experience",
+                                             "method", "group"])
     kind = str(item.get("kind", item["name"]))
     if kind not in SAMPLER_KINDS:
         raise ExperimentError(f"{where}: sampler {item['name']!r}: kind must be one of {', '.join(SAMPLER_KINDS)}")

@@ -63,6 +63,9 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
               help="fire: a target's query primitives only from the local grids within this distance (m) of "
                    "one of its projection points (firewarp's, not the paper's; inf: every grid). "
                    f"Default: {CONNECT_NEAR} with --experience connect, else every grid.")
+@click.option("--connect-components", type=click.IntRange(min=1), default=None,
+              help=f"--experience connect: the critical samples nearest the goal kept as the goal tree's GMM "
+                   f"components. Default: {CONNECT_COMPONENTS}.")
 @click.option("--concurrent-retrieval", is_flag=True,
               help="fire/flame/static: retrieve on a second thread while the planner starts with uniform "
                    "samples, switching to the retrieved GMM when it is ready (not the paper's protocol; "
@@ -101,7 +104,7 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
 @click.option("--overwrite", is_flag=True, help="Start the results file afresh instead of resuming.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
 def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, mix, sigma2,
-         experience: str, query_targets: str | None, query_near: float | None, concurrent_retrieval: bool, retrieve_after: int, dynamic_domain,
+         experience: str, query_targets: str | None, query_near: float | None, connect_components: int | None, concurrent_retrieval: bool, retrieve_after: int, dynamic_domain,
          seed, backend: str, sensed: bool, device,
          simplify: bool, edge_step: float, out: Path, overwrite: bool, progress) -> None:
     """Plan MBM problems and append one JSON line per problem to --out."""
@@ -144,13 +147,15 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
         raise click.BadParameter("--retrieve-after defers a retrieval on the planner's thread; "
                                  "--concurrent-retrieval runs it on another: choose one", param_hint="--retrieve-after")
     experience = Experience(experience)
+    if connect_components is not None and experience is not Experience.CONNECT:
+        raise click.BadParameter("--connect-components is for --experience connect", param_hint="--connect-components")
     if experience is Experience.CONNECT and planner != "rrtc":
         raise click.BadParameter(f"--experience connect is rrtc's, not {planner}'s", param_hint="--experience")
     if planner == "prrtc" and (concurrent_retrieval or retrieve_after):
         raise click.BadParameter("prrtc takes its sampler before it starts: no --concurrent-retrieval or "
                                  "--retrieve-after", param_hint="--planner")
     spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model), mix, sigma2,
-                       concurrent_retrieval, retrieve_after, query_targets, query_near)
+                       concurrent_retrieval, retrieve_after, query_targets, query_near, connect_components)
     if sampler != "uniform":  # a damaged database or model stops here, before any problem is planned
         from ..fire.retrieval import preload
 

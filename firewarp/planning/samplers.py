@@ -29,7 +29,10 @@ class Experience(enum.Enum):
     CONNECT = "connect"
 
 
-CONNECT_COMPONENTS = 200  # Experience.CONNECT: critical samples nearest the goal kept as components
+# Experience.CONNECT: critical samples nearest the goal kept as components; chosen on generated problems with
+# FIRE's near queries: 5-8% faster than 200 on the shelves and Cage, as fast on the easy sets
+# (docs/results/connect-components-validation.txt).
+CONNECT_COMPONENTS = 100
 CONNECT_MIX = 0.8  # Experience.CONNECT: the goal tree's default lambda
 # Experience.CONNECT: the default sigma^2 (the paper's GMM: 0.2); chosen on generated problems, not the MBM
 # ones: 7-15% faster than 0.2 on the shelves and Cage, as fast on the easy sets (docs/results/connect-sigma2-validation.txt).
