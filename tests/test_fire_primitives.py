@@ -187,7 +187,7 @@ def test_kernel_lists_the_blocks_the_host_set(monkeypatch):
     tilted cylinder (the host's test) and points, each far from the one upright box the kernel sets,
     are still listed, by the kernel (not the host's read of the whole array)."""
     from firewarp import scene as scene_module
-    from firewarp.scene import PackedOccupancy, Primitive, Scene
+    from firewarp.scene import Primitive, Scene
 
     listed = []
     blocks = scene_module._PackedTarget.blocks
