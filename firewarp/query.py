@@ -38,7 +38,8 @@ class SamplerSpec:
     # FIRE's query primitives from the local grids within `near` m of a target's projection points; None: the
     # experience's (CONNECT_NEAR for Experience.CONNECT, every grid for the paper's GMM); inf: every grid
     near: float | None = None
-    # Experience.CONNECT: the critical samples nearest the goal kept as the goal tree's components; None: CONNECT_COMPONENTS
+    # Experience.CONNECT: the critical samples nearest the goal kept as the goal tree's components;
+    # None: CONNECT_COMPONENTS
     components: int | None = None
 
     def __post_init__(self):

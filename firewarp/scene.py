@@ -445,7 +445,8 @@ def _voxelize(scene: "Scene", grid: VoxelGrid, target, clip: tuple | None = None
             index = np.stack(np.meshgrid(*[np.arange(a, b) for a, b in zip(start, stop)], indexing="ij"),
                              -1).reshape(-1, 3)
             target.set(index[_overlaps_voxels(prims[i], grid.centers(index), half)])
-    _fill_by_kernels(target, grid, prims, t.voxel_rows, half, (tuple(lo), tuple(hi)))  # (last: it may list a packed target's blocks)
+    # (last: it may list a packed target's blocks)
+    _fill_by_kernels(target, grid, prims, t.voxel_rows, half, (tuple(lo), tuple(hi)))
 
 
 @functools.lru_cache(maxsize=64)

@@ -8,8 +8,9 @@ vector per 8 dimensions; each kernel instantiates its body for the row width, so
   encoder's kept table (a hash table), the new ones computed into it.
 - `embed_kernel`: the encoder's layers after the occupancy branch for the queries of one or two targets
   over one workspace's local grids (all, or those near the target's projection points), 8 grids per
-  SIMD step: x_proj from the grid centres and the targets' projection points, the first layer (the occupancy codes' part gathered from the encoder's table), ReLU, the remaining
-  layers, then the retriever's orthonormal basis.
+  SIMD step: x_proj from the grid centres and the targets' projection points, the first layer (the
+  occupancy codes' part gathered from the encoder's table), ReLU, the remaining layers, then the
+  retriever's orthonormal basis.
 - `build_tree_kernel`: a K-D tree over the database's rows (split at the midpoint of the widest side,
   tight boxes, nodes breadth-first so a parent precedes its children, leaves of at most 32).
 - `union_kernel`: the same tree over the query rows (its leaves, of at most `query_group` queries, are

@@ -58,7 +58,7 @@ def near_grids_kernel(
     key_in: wp.array2d(dtype=wp.int64),
     code_in: wp.array(dtype=wp.uint64),
     num_grids: int,
-    side: float,
+    side: wp.float64,
     point_in: wp.array(dtype=wp.vec3),
     num_points: int,
     near2: float,
@@ -69,11 +69,12 @@ def near_grids_kernel(
 ):
     """One thread: the local grids g < num_grids (lattice key_in[g], side `side`, code code_in[g]) whose
     centre lies within sqrt(near2) of one of point_in[:num_points], in order: centre to center_out[:, n],
-    code to code_out[n]; count_out[0] = n."""
+    code to code_out[n]; count_out[0] = n. The centres are `LocalGrids.centers` (float64) rounded to float."""
     n = int(0)
+    half = wp.float64(0.5)
     for g in range(num_grids):
-        c = wp.vec3((float(key_in[g, 0]) + 0.5) * side, (float(key_in[g, 1]) + 0.5) * side,
-                    (float(key_in[g, 2]) + 0.5) * side)
+        c = wp.vec3(float((wp.float64(key_in[g, 0]) + half) * side), float((wp.float64(key_in[g, 1]) + half) * side),
+                    float((wp.float64(key_in[g, 2]) + half) * side))
         close = bool(False)
         for p in range(num_points):
             d = c - point_in[p]

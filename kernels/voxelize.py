@@ -454,7 +454,8 @@ def primitives_kernel(
     offset: wp.vec3i,
     edge_tol: wp.float64,
     # In
-    clip_lo: wp.vec3i,  # voxels [clip_lo, clip_hi) of the grid (within [0, its shape]) are voxelised, the others left empty
+    # voxels [clip_lo, clip_hi) of the grid (within [0, its shape]) are voxelised, the rest left empty
+    clip_lo: wp.vec3i,
     clip_hi: wp.vec3i,
     num_prims: int,  # rows of prim_in in use (the host keeps it with room to spare)
     prim_in: wp.array2d(dtype=wp.float64),  # PRIM_COLUMNS per primitive (`scene.PrimitiveTable.voxel_rows`)

@@ -159,6 +159,7 @@ def test_fire_retrieves_the_latent_radius_neighbours(setup):
     np.testing.assert_array_equal(region.sampler.centers, close.sampler.centers)
     with pytest.raises(ValueError, match="positive distance"):
         RetrievalConfig(near=0.0)
+    assert RetrievalConfig(near=float("inf")).near is None  # no limit: every grid, the paper's
     from firewarp.query import Experience, SamplerSpec
 
     spec = SamplerSpec("fire", str(db_path), str(model_path))

@@ -104,7 +104,8 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
 @click.option("--overwrite", is_flag=True, help="Start the results file afresh instead of resuming.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
 def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, mix, sigma2,
-         experience: str, query_targets: str | None, query_near: float | None, connect_components: int | None, concurrent_retrieval: bool, retrieve_after: int, dynamic_domain,
+         experience: str, query_targets: str | None, query_near: float | None, connect_components: int | None,
+         concurrent_retrieval: bool, retrieve_after: int, dynamic_domain,
          seed, backend: str, sensed: bool, device,
          simplify: bool, edge_step: float, out: Path, overwrite: bool, progress) -> None:
     """Plan MBM problems and append one JSON line per problem to --out."""

@@ -64,13 +64,15 @@ class RetrievalConfig:
             raise ValueError(f"the retrieval radius must be positive, got {self.radius}")
         if self.near is not None and not self.near > 0:
             raise ValueError(f"query primitives come from grids within a positive distance, got near={self.near}")
+        if self.near == math.inf:  # (no limit: every grid)
+            object.__setattr__(self, "near", None)
 
     @classmethod
     def with_mixture(cls, mix: float | None = None, sigma2: float | None = None,
                      goal_only: bool = False, near: float | None = None) -> "RetrievalConfig":
         """The paper's retrieval, with these GMM settings where given (and goal-side queries alone, from
         the grids near the target)."""
-        return cls(goal_only=goal_only, near=None if near == float("inf") else near,
+        return cls(goal_only=goal_only, near=near,
                    **{k: v for k, v in (("mix", mix), ("sigma2", sigma2)) if v is not None})
 
 
@@ -284,6 +286,7 @@ class FireRetriever:
         self._grids = None  # the embedding's staging of a workspace's grid rows and centres (`embed_queries`)
         self._near2 = -1.0 if config.near is None else float(config.near) ** 2
         self._near_run: RecordedLaunch | None = None  # `_near_workspace`'s grid selection
+        self._side = (None, None)  # (the lattice side, its Warp float64)
         self._count = wp.zeros(1, dtype=wp.int32, device="cpu")  # the embedding's query rows
         self._count_host = self._count.numpy()
         self._projectors = ObjectCache(4)  # robots
@@ -364,7 +367,7 @@ class FireRetriever:
         near_run.views["key"][:g] = occupancy.keys
         near_run.views["code"][:g] = occupancy.codes
         near_run.views["point"][:len(p)] = p
-        near_run.set(num_grids=g, side=float(side), num_points=len(p), near2=near * near * (1 + 1e-5) + 1e-9)
+        near_run.set(num_grids=g, side=self._side64(side), num_points=len(p), near2=near * near * (1 + 1e-5) + 1e-9)
         near_run.launch()  # (the margin: the embedding decides in float32, in its own order)
         kept = int(near_run.views["count"][0])
         padded = max(-(-kept // 8) * 8, 8)
@@ -374,6 +377,12 @@ class FireRetriever:
             rows[:kept], generation = self.encoder.code_rows(near_run.views["kept_code"][:kept])
             rows[kept:] = rows[0]
         return _Workspace(kept, rows, near_run.views["center"][:, :padded], generation)
+
+    def _side64(self, side: float):
+        """The lattice side as a Warp float64, one object per value (a recorded launch skips it then)."""
+        if self._side[0] != side:
+            self._side = (side, self.wp.float64(side))
+        return self._side[1]
 
     def _near_launch(self, capacity: int) -> RecordedLaunch:
         """`kernels.primitives.near_grids_kernel`'s recorded launch with room for `capacity` grids and points."""
@@ -387,7 +396,7 @@ class FireRetriever:
               "kept_code": wp.zeros(capacity, dtype=wp.uint64, device="cpu"),
               "count": wp.zeros(1, dtype=wp.int32, device="cpu")}
         launch = wp.launch(primitives.near_grids_kernel, dim=1,
-                           inputs=[io["key"], io["code"], 0, 0.0, io["point"], 0, 0.0],
+                           inputs=[io["key"], io["code"], 0, wp.float64(0.0), io["point"], 0, 0.0],
                            outputs=[io["center"], io["kept_code"], io["count"]], device="cpu", record_cmd=True)
         return RecordedLaunch(launch, io, capacity)
 
@@ -466,9 +475,10 @@ _CACHE_LOCK = threading.Lock()  # the retrieval worker (ConcurrentRetrieval) and
 
 
 def _cached(kind: str, db_path, model_path, config: RetrievalConfig):
-    """One retriever per (kind, files, modification times, radius, unique, FIRE's goal_only and near) and process, the least
-    recently used dropped beyond CACHE_SIZE: the mixture's sigma2 and lambda are applied to what it
-    retrieves, so samplers that differ only there share it. -> (retriever, seconds spent loading)."""
+    """One retriever per (kind, files, modification times, radius, unique, FIRE's goal_only and near) and
+    process, the least recently used dropped beyond CACHE_SIZE: the mixture's sigma2 and lambda are
+    applied to what it retrieves, so samplers that differ only there share it. -> (retriever, seconds
+    spent loading)."""
     from .baselines import FlameRetriever, StaticRetriever
 
     if kind == "fire" and model_path is None:
