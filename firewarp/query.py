@@ -41,6 +41,9 @@ class SamplerSpec:
     # Experience.CONNECT: the critical samples nearest the goal kept as the goal tree's components;
     # None: CONNECT_COMPONENTS
     components: int | None = None
+    # with `defer`: the sampler until the retrieval is due: "uniform", or "static" (every critical sample of
+    # `db`, STATIC's mixture; firewarp's: easy problems solved early then pay no retrieval)
+    interim: str = "uniform"
 
     def __post_init__(self):
         if self.targets not in (None, "both", "goal"):
@@ -49,6 +52,10 @@ class SamplerSpec:
             raise ValueError(f"query primitives come from grids within a positive distance, got near={self.near}")
         if self.components is not None and not (int(self.components) == self.components and self.components >= 1):
             raise ValueError(f"CONNECT keeps a whole number >= 1 of components, not {self.components!r}")
+        if self.interim not in ("uniform", "static"):
+            raise ValueError(f"the interim sampler is 'uniform' or 'static', not {self.interim!r}")
+        if self.interim == "static" and not (self.defer > 0 and self.db is not None):
+            raise ValueError("an interim static sampler needs a deferred retrieval (defer > 0) and its database (db)")
 
     def retrieval_config(self, experience: Experience = Experience.GMM) -> RetrievalConfig:
         """What is retrieved and the mixture made of it; lambda, sigma^2, the query targets and the grids they
@@ -81,7 +88,8 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
     With `sampler.concurrent` the retrieval overlaps the search and the query's wall time is its
     time; a retrieval that fails after the search succeeded leaves the path and says why in
     `stats.retrieval_error`. With `sampler.defer` > 0 the query runs that many iterations uniformly
-    first and then retrieves (workspace included) within its time; solved before, it retrieves nothing.
+    (`sampler.interim` "static": with every critical sample of the database, its cost counted) first and
+    then retrieves (workspace included) within its time; solved before, it retrieves nothing.
     """
     range_ = resolve_range(range_, name)
     if name == PARALLEL_PLANNER:
@@ -105,6 +113,12 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
             if sampler.concurrent:
                 pending = ConcurrentRetrieval(*args)  # started after the set-up: the query's time counts from here
             elif sampler.defer > 0:
+                if sampler.interim == "static":  # every stored critical sample until the retrieval is due
+                    interim = make_sampler("static", problem.scene, problem.start, problem.goal, checker, sampler.db,
+                                           None, retrieval)
+                    t_set = time.perf_counter()
+                    planner.set_sampler(interim.sampler)
+                    info.update(interim_sampler="static", interim_s=interim.time_s + time.perf_counter() - t_set)
                 pending = DeferredRetrieval(*args, after=sampler.defer)
             else:
                 retrieved = make_sampler(*args)
@@ -121,7 +135,8 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
                 result = planner.solve(problem.start, problem.goal, time_limit=time_limit, problem=problem.id,
                                        pending_sampler=pending.poll,
                                        pending_due=getattr(pending, "due_in", None))
-                result.time_s = time.perf_counter() - pending.started + pending.occupancy_s
+                result.time_s = (time.perf_counter() - pending.started + pending.occupancy_s
+                                 + info.get("interim_s", 0.0))  # (the interim sampler: made before it started)
             finally:  # never leave the worker busy into the next query's timing
                 try:
                     retrieved = pending.wait()

@@ -75,13 +75,14 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "several columns (default: default)")
     ap.add_argument("--dynamic-domain", action=argparse.BooleanOptionalAction, default=True,
                     help="firewarp rrtc's dynamic domain (default on, as the CLI)")
-    ap.add_argument("--sampler", dest="samplers", action="append", default=None, metavar="KIND[-connect][/N][:both|:goal][~S][^M][%K]",
+    ap.add_argument("--sampler", dest="samplers", action="append", default=None, metavar="KIND[-connect][/N][:both|:goal][~S][^M][%K][+static]",
                     help="firewarp sampler: uniform, fire, flame, static or mpnet (--mpnet-model); '-connect' for firewarp's CONNECT "
                          "experience (`plan --experience connect`) instead of the paper's GMM; '/N' to retrieve "
                          "only after N uniform iterations (`plan --retrieve-after N`); ':both' / ':goal' for FIRE's "
                          "query targets (`plan --query-targets`); '~S' for the GMM's sigma^2 (`plan --sigma2 S`); '^M' for the "
                          "distance of FIRE's query grids from a target (`plan --query-near M`, 'inf': every grid); '%K' for "
-                         "CONNECT's components (`plan --connect-components K`); repeat for "
+                         "CONNECT's components (`plan --connect-components K`); '+static' (with /N) for STATIC's mixture until "
+                         "the retrieval is due (`plan --interim-sampler static`); repeat for "
                          "side-by-side columns (default uniform)")
     ap.add_argument("--db", default=None, help="experience database (firewarp mine) for fire/flame/static")
     ap.add_argument("--model", default=None, help="encoder checkpoint (firewarp train) for fire")
@@ -225,7 +226,8 @@ def main(argv=None, require_vamp: bool = True) -> int:
 
     configs = []
     for name in args.samplers:
-        rest, _, components = name.partition("%")
+        rest, _, interim = name.partition("+")
+        rest, _, components = rest.partition("%")
         rest, _, near = rest.partition("^")
         spec, _, sigma2 = rest.partition("~")
         name_, _, targets = spec.partition(":")
@@ -237,14 +239,17 @@ def main(argv=None, require_vamp: bool = True) -> int:
             sigma2 = float(sigma2) if sigma2 else None
             near = float(near) if near else None
             components = int(components) if components else None
+            if interim not in ("", "static") or (interim and not defer):
+                raise ValueError
             if sampler not in ("uniform", "fire", "flame", "static", "mpnet") or not defer >= 0 or \
                     (sampler == "uniform" and (how or after or sigma2)) or targets not in ("", "both", "goal") or \
                     (sigma2 is not None and not 0 < sigma2 < float("inf")) or (near is not None and not near > 0) or \
                     (components is not None and (components < 1 or experience is not Experience.CONNECT)):
                 raise ValueError
         except ValueError:
-            raise SystemExit(f"compare_vamp: bad --sampler {name!r} (KIND[-connect][/N][:both|:goal][~S][^M][%K], KIND one "
-                             "of uniform, fire, flame, static, mpnet; S, M > 0; K >= 1 with -connect)") from None
+            raise SystemExit(f"compare_vamp: bad --sampler {name!r} (KIND[-connect][/N][:both|:goal][~S][^M][%K][+static], "
+                             "KIND one of uniform, fire, flame, static, mpnet; S, M > 0; K >= 1 with -connect; "
+                             "+static with /N)") from None
         for range_ in args.ranges:
             range_ = None if range_ is None or range_.lower() == "default" else range_
             label = f"{args.planner}:{name}" + ("" if range_ is None else f"@{range_}")
@@ -252,7 +257,7 @@ def main(argv=None, require_vamp: bool = True) -> int:
             model = {"fire": args.model, "mpnet": args.mpnet_model}.get(sampler)
             configs.append(Config(label, SamplerSpec(sampler, None if sampler == "mpnet" else args.db, model,
                                                      sigma2=sigma2, defer=defer, targets=targets or None,
-                                                     near=near, components=components),
+                                                     near=near, components=components, interim=interim or "uniform"),
                                   resolved, experience))
     if len({c.label for c in configs}) < len(configs):
         raise SystemExit("compare_vamp: the same --sampler/--range given twice")
@@ -261,6 +266,8 @@ def main(argv=None, require_vamp: bool = True) -> int:
             from firewarp.fire.retrieval import preload
 
             preload(c.sampler.kind, c.sampler.db, c.sampler.model, c.sampler.retrieval_config(c.experience))
+            if c.sampler.interim == "static":
+                preload("static", c.sampler.db, None, c.sampler.retrieval_config(c.experience))
     gc.freeze()  # as `firewarp plan` does: the collector's full passes skip what is loaded for good
 
     robot = RobotModel.fetch()

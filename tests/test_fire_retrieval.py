@@ -353,6 +353,17 @@ def test_a_deferred_retrieval_waits_for_its_iterations(setup):
                        sampler=SamplerSpec("fire", str(db_path), str(model_path), defer=10**9))
     assert never.status.solved and never.stats.sampler_installed_s is None and never.stats.retrieval_s == 0
     assert checker._packed is None and never.stats.gmm_components is None
+    # Until the retrieval is due, every stored critical sample (STATIC's mixture; its cost inside the time).
+    checker = Checker(robot, p.scene, device="cpu")
+    interim = plan_query("rrtc", robot, checker, p, 5.0, seed=3, dynamic_domain=True, experience=Experience.CONNECT,
+                         sampler=SamplerSpec("fire", str(db_path), str(model_path), defer=10**9, interim="static"))
+    s = interim.stats
+    assert interim.status.solved and validate_path(interim.path, p.start, p.goal, checker, robot).valid
+    assert s.interim_sampler == "static" and 0 < s.interim_s < interim.time_s and s.mixture_samples > 0
+    assert s.sampler_installed_s is None and s.retrieval_s == 0 and checker.packed_occupancy_if_built is None
+    for bad in ({"interim": "flame", "defer": 10}, {"interim": "static"}, {"interim": "static", "defer": 10, "db": None}):
+        with pytest.raises(ValueError, match="interim"):
+            SamplerSpec(**{"kind": "fire", "db": str(db_path), "model": str(model_path), **bad})
     with pytest.raises(ValueError, match="whole number of iterations"):
         DeferredRetrieval("fire", p.scene, p.start, p.goal, checker, db_path, model_path, after=0.5)
 

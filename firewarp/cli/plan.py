@@ -75,6 +75,10 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
                    "build the workspace's local grids and retrieve (within the query's time; the trees are "
                    "kept). A problem solved before then retrieves nothing. 0: retrieve first, as the paper. "
                    "Not the paper's protocol.")
+@click.option("--interim-sampler", type=click.Choice(["uniform", "static"]), default="uniform", show_default=True,
+              help="With --retrieve-after: the sampler until the retrieval is due. static: every critical sample "
+                   "of --db, as --sampler static (firewarp's, not the paper's): easy problems are solved before "
+                   "the retrieval and pay none of it.")
 @click.option("--dynamic-domain/--no-dynamic-domain", default=True, show_default=True,
               help="rrtc and prrtc: VAMP-style dynamic domain and balanced trees (VAMP's default; "
                    "--no-dynamic-domain is the paper's plain RRT-Connect).")
@@ -105,7 +109,7 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
 def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, mix, sigma2,
          experience: str, query_targets: str | None, query_near: float | None, connect_components: int | None,
-         concurrent_retrieval: bool, retrieve_after: int, dynamic_domain,
+         concurrent_retrieval: bool, retrieve_after: int, interim_sampler: str, dynamic_domain,
          seed, backend: str, sensed: bool, device,
          simplify: bool, edge_step: float, out: Path, overwrite: bool, progress) -> None:
     """Plan MBM problems and append one JSON line per problem to --out."""
@@ -147,6 +151,9 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
     if concurrent_retrieval and retrieve_after:
         raise click.BadParameter("--retrieve-after defers a retrieval on the planner's thread; "
                                  "--concurrent-retrieval runs it on another: choose one", param_hint="--retrieve-after")
+    if interim_sampler != "uniform" and not (retrieve_after and db is not None):
+        raise click.BadParameter("--interim-sampler static needs --retrieve-after N and --db",
+                                 param_hint="--interim-sampler")
     experience = Experience(experience)
     if connect_components is not None and experience is not Experience.CONNECT:
         raise click.BadParameter("--connect-components is for --experience connect", param_hint="--connect-components")
@@ -156,12 +163,15 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
         raise click.BadParameter("prrtc takes its sampler before it starts: no --concurrent-retrieval or "
                                  "--retrieve-after", param_hint="--planner")
     spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model), mix, sigma2,
-                       concurrent_retrieval, retrieve_after, query_targets, query_near, connect_components)
+                       concurrent_retrieval, retrieve_after, query_targets, query_near, connect_components,
+                       interim_sampler)
     if sampler != "uniform":  # a damaged database or model stops here, before any problem is planned
         from ..fire.retrieval import preload
 
         try:
             preload(sampler, spec.db, spec.model, spec.retrieval_config(experience))
+            if spec.interim == "static":
+                preload("static", spec.db, None, spec.retrieval_config(experience))
         except (OSError, ValueError) as exc:
             raise fail(f"cannot load the experience for --sampler {sampler}: {exc}") from None
     selected = select_problems_or_fail(problems_dir, ids)

@@ -99,7 +99,9 @@ class PlanStats:
     gmm_lambda: float | None = None
     gmm_sigma2: float | None = None
     concurrent: int | None = None
-    deferred_iterations: int | None = None  # the retrieval was due after these uniform iterations
+    deferred_iterations: int | None = None  # the retrieval was due after these iterations (interim sampler's)
+    interim_sampler: str | None = None  # a deferred retrieval's sampler until it is due ("static"; absent: uniform)
+    interim_s: float | None = None  # making and installing that sampler (inside the query's time)
     retrieval_error: str | None = None
     # OMPL planners
     time_limit_s: float | None = None
