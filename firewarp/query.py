@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fire.retrieval import ConcurrentRetrieval, DeferredRetrieval, RetrievalConfig, make_sampler
+from .fire.retrieval import ConcurrentRetrieval, DeferredRetrieval, RetrievalConfig, check_near, make_sampler
 from .planning.factory import KERNEL_PLANNERS, PARALLEL_PLANNER, is_kernel_planner, resolve_range
 from .planning.kernel_planner import KernelPlanner, KernelPlannerConfig
 from .planning.samplers import (CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2, SAMPLER_KINDS,
@@ -48,8 +48,7 @@ class SamplerSpec:
     def __post_init__(self):
         if self.targets not in (None, "both", "goal"):
             raise ValueError(f"query targets are 'both' or 'goal', not {self.targets!r}")
-        if self.near is not None and not self.near > 0:
-            raise ValueError(f"query primitives come from grids within a positive distance, got near={self.near}")
+        check_near(self.near)
         if self.components is not None and not (int(self.components) == self.components and self.components >= 1):
             raise ValueError(f"CONNECT keeps a whole number >= 1 of components, not {self.components!r}")
         if self.interim not in ("uniform", "static"):

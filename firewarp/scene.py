@@ -337,7 +337,6 @@ class _DenseTarget:
 
 
 @functools.lru_cache(maxsize=64)
-@functools.lru_cache(maxsize=64)
 def _packed_layout(origin: tuple, size: float, shape: tuple, side: int):
     """A grid's place in the world lattice of side^3 blocks -> (lattice index of block 0 (3,) int64, voxel
     0's place in block 0, the blocks' array shape)."""
@@ -450,7 +449,7 @@ def _voxelize(scene: "Scene", grid: VoxelGrid, target, clip: tuple | None = None
 
 
 @functools.lru_cache(maxsize=64)
-def _grid_params(wp, origin: tuple, size: float, shape: tuple, offset: tuple) -> dict:
+def _grid_params(wp, origin: tuple, size: float, offset: tuple) -> dict:
     """The voxeliser's grid parameters as Warp values (made once per grid: a query only compares them)."""
     return {"origin": wp.vec3d(*origin), "size": float(size), "half": float(size) / 2, "offset": wp.vec3i(*offset)}
 
@@ -471,7 +470,8 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, rows: np.ndarray, hal
     wp = init_warp()
     packed = isinstance(target, _PackedTarget)
     n = len(rows)
-    params = _grid_params(wp, *grid.key, target.offset)
+    origin, size, _ = grid.key
+    params = _grid_params(wp, origin, size, target.offset)
     with _EDGES_LOCK:  # (the kept buffers: one voxelisation at a time lists into them)
         launch, tables = _voxelizer_launch(wp, packed, n)
         tables["prim"][:n] = rows

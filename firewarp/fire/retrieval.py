@@ -42,6 +42,12 @@ QUERY_GROUP_SIZE = 32  # query points per leaf of the query tree: one representa
 SCENES = 16  # workspaces whose code rows a retriever keeps (one per checker's occupancy grid)
 
 
+def check_near(near: float | None) -> None:
+    """FIRE's query grids lie within a positive distance of a target (None or inf: every grid)."""
+    if near is not None and not near > 0:
+        raise ValueError(f"query primitives come from grids within a positive distance, got near={near}")
+
+
 @dataclass(frozen=True)
 class RetrievalConfig:
     """What is retrieved (radius, unique) and the mixture made of it (sigma2, mix); the paper's values."""
@@ -62,8 +68,7 @@ class RetrievalConfig:
         check_mixture(self.sigma2, self.mix)
         if self.radius is not None and not self.radius > 0:
             raise ValueError(f"the retrieval radius must be positive, got {self.radius}")
-        if self.near is not None and not self.near > 0:
-            raise ValueError(f"query primitives come from grids within a positive distance, got near={self.near}")
+        check_near(self.near)
         if self.near == math.inf:  # (no limit: every grid)
             object.__setattr__(self, "near", None)
 
@@ -286,7 +291,6 @@ class FireRetriever:
         self._grids = None  # the embedding's staging of a workspace's grid rows and centres (`embed_queries`)
         self._near2 = -1.0 if config.near is None else float(config.near) ** 2
         self._near_run: RecordedLaunch | None = None  # `_near_workspace`'s grid selection
-        self._side = (None, None)  # (the lattice side, its Warp float64)
         self._count = wp.zeros(1, dtype=wp.int32, device="cpu")  # the embedding's query rows
         self._count_host = self._count.numpy()
         self._projectors = ObjectCache(4)  # robots
@@ -367,7 +371,7 @@ class FireRetriever:
         near_run.views["key"][:g] = occupancy.keys
         near_run.views["code"][:g] = occupancy.codes
         near_run.views["point"][:len(p)] = p
-        near_run.set(num_grids=g, side=self._side64(side), num_points=len(p), near2=near * near * (1 + 1e-5) + 1e-9)
+        near_run.set(num_grids=g, side=side, num_points=len(p), near2=near * near * (1 + 1e-5) + 1e-9)
         near_run.launch()  # (the margin: the embedding decides in float32, in its own order)
         kept = int(near_run.views["count"][0])
         padded = max(-(-kept // 8) * 8, 8)
@@ -377,12 +381,6 @@ class FireRetriever:
             rows[:kept], generation = self.encoder.code_rows(near_run.views["kept_code"][:kept])
             rows[kept:] = rows[0]
         return _Workspace(kept, rows, near_run.views["center"][:, :padded], generation)
-
-    def _side64(self, side: float):
-        """The lattice side as a Warp float64, one object per value (a recorded launch skips it then)."""
-        if self._side[0] != side:
-            self._side = (side, self.wp.float64(side))
-        return self._side[1]
 
     def _near_launch(self, capacity: int) -> RecordedLaunch:
         """`kernels.primitives.near_grids_kernel`'s recorded launch with room for `capacity` grids and points."""
@@ -396,7 +394,7 @@ class FireRetriever:
               "kept_code": wp.zeros(capacity, dtype=wp.uint64, device="cpu"),
               "count": wp.zeros(1, dtype=wp.int32, device="cpu")}
         launch = wp.launch(primitives.near_grids_kernel, dim=1,
-                           inputs=[io["key"], io["code"], 0, wp.float64(0.0), io["point"], 0, 0.0],
+                           inputs=[io["key"], io["code"], 0, 0.0, io["point"], 0, 0.0],
                            outputs=[io["center"], io["kept_code"], io["count"]], device="cpu", record_cmd=True)
         return RecordedLaunch(launch, io, capacity)
 
