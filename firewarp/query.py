@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .fire.retrieval import ConcurrentRetrieval, DeferredRetrieval, RetrievalConfig, check_near, make_sampler
+from .fire.retrieval import ConcurrentRetrieval, DeferredRetrieval, RetrievalConfig, check_near, make_sampler, preload
 from .planning.factory import KERNEL_PLANNERS, PARALLEL_PLANNER, is_kernel_planner, resolve_range
 from .planning.kernel_planner import KernelPlanner, KernelPlannerConfig
 from .planning.samplers import (CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2, SAMPLER_KINDS,
@@ -65,6 +65,15 @@ class SamplerSpec:
         targets = self.targets or ("goal" if connect else "both")
         near = self.near if self.near is not None or not connect else CONNECT_NEAR
         return RetrievalConfig.with_mixture(mix, sigma2, goal_only=targets == "goal", near=near)
+
+    def preload(self, experience: Experience = Experience.GMM) -> float:
+        """Load what this sampler (and its interim sampler) reads, once per process -> seconds; a damaged
+        database or encoder raises here (OSError, ValueError), before any query."""
+        if self.kind == "uniform":
+            return 0.0
+        config = self.retrieval_config(experience)
+        seconds = preload(self.kind, self.db, self.model, config)
+        return seconds + (preload("static", self.db, None, config) if self.interim == "static" else 0.0)
 
 
 def sampler_label(kind: str, experience: Experience = Experience.GMM) -> str:

@@ -206,17 +206,13 @@ def main(argv=None, require_vamp: bool = True) -> int:
 
     import numpy as np
 
-    try:
-        from firewarp.query import SamplerSpec, plan_query
-    except ImportError:
-        from firewarp.planning.factory import plan_query
-        from firewarp.planning.samplers import SamplerSpec
     from firewarp.bench.experiment import find_root, shared_dir
     from firewarp.collision import Checker
     from firewarp.datasets.mbm import load_problem, parse_ids, select_problems
     from firewarp.planning.factory import resolve_range
     from firewarp.planning.status import PlanStatus
     from firewarp.planning.validate import validate_path
+    from firewarp.query import SamplerSpec, plan_query
     from firewarp.robot import JointLimitError, RobotModel
 
     root = args.problems or shared_dir(find_root(Path(__file__))) / "mbm" / "problems"
@@ -262,12 +258,7 @@ def main(argv=None, require_vamp: bool = True) -> int:
     if len({c.label for c in configs}) < len(configs):
         raise SystemExit("compare_vamp: the same --sampler/--range given twice")
     for c in configs:
-        if c.sampler.kind != "uniform":
-            from firewarp.fire.retrieval import preload
-
-            preload(c.sampler.kind, c.sampler.db, c.sampler.model, c.sampler.retrieval_config(c.experience))
-            if c.sampler.interim == "static":
-                preload("static", c.sampler.db, None, c.sampler.retrieval_config(c.experience))
+        c.sampler.preload(c.experience)
     gc.freeze()  # as `firewarp plan` does: the collector's full passes skip what is loaded for good
 
     robot = RobotModel.fetch()

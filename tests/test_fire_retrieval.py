@@ -384,6 +384,13 @@ def test_retrievers_stay_loaded_across_samplers(setup, flame_path):
     assert [r.setup_s for r in again] == [0.0, 0.0, 0.0]
     with pytest.raises(ValueError, match="nothing to load"):
         retrieval.preload("uniform", db_path)
+    # A sampler's spec loads its interim sampler's database too (STATIC's retriever, a cache entry of its own).
+    from firewarp.query import Experience, SamplerSpec
+
+    retrieval._CACHE.clear()
+    spec = SamplerSpec("fire", str(db_path), str(model_path), defer=10, interim="static")
+    assert spec.preload(Experience.CONNECT) > 0 and len(retrieval._CACHE) == 2 and spec.preload(Experience.CONNECT) == 0
+    assert SamplerSpec().preload() == 0.0
 
 
 def test_concurrent_retrieval_returns_make_samplers_result(setup):

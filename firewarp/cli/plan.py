@@ -166,12 +166,8 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
                        concurrent_retrieval, retrieve_after, query_targets, query_near, connect_components,
                        interim_sampler)
     if sampler != "uniform":  # a damaged database or model stops here, before any problem is planned
-        from ..fire.retrieval import preload
-
         try:
-            preload(sampler, spec.db, spec.model, spec.retrieval_config(experience))
-            if spec.interim == "static":
-                preload("static", spec.db, None, spec.retrieval_config(experience))
+            spec.preload(experience)
         except (OSError, ValueError) as exc:
             raise fail(f"cannot load the experience for --sampler {sampler}: {exc}") from None
     selected = select_problems_or_fail(problems_dir, ids)
