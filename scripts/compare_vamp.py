@@ -15,7 +15,9 @@ Per problem of each set (the MBM problems in --ids whose start and goal firewarp
 after its +-pi clamp) and per seed, in turn: VAMP's `rrtc` with VAMP's defaults
 (`configure_robot_and_planner_with_kwargs("fetch", "rrtc")`: range 1.0, dynamic domain, balanced
 trees, Halton samples, reset per problem; seeds 2.. continue its stream, as VAMP's own
-`evaluate_mbm.py --trials`), then `simplify`; then each firewarp configuration through `plan_query`
+`evaluate_mbm.py --trials`), then `simplify`; then each firewarp configuration (their order rotated by
+one from run to run: a column that always ran right after uniform measured 2-5% slower than the same
+configuration run after another FIRE column, the caches left by the run before) through `plan_query`
 as `firewarp plan` runs it (default: `--planner rrtc`, its range rule (--range, default the CLI's),
 dynamic domain on, shortcutting on; seed k-1 for run k, so run 1 is the CLI's seed 0).
 
@@ -293,7 +295,7 @@ def main(argv=None, require_vamp: bool = True) -> int:
                           simplify=True, dynamic_domain=args.dynamic_domain, sampler=c.sampler,
                           experience=c.experience)
 
-    table, disagreements, warmed = [], [], False
+    table, disagreements, warmed, run_index = [], [], False, -1
     t_begin = time.perf_counter()
     for set_name in sets:
         files = select_problems(root / set_name, ids)
@@ -329,6 +331,7 @@ def main(argv=None, require_vamp: bool = True) -> int:
             if vamp is not None:
                 halton.reset()
             for seed in range(args.seeds):
+                run_index += 1
                 if vamp is not None:
                     col = columns["vamp"]
                     col.runs += 1
@@ -341,7 +344,10 @@ def main(argv=None, require_vamp: bool = True) -> int:
                                                            checker, robot).valid
                     else:
                         col.failures.append(f"{f.id}")
-                for c in configs:
+                # The firewarp columns' order rotates from run to run: each follows each of the others (and
+                # VAMP) equally often, so no column always starts on the caches another column left.
+                shift = run_index % len(configs)
+                for c in configs[shift:] + configs[:shift]:
                     col = columns[c.label]
                     col.runs += 1
                     # Each run builds the workspace's occupancy grid anew (`occupancy_s`, in its total), as
