@@ -15,9 +15,9 @@ Per problem of each set (the MBM problems in --ids whose start and goal firewarp
 after its +-pi clamp) and per seed, in turn: VAMP's `rrtc` with VAMP's defaults
 (`configure_robot_and_planner_with_kwargs("fetch", "rrtc")`: range 1.0, dynamic domain, balanced
 trees, Halton samples, reset per problem; seeds 2.. continue its stream, as VAMP's own
-`evaluate_mbm.py --trials`), then `simplify`; then each firewarp configuration (their order rotated by
-one from run to run: a column that always ran right after uniform measured 2-5% slower than the same
-configuration run after another FIRE column, the caches left by the run before) through `plan_query`
+`evaluate_mbm.py --trials`), then `simplify`; then each firewarp configuration (in an order shuffled per
+run, seeded by the run's index: a column that always ran right after uniform measured 2-5% slower than
+the same configuration run after another FIRE column, the caches left by the run before) through `plan_query`
 as `firewarp plan` runs it (default: `--planner rrtc`, its range rule (--range, default the CLI's),
 dynamic domain on, shortcutting on; seed k-1 for run k, so run 1 is the CLI's seed 0).
 
@@ -52,6 +52,7 @@ import argparse
 import gc
 import os
 import platform
+import random
 import statistics
 import subprocess
 import sys
@@ -344,10 +345,11 @@ def main(argv=None, require_vamp: bool = True) -> int:
                                                            checker, robot).valid
                     else:
                         col.failures.append(f"{f.id}")
-                # The firewarp columns' order rotates from run to run: each follows each of the others (and
-                # VAMP) equally often, so no column always starts on the caches another column left.
-                shift = run_index % len(configs)
-                for c in configs[shift:] + configs[:shift]:
+                # The firewarp columns in an order shuffled per run (seeded by the run's index): a column
+                # follows each of the others (or VAMP) alike, not always the same one's caches.
+                order = list(configs)
+                random.Random(run_index).shuffle(order)
+                for c in order:
                     col = columns[c.label]
                     col.runs += 1
                     # Each run builds the workspace's occupancy grid anew (`occupancy_s`, in its total), as
