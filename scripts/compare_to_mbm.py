@@ -145,6 +145,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from firewarp.datasets.generate import GeneratorOptions, generate_dataset
+    from firewarp.datasets.mbm import list_problems
     from firewarp.datasets.solve import SolveOptions, solve_directory, summarize
     from firewarp.datasets.spec import DatasetSpec
     from firewarp.robot import RobotModel
@@ -172,8 +173,6 @@ def main(argv=None) -> int:
     if len(spec.goal_queries) > 1:
         from collections import Counter
 
-        from firewarp.datasets.mbm import list_problems
-
         counts = {label: Counter(goal_query_of(spec, f, robot) for f in list_problems(d)[:limit])
                   for label, d, limit in (("generated", gen_dir, args.count), ("mbm", mbm_dir, None))}
         print("goal queries:", "; ".join(f"{label} " + ", ".join(f"{k} {v}" for k, v in sorted(c.items()))
@@ -184,8 +183,6 @@ def main(argv=None) -> int:
         options = SolveOptions(time_limit=args.time_limit)
         res = {}
         for label, directory in (("generated", gen_dir), ("mbm", mbm_dir)):
-            from firewarp.datasets.mbm import list_problems
-
             ids = {f.id for f in list_problems(directory)[: args.solve]}
             out = args.work / f"{spec.name}_{label}_paths_{args.time_limit:g}s.jsonl"
             solve_directory(directory, out, options, workers=args.workers, ids=ids, progress=sys.stderr.isatty())
