@@ -3,6 +3,7 @@ loaded before any run, the paper's offline set-up)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
@@ -11,7 +12,6 @@ import numpy as np
 from ..collision import Checker
 from ..datasets.mbm import load_problem, parse_ids
 from ..datasets.mbm import select_problems as select_files
-from ..fire.retrieval import preload
 from ..robot import JointLimitError, RobotModel
 from .experiment import DATASETS, BenchError, Experiment, ExperimentError, ProblemSet
 from .logs import ProblemRow, append_csv, read_csv
@@ -97,9 +97,9 @@ def select_problems(exp: Experiment, out: Path, device: str, log: Callable[[str]
 def pin_retrievers(exp: Experiment) -> float:
     """Load every database/encoder the experiment's samplers use before any run of a problem (not
     timed, the paper's offline step); returns the seconds spent (0 once all are loaded)."""
-    return sum(preload(s.kind, None if s.db is None else str(exp.resolve(s.db)),
-                       None if s.model is None else str(exp.resolve(s.model)), s.config())
-               for s in exp.samplers if s.kind != "uniform")
+    return sum(replace(s, db=None if s.db is None else str(exp.resolve(s.db)),
+                       model=None if s.model is None else str(exp.resolve(s.model))).preload(s.experience)
+               for s in exp.samplers)
 
 
 def check_inputs(exp: Experiment) -> None:
