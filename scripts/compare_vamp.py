@@ -26,7 +26,8 @@ Reported per set (medians over each planner's own solved runs, in ms):
   firewarp search = `stats["search_s"]` (the kernel loop, as VAMP counts it; with --sampler fire
   the retrieval adds to it, as it is planning time) and total = `result.time_s` (search,
   shortcutting, the dense 1 cm re-check of the result, fixed costs, retrieval);
-  ratios firewarp/VAMP of search (search vs search) and of total (total vs search+simp).
+  ratios firewarp/VAMP of search (search vs search) and of total (total vs search+simp);
+  then a second table: the median joint-space length of the solved runs' final paths (VAMP's simplified).
 A firewarp run counts as solved when exact and densely re-validated (`validate_path`). VAMP has no
 time limit (it stops at max_iterations): solved = `r.solved`; its simplified paths are also
 re-checked with firewarp's checker (column "VAMP fw-valid": information, not a condition).
@@ -171,6 +172,7 @@ class Column:
     failures: list[str] = field(default_factory=list)
     retrieval: list[float] = field(default_factory=list)  # s, solved runs (firewarp)
     occupancy: list[float] = field(default_factory=list)  # s, solved runs (firewarp)
+    length: list[float] = field(default_factory=list)  # joint-space length (rad) of the solved runs' paths
 
 
 @dataclass
@@ -179,6 +181,13 @@ class Config:
     sampler: object  # SamplerSpec
     range_: object
     experience: object  # planning.samplers.Experience
+
+
+def path_length(path) -> float:
+    """Joint-space length (rad; the torso's metres counted as radians, as VAMP's cost) of a (N, D) path."""
+    import numpy as np
+
+    return float(np.linalg.norm(np.diff(np.asarray(path, np.float64), axis=0), axis=1).sum())
 
 
 def median_ms(values) -> float | None:
@@ -341,8 +350,9 @@ def main(argv=None, require_vamp: bool = True) -> int:
                         col.solved += 1
                         col.search.append(r.nanoseconds * 1e-9)
                         col.total.append((r.nanoseconds + s.nanoseconds) * 1e-9)
-                        col.checked_valid += validate_path(np.asarray(s.path.numpy(), np.float64), start, goal,
-                                                           checker, robot).valid
+                        simplified = np.asarray(s.path.numpy(), np.float64)
+                        col.checked_valid += validate_path(simplified, start, goal, checker, robot).valid
+                        col.length.append(path_length(simplified))
                     else:
                         col.failures.append(f"{f.id}")
                 # The firewarp columns in an order shuffled per run (seeded by the run's index): a column
@@ -366,6 +376,7 @@ def main(argv=None, require_vamp: bool = True) -> int:
                                           + (result.stats.retrieval_s or 0.0))
                         col.retrieval.append(result.stats.retrieval_s or 0.0)
                         col.occupancy.append(result.stats.occupancy_s or 0.0)
+                        col.length.append(path_length(result.path))
                     else:
                         col.failures.append(f"{f.id}:{result.status.value}")
         table.append((set_name, n_valid, len(files), columns))
@@ -389,6 +400,7 @@ def main(argv=None, require_vamp: bool = True) -> int:
             p.checked_valid += v.checked_valid
             p.retrieval += v.retrieval
             p.occupancy += v.occupancy
+            p.length += v.length
     rows = table + ([("all", sum(t[1] for t in table), sum(t[2] for t in table), pooled)] if len(table) > 1 else [])
 
     head = ["set", "n"] + (["VAMP solved", "VAMP search ms", "VAMP search+simp ms", "VAMP fw-valid"] if vamp else [])
@@ -418,6 +430,14 @@ def main(argv=None, require_vamp: bool = True) -> int:
             if vamp:
                 cells += [ratio(fs, vs), ratio(ft, vt)]
         print("| " + " | ".join(cells) + " |")
+    print()
+    # Path quality beside the times: a faster finish that left longer paths would not be a like-for-like total.
+    names = (["vamp"] if vamp else []) + [c.label for c in configs]
+    print("| set | " + " | ".join(f"{'VAMP' if k == 'vamp' else k} length rad" for k in names) + " |")
+    print("|" + "---|" * (len(names) + 1))
+    for set_name, _, _, columns in rows:
+        print(f"| {set_name} | " + " | ".join(
+            f"{statistics.median(columns[k].length):.2f}" if columns[k].length else "-" for k in names) + " |")
     print()
     print(f"n: problems with a valid start and goal (firewarp's checker) / problems in --ids. Medians over each "
           f"planner's solved runs; firewarp solved = exact and densely re-validated; VAMP fw-valid: VAMP's "
