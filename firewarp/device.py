@@ -157,6 +157,7 @@ class RecordedLaunch:
         self.views = {k: a.numpy() for k, a in io.items()} if device == "cpu" else None
         self.dim = dim
         self._args, self._fields, self._values = None, {}, {}  # the packed struct; name -> index; last set
+        self._numbers = {}  # name -> int or float: the struct's plain number fields (with `_direct` only)
         self._direct = self._bind_cpu_entry() if self.views is not None else None
 
     def _bind_cpu_entry(self):
@@ -178,6 +179,9 @@ class RecordedLaunch:
             return None
         self._args = args  # (`set` repacks a field; the struct holds copies of the array descriptors)
         self._fields = {arg.label: (i, fields[i][0]) for i, arg in enumerate(cmd.kernel.adj.args)}
+        # Plain number fields: `set` writes them into the struct itself (0.1 µs; Warp's repacking: ~2-3 µs each).
+        self._numbers = {arg.label: _CTYPE_NUMBERS[fields[i][1]] for i, arg in enumerate(cmd.kernel.adj.args)
+                         if fields[i][1] in _CTYPE_NUMBERS}
 
         def call():
             forward(ctypes.byref(cmd.params[0]), packed)  # params[0]: the launch bounds (set_dim)
@@ -187,8 +191,12 @@ class RecordedLaunch:
     def set(self, **values) -> None:
         """Kernel parameters by name; one equal to the value last set here (an array: the same object)
         is skipped, so a query pays for what changed alone."""
-        cmd, kept = self.launch_cmd, self._values
+        cmd, kept, numbers = self.launch_cmd, self._values, self._numbers
         for name, value in values.items():
+            number = numbers.get(name)
+            if number is not None and isinstance(value, (int, np.integer) if number is int else (int, float, np.number)):
+                setattr(self._args, self._fields[name][1], number(value))  # (`_direct` reads the struct alone;
+                continue  # writing a number costs less than comparing it)
             old = kept.get(name, _UNSET)
             if old is value or (old is not _UNSET and _same(old, value)):
                 continue
@@ -225,6 +233,10 @@ class RecordedLaunch:
 
 
 _UNSET = object()  # RecordedLaunch.set: a parameter not set there yet
+# ctypes field types of Warp's packed scalar kernel arguments -> the Python type a field takes.
+_CTYPE_NUMBERS = {t: int for t in (ctypes.c_int8, ctypes.c_int16, ctypes.c_int32, ctypes.c_int64, ctypes.c_uint8,
+                                   ctypes.c_uint16, ctypes.c_uint32, ctypes.c_uint64)} | \
+                 {t: float for t in (ctypes.c_float, ctypes.c_double)}
 
 
 def _same(a, b) -> bool:

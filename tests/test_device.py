@@ -33,15 +33,27 @@ def test_recorded_launch_sets_what_changed(direct, monkeypatch):
     calls.clear()
     run.set(value=2.0, count=5, out=b)  # the value unchanged: not set again
     run.launch()
-    assert sorted(calls) == ["count", "out"]
+    # With the packed entry point numbers are written into its argument struct, not through Warp.
+    assert sorted(calls) == (["out"] if direct else ["count", "out"])
     np.testing.assert_array_equal(b.numpy(), [2] * 5 + [0] * 3)
     np.testing.assert_array_equal(a.numpy(), [2, 2, 2, 0, 0, 0, 0, 0])  # the first array no longer written
     calls.clear()
     run.set(value=-1.0, count=5, out=b)
     run.resize(4)  # four threads: the fifth element keeps its value
     run.launch()
-    assert calls == ["value"]
+    assert calls == ([] if direct else ["value"])
     np.testing.assert_array_equal(b.numpy(), [-1] * 4 + [2] + [0] * 3)
+
+
+def test_recorded_launch_numbers_keep_their_kind():
+    """A float into an integer parameter goes through Warp (which refuses it), never truncated by the struct."""
+    a = wp.zeros(8, dtype=float, device="cpu")
+    run = RecordedLaunch(wp.launch(fill_kernel, dim=8, inputs=[0.0, 0, a], device="cpu", record_cmd=True), dim=8)
+    run.set(value=np.float32(1.5), count=np.int64(2))  # numpy scalars take the fast path too
+    run.launch()
+    np.testing.assert_array_equal(a.numpy(), [1.5, 1.5] + [0] * 6)
+    with pytest.raises((TypeError, ValueError, RuntimeError)):
+        run.set(count=2.7)
 
 
 def test_equal_values_are_recognised_as_unchanged():
