@@ -9,7 +9,9 @@ by the robot's lever-arm bound). With verification on, the kernel then checks th
 spacing, so every edge of the returned path has been checked densely: the planner's dense
 re-validation costs no second pass over the path. In coarse mode shortcuts are tried at a stride of
 the dense configurations and the accepted ones are verified at the other dense configurations at
-the end (a failed verification means: run again without coarse mode). Before edges are checked one
+the end (a failed verification means: run again without coarse mode, unless the edge found in
+collision is one of the input's, `failed_out`: the coarse pass could not replace it, and a dense pass,
+whose jumps the coarse one would all have accepted, rarely does). Before edges are checked one
 by one, one point of each candidate edge is tested, all of them in one batch: on the CPU a batch
 fills SIMD blocks that single edge checks, most of which fail early, leave mostly idle.
 """
@@ -34,9 +36,10 @@ META_COARSE = wp.constant(5)  # 1: try shortcuts at COARSE_STRIDE x the dense sp
 COARSE_STRIDE = wp.constant(4)
 MIN_GAIN = wp.constant(1.0e-6)
 # `dense_out` per path row k: how edge k -> k+1 has been checked so far.
-EDGE_UNCHECKED = wp.constant(0)  # not at the dense spacing (the planner's edges, pieces of split edges)
+EDGE_UNCHECKED = wp.constant(0)  # not at the dense spacing: a piece of a split shortcut
 EDGE_DENSE = wp.constant(1)  # at every dense configuration
 EDGE_STRIDED = wp.constant(2)  # at every COARSE_STRIDE-th dense configuration and the far end
+EDGE_INPUT = wp.constant(3)  # not at the dense spacing: an edge of the input path, or a piece of one
 VERIFY_BATCH = wp.constant(64)  # configurations verification tests at once (probe rows)
 
 
@@ -100,43 +103,49 @@ def verify_edges(robot: RobotArrays, env: EnvArrays, lever: wp.array(dtype=float
                  path: wp.array2d(dtype=float), n: int, dense: wp.array(dtype=wp.int32),
                  probe: wp.array2d(dtype=float), probe_valid: wp.array(dtype=wp.int32),
                  link_pose: wp.array2d(dtype=wp.transform), sphere_world: wp.array2d(dtype=wp.vec3),
-                 checks_inout: wp.array(dtype=wp.int32)) -> bool:
+                 probe_edge: wp.array(dtype=wp.int32), checks_inout: wp.array(dtype=wp.int32)) -> int:
     """Check the dense configurations of every edge not yet checked at them, VERIFY_BATCH at a time
     across edges (no part-filled SIMD block per edge); a strided edge skips the points it was checked at.
+    -> -1 if all are free, else the row of the (first) edge found in collision.
 
     Waypoints are checked as the far ends of their edges (the first one is the start).
     """
-    free = bool(True)
+    failed = int(-1)
     count = int(0)
     k = int(0)
-    while free and k < n - 1:
+    while failed < 0 and k < n - 1:
         if dense[k] != EDGE_DENSE:
             steps = dense_steps(lever, path, k, path, k + 1, max_motion, robot.dof)
             strided = dense[k] == EDGE_STRIDED and steps >= COARSE_STRIDE
             i = int(1)
-            while free and i <= steps:
+            while failed < 0 and i <= steps:
                 if not (strided and (i % COARSE_STRIDE == 0 or i == steps)):
                     interpolate_rows(path, k, path, k + 1, float(i) / float(steps), robot.dof, probe, count)
+                    probe_edge[count] = k
                     count += 1
                     if count == VERIFY_BATCH:
-                        free = batch_free(robot, env, probe, count, link_pose, sphere_world, probe_valid, checks_inout)
+                        failed = first_invalid(robot, env, probe, count, probe_edge, link_pose, sphere_world,
+                                               probe_valid, checks_inout)
                         count = 0
                 i += 1
         k += 1
-    if free and count > 0:
-        free = batch_free(robot, env, probe, count, link_pose, sphere_world, probe_valid, checks_inout)
-    return free
+    if failed < 0 and count > 0:
+        failed = first_invalid(robot, env, probe, count, probe_edge, link_pose, sphere_world, probe_valid,
+                               checks_inout)
+    return failed
 
 
 @wp.func
-def batch_free(robot: RobotArrays, env: EnvArrays, q_in: wp.array2d(dtype=float), count: int,
-               link_pose: wp.array2d(dtype=wp.transform), sphere_world: wp.array2d(dtype=wp.vec3),
-               valid_out: wp.array(dtype=wp.int32), checks_inout: wp.array(dtype=wp.int32)) -> bool:
+def first_invalid(robot: RobotArrays, env: EnvArrays, q_in: wp.array2d(dtype=float), count: int,
+                  row_edge: wp.array(dtype=wp.int32), link_pose: wp.array2d(dtype=wp.transform),
+                  sphere_world: wp.array2d(dtype=wp.vec3), valid_out: wp.array(dtype=wp.int32),
+                  checks_inout: wp.array(dtype=wp.int32)) -> int:
+    """-1 if rows 0 .. count - 1 of q_in are valid, else row_edge of the first invalid one."""
     rows_valid(robot, env, q_in, count, link_pose, sphere_world, valid_out, checks_inout)
     for r in range(count):
         if valid_out[r] == 0:
-            return False
-    return True
+            return row_edge[r]
+    return -1
 
 
 @wp.func
@@ -181,6 +190,7 @@ def shortcut_kernel(
     dense_out: wp.array(dtype=wp.int32),  # per row k: EDGE_UNCHECKED, EDGE_DENSE or EDGE_STRIDED
     waypoints_out: wp.array(dtype=wp.int32),
     verified_out: wp.array(dtype=wp.int32),  # 1: every edge checked densely and free
+    failed_out: wp.array(dtype=wp.int32),  # the row of the edge verification found in collision, else -1
     # In/Out
     checks_inout: wp.array(dtype=wp.int32),  # configurations checked (added to row 0)
 ):
@@ -214,7 +224,7 @@ def shortcut_kernel(
                 nxt = far
                 far = i
             far -= 1
-        dense_out[n - 1] = EDGE_UNCHECKED
+        dense_out[n - 1] = EDGE_INPUT
         if nxt > i + 1:
             dense_out[n - 1] = wp.where(coarse, EDGE_STRIDED, EDGE_DENSE)
         for j in range(dof):
@@ -270,6 +280,8 @@ def shortcut_kernel(
                 if visible(robot, env, lever, max_motion, coarse, ends, 0, ends, 1, True, q_scratch, link_pose,
                            sphere_world, checks_inout):
                     # path[:ia + 1] + [qa, qb] + path[ib + 1:]; the tail moves by ia + 2 - ib <= 1 rows.
+                    piece_a = wp.where(dense_out[ia] == EDGE_INPUT, EDGE_INPUT, EDGE_UNCHECKED)
+                    piece_b = wp.where(dense_out[ib] == EDGE_INPUT, EDGE_INPUT, EDGE_UNCHECKED)
                     shift = ia + 2 - ib
                     tail = n - (ib + 1)
                     if shift > 0:
@@ -288,14 +300,17 @@ def shortcut_kernel(
                         path_out[ia + 1, j] = ends[0, j]
                         path_out[ia + 2, j] = ends[1, j]
                     # The split edges' pieces are re-checked at their own spacing in verification.
-                    dense_out[ia] = EDGE_UNCHECKED
+                    dense_out[ia] = piece_a
                     dense_out[ia + 1] = wp.where(coarse, EDGE_STRIDED, EDGE_DENSE)
-                    dense_out[ia + 2] = EDGE_UNCHECKED
+                    dense_out[ia + 2] = piece_b
                     n += shift
                     done = True
     verified = int(meta_in[META_VERIFY])
+    failed = int(-1)
     if verified == 1:
-        verified = int(verify_edges(robot, env, lever, max_motion, path_out, n, dense_out, probe, probe_valid,
-                                    link_pose, sphere_world, checks_inout))
+        failed = verify_edges(robot, env, lever, max_motion, path_out, n, dense_out, probe, probe_valid,
+                              link_pose, sphere_world, probe_cand, checks_inout)
+        verified = wp.where(failed < 0, 1, 0)
     waypoints_out[0] = n
     verified_out[0] = verified
+    failed_out[0] = failed

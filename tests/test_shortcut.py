@@ -89,7 +89,7 @@ def test_verification_flags_a_kept_edge_that_crosses_the_wall(toy):
     assert not validate_path(through_wall, through_wall[0], through_wall[-1], checker, toy).valid
     verifying = PathShortcutter(checker, rounds=0)
     np.testing.assert_array_equal(verifying(through_wall, seed=0), through_wall)
-    assert not verifying.verified
+    assert not verifying.verified and verifying.failure == (0, True)  # the input's edge, kept whole
     around = _wiggly_path_through_gap(np.random.default_rng(2))
     assert validate_path(around, around[0], around[-1], checker, toy).valid
     verifying(around, seed=0)
@@ -97,6 +97,25 @@ def test_verification_flags_a_kept_edge_that_crosses_the_wall(toy):
     unverified = PathShortcutter(checker, rounds=0, verify=False)
     unverified(around, seed=0)
     assert not unverified.verified  # nothing was checked, so nothing is claimed
+
+
+def test_a_tree_edge_in_collision_ends_the_finish_without_a_second_pass(toy, monkeypatch):
+    """An input edge the shortcuts keep fails verification once: no dense second pass (it would keep it
+    too), and finish_path names the edge without re-validating the path."""
+    from firewarp.planning import kernel_planner
+
+    checker = Checker(toy, wall_with_gap(0.1))
+    through_wall = np.array([[-0.5, -0.5], [0.3, -0.5], [0.5, -0.4]])  # the first edge crosses the wall
+    assert checker.valid_states(through_wall).all()
+    shortcutter = PathShortcutter(checker, rounds=0)
+    shortcutter(through_wall, seed=0)
+    once = shortcutter.checks
+    assert not shortcutter.verified and shortcutter.failure == (0, True)
+    monkeypatch.setattr(kernel_planner, "validate_path", lambda *a, **k: pytest.fail("validate_path ran"))
+    path, reason = kernel_planner.finish_path(checker, through_wall.copy(), through_wall[0], through_wall[-1],
+                                              shortcutter, seed=0)
+    assert path is None and "an edge of the tree path" in reason
+    assert shortcutter.checks == once  # the same single pass
 
 
 def test_verification_checks_the_validators_configurations(toy):

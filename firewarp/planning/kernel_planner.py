@@ -415,14 +415,19 @@ def finish_path(checker: Checker, path: np.ndarray, start, goal, shortcutter: Pa
     """Shortcut (unless `shortcutter` is None) and densely re-validate a raw tree path; None if it
     fails the dense check.
 
-    A verifying shortcutter has already checked every edge at the dense spacing inside its launch;
-    `validate_path` runs only without one, or to explain a failure.
+    A verifying shortcutter has already checked every edge at the dense spacing inside its launch and
+    says which edge failed; `validate_path` runs only without one (it would cost ~1.5-3 ms a failure,
+    its reasons naming the links: `firewarp validate` on a result gives those).
     """
     path[0], path[-1] = start, goal
     if shortcutter is not None:
         path = shortcutter(path, seed)
         if shortcutter.verified:
             return path, None
+        if shortcutter.failure is not None:
+            row, tree_edge = shortcutter.failure
+            return None, (f"edge {row + 1} of {len(path) - 1} of the shortcut path collides at the dense spacing "
+                          f"({'an edge of the tree path' if tree_edge else 'a shortcut'})")
     check = validate_path(path, start, goal, checker, checker.robot)
     return (path, None) if check.valid else (None, check.describe())
 

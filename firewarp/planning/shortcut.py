@@ -34,6 +34,9 @@ class PathShortcutter:
         self._kept = self._run(TYPICAL_WAYPOINTS)  # recorded now (set-up, not planning time) and kept
         self.checks = 0  # configurations checked by the last call
         self.verified = False  # the last call's path has every edge checked densely and free
+        # With verify, when not verified: (row of the returned path's edge found in collision, whether it
+        # is an edge of the input path); else None.
+        self.failure: tuple[int, bool] | None = None
 
     def __call__(self, path: np.ndarray, seed: int) -> np.ndarray:
         path = np.asarray(path, np.float64)
@@ -45,7 +48,10 @@ class PathShortcutter:
         self.checks = 0
         # Verified shortcutting tries shortcuts coarsely (every 4th dense configuration) and checks only
         # the accepted edges densely: ~35% faster on the MBM sets. A path that then fails verification
-        # (~5%) is shortened again densely, so the result is the one dense checking alone gives.
+        # on a shortcut (~5%) is shortened again densely, so the result is the one dense checking alone
+        # gives; one that fails on an edge of the input path is not (a dense pass's jumps are ones the
+        # coarse pass would have taken too, so it rarely replaces that edge: the caller plans again).
+        self.failure = None
         for coarse in (True, False) if self.verify else (False,):
             run.put("meta", np.array([len(path), self.rounds, self.candidates, seed % (2**31 - 1), self.verify,
                                       coarse], np.int32))
@@ -53,7 +59,11 @@ class PathShortcutter:
             run.launch()
             self.checks += int(run.get("checks", 1)[0])
             self.verified = self.verify and bool(run.get("verified", 1)[0])
-            if self.verified:
+            if self.verified or not self.verify:
+                break
+            row = int(run.get("failed", 1)[0])
+            self.failure = (row, int(run.get("dense", row + 1)[row]) == self._kernels.EDGE_INPUT)
+            if self.failure[1]:
                 break
         n = int(run.get("waypoints", 1)[0])
         out = run.get("path_out", n).astype(np.float64)
@@ -74,12 +84,12 @@ class PathShortcutter:
                    "q": ((dof,), float), "link_pose": ((links,), wp.transform),
                    "sphere_world": ((spheres + links,), wp.vec3), "path_out": ((dof,), float),
                    "dense": ((), wp.int32), "waypoints": ((), wp.int32), "verified": ((), wp.int32),
-                   "checks": ((), wp.int32)}
+                   "failed": ((), wp.int32), "checks": ((), wp.int32)}
         return c.recorded_launch(
             f"shortcut-{self.max_motion}", self._kernels.shortcut_kernel, rows, columns,
             lambda io, n: [c.robot_arrays, c.env_arrays, self._lever, self.max_motion, io["path_in"], io["meta"],
                            io["cum"], io["cand_s"], io["cand_gain"], io["probe"], io["probe_cand"],
                            io["probe_valid"], io["ends"], io["q"], io["link_pose"],
                            io["sphere_world"], io["path_out"], io["dense"], io["waypoints"], io["verified"],
-                           io["checks"]],
+                           io["failed"], io["checks"]],
             threads=lambda n: 1)
