@@ -108,7 +108,7 @@ def _primitive_table(scenes: list[Scene]) -> tuple[np.ndarray, ...]:
     mats = np.tile(np.eye(4), (len(codes), 1, 1))
     mats[:, :3, :3] = rot.transpose(0, 2, 1)
     mats[:, :3, 3] = -np.einsum("nji,nj->ni", rot, position)
-    return codes, mats, cat("size", (0, 3)), position, cat("bound_radius", (0,))
+    return codes, mats, cat("size", (0, 3)), position, cat("bound_radius", (0,)), cat("aabb_half", (0, 3))
 
 
 def put_scenes(scenes: list[Scene], device: str, backend: str = "primitives", grid: VoxelGrid | None = None,
@@ -130,7 +130,7 @@ def put_scenes(scenes: list[Scene], device: str, backend: str = "primitives", gr
     e.backend = BACKEND_CODES[backend]
     e.native = int(bool(simd) and str(device) == "cpu" and os.environ.get("FIREWARP_SIMD", "1") != "0")
     start = np.cumsum([0] + [len(scene.primitives) for scene in scenes]).astype(np.int32)
-    codes, mats, size, centers, radii = _primitive_table(scenes)
+    codes, mats, size, centers, radii, boxes = _primitive_table(scenes)
     pad = max(len(codes), 1) - len(codes)  # Warp arrays must not be empty
     e.prim_start = wp.array(start, dtype=wp.int32, device=device)
     e.prim_type = wp.array(np.r_[codes, np.zeros(pad, np.int32)], dtype=wp.int32, device=device)
@@ -141,6 +141,8 @@ def put_scenes(scenes: list[Scene], device: str, backend: str = "primitives", gr
     e.prim_size = wp.array(np.r_[size, np.zeros((pad, 3))], dtype=wp.vec3, device=device)
     e.prim_bound_center = wp.array(np.r_[centers, np.zeros((pad, 3))], dtype=wp.vec3, device=device)
     e.prim_bound_radius = wp.array(np.r_[radii, np.zeros(pad)], dtype=float, device=device)
+    # (+0.1 mm: a cull never decides a float32 contact the exact tests would find)
+    e.prim_bound_half = wp.array(np.r_[boxes + 1e-4, np.zeros((pad, 3))], dtype=wp.vec3, device=device)
     if backend == "voxels":
         if fields is None:
             fields = [OccupancyGrid.from_scene(scene, grid).distance_field() for scene in scenes]

@@ -22,6 +22,14 @@ SIMD_MAX_DOF = wp.constant(16)
 
 
 @wp.func
+def box_near(offset: wp.vec3, half: wp.vec3, reach: float) -> bool:
+    """A sphere of radius `reach` at `offset` from a bounding box's centre may touch the box (half extents
+    `half`): the cull after the bounding sphere's, where a thin board's sphere is wide."""
+    return wp.abs(offset[0]) < half[0] + reach and wp.abs(offset[1]) < half[1] + reach and \
+        wp.abs(offset[2]) < half[2] + reach
+
+
+@wp.func
 def primitive_distance(kind: int, world_to_local: wp.transform, size: wp.vec3, p: wp.vec3) -> float:
     """Exact signed distance from point p to a box, cylinder or sphere."""
     x = wp.transform_point(world_to_local, p)
@@ -226,9 +234,12 @@ def config_valid(
                     return False
         else:
             for k in range(k0, k1):
-                # Cheap cull on bounding spheres before the exact distance.
+                # Cheap culls before the exact distance: the bounding sphere, then the bounding box.
                 reach = bound + env.prim_bound_radius[k]
-                if wp.length_sq(c - env.prim_bound_center[k]) >= reach * reach:
+                offset = c - env.prim_bound_center[k]
+                if wp.length_sq(offset) >= reach * reach:
+                    continue
+                if not box_near(offset, env.prim_bound_half[k], bound):
                     continue
                 kind = env.prim_type[k]
                 xf = env.prim_world_to_local[k]

@@ -188,7 +188,7 @@ auto collide_block = [&](const vf* q, bool stop_when_all) -> int {
             }
         }
     }
-    // Primitives: link bounding sphere vs primitive bounding sphere, then exact distances.
+    // Primitives: link bounding sphere vs primitive bounding sphere and box, then exact distances.
     const int k0 = env.backend == 1 ? 0 : env.prim_start.data[e];
     const int k1 = env.backend == 1 ? 0 : env.prim_start.data[e + 1];
     for (int i = 0; i < robot.env_links.shape[0]; ++i) {
@@ -202,6 +202,11 @@ auto collide_block = [&](const vf* q, bool stop_when_all) -> int {
             float reach = bound + env.prim_bound_radius.data[k];
             vf dx = bw[0] - pc[0], dy = bw[1] - pc[1], dz = bw[2] - pc[2];
             vi near = dx * dx + dy * dy + dz * dz < reach * reach;
+            if (!lanes(near)) continue;
+            // Then its bounding box (a thin board's sphere is wide): most pairs near the sphere stop here.
+            const wp::vec3 ph = env.prim_bound_half.data[k];
+            near = near & (__builtin_elementwise_abs(dx) < ph[0] + bound) & (__builtin_elementwise_abs(dy) < ph[1] + bound)
+                & (__builtin_elementwise_abs(dz) < ph[2] + bound);
             if (!lanes(near)) continue;
             const wp::vec3 xp = env.prim_world_to_local.data[k].p;
             const float* pm = &env.prim_rot.data[k].data[0][0];
