@@ -232,7 +232,7 @@ def config_valid(
                 d = field_distance(env.field, e, env.field_origin, env.field_inv_voxel, sphere_world[slot, s])
                 if d - env.field_margin <= robot.sphere_radius[s]:
                     return False
-        else:
+        elif box_near(c - env.env_bound_center[e], env.env_bound_half[e], bound):  # (else near no primitive)
             for k in range(k0, k1):
                 # Cheap culls before the exact distance: the bounding sphere, then the bounding box.
                 reach = bound + env.prim_bound_radius[k]

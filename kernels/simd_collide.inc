@@ -197,6 +197,12 @@ auto collide_block = [&](const vf* q, bool stop_when_all) -> int {
         if (end <= start) continue;
         const float bound = robot.link_bound_radius.data[l];
         const vf* bw = bound_world[l];
+        if (k1 > k0) {  // the environment's bounding box first: a link far from every primitive skips them all
+            const wp::vec3 ec = env.env_bound_center.data[e], eh = env.env_bound_half.data[e];
+            if (!lanes((__builtin_elementwise_abs(bw[0] - ec[0]) < eh[0] + bound)
+                       & (__builtin_elementwise_abs(bw[1] - ec[1]) < eh[1] + bound)
+                       & (__builtin_elementwise_abs(bw[2] - ec[2]) < eh[2] + bound))) continue;
+        }
         for (int k = k0; k < k1; ++k) {
             wp::vec3 pc = env.prim_bound_center.data[k];
             float reach = bound + env.prim_bound_radius.data[k];

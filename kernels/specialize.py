@@ -283,6 +283,10 @@ def generate_source(tables: RobotTables) -> str:
         code.line(f"            if {field.format(center(l, 's'))} <= robot.sphere_radius[s]:")
         code.line("                return False")
     code.line("else:")
+    code.line("    ec = env.env_bound_center[e]")
+    code.line("    eh = env.env_bound_half[e]")
+    for l in env_links:  # the environment's bounding box first: a link far from every primitive skips them all
+        code.line(f"    n{l} = box_near(b{l} - ec, eh, {_lit(tables.link_bound_radius[l])})")
     code.line("    for k in range(env.prim_start[e], env.prim_start[e + 1]):")
     code.depth += 2
     code.line("pc = env.prim_bound_center[k]")
@@ -295,7 +299,7 @@ def generate_source(tables: RobotTables) -> str:
     for l in env_links:
         bound = _lit(tables.link_bound_radius[l])
         code.line(f"reach = {bound} + pr")
-        code.line(f"if wp.length_sq(b{l} - pc) < reach * reach and box_near(b{l} - pc, ph, {bound}):")
+        code.line(f"if n{l} and wp.length_sq(b{l} - pc) < reach * reach and box_near(b{l} - pc, ph, {bound}):")
         code.line(f"    if prim_distance_local(kind, size, rot * b{l} + off) <= {bound}:")
         code.line(f"        {each_sphere(l, 's')}")
         code.line(f"            if prim_distance_local(kind, size, rot * ({center(l, 's')}) + off) "

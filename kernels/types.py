@@ -71,6 +71,8 @@ class EnvArrays:
     prim_bound_center: wp.array(dtype=wp.vec3)  # world bounding sphere of each primitive
     prim_bound_radius: wp.array(dtype=float)
     prim_bound_half: wp.array(dtype=wp.vec3)  # its world bounding box: prim_bound_center -/+ this
+    env_bound_center: wp.array(dtype=wp.vec3)  # per environment: the world bounding box of its primitives
+    env_bound_half: wp.array(dtype=wp.vec3)
     # Signed distance (m) to the occupied voxels, sampled at voxel centres.
     field: wp.array4d(dtype=float)
     field_origin: wp.vec3  # centre of voxel (0, 0, 0)
