@@ -143,13 +143,13 @@ def put_scenes(scenes: list[Scene], device: str, backend: str = "primitives", gr
     e.prim_bound_radius = wp.array(np.r_[radii, np.zeros(pad)], dtype=float, device=device)
     # (+0.1 mm: a cull never decides a float32 contact the exact tests would find)
     e.prim_bound_half = wp.array(np.r_[boxes + 1e-4, np.zeros((pad, 3))], dtype=wp.vec3, device=device)
-    lo, hi = np.zeros((len(scenes), 3)), np.zeros((len(scenes), 3))  # (no primitives: a box no link is near)
-    hi[:] = -1.0
+    env_center, env_half = np.zeros((len(scenes), 3)), np.full((len(scenes), 3), -1e6)  # (none: near no link)
     for i, (a, b) in enumerate(zip(start[:-1], start[1:])):
         if b > a:
-            lo[i], hi[i] = (centers[a:b] - boxes[a:b]).min(0), (centers[a:b] + boxes[a:b]).max(0)
-    e.env_bound_center = wp.array(np.r_[(lo + hi) / 2, np.zeros((1, 3))], dtype=wp.vec3, device=device)
-    e.env_bound_half = wp.array(np.r_[(hi - lo) / 2 + 1e-4, np.zeros((1, 3))], dtype=wp.vec3, device=device)
+            lo, hi = (centers[a:b] - boxes[a:b]).min(0), (centers[a:b] + boxes[a:b]).max(0)
+            env_center[i], env_half[i] = (lo + hi) / 2, (hi - lo) / 2 + 1e-4
+    e.env_bound_center = wp.array(np.r_[env_center, np.zeros((1, 3))], dtype=wp.vec3, device=device)
+    e.env_bound_half = wp.array(np.r_[env_half, np.zeros((1, 3))], dtype=wp.vec3, device=device)
     if backend == "voxels":
         if fields is None:
             fields = [OccupancyGrid.from_scene(scene, grid).distance_field() for scene in scenes]

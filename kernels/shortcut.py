@@ -179,7 +179,7 @@ def shortcut_kernel(
     cand_s: wp.array2d(dtype=float),  # per candidate: arc lengths of its two ends
     cand_gain: wp.array(dtype=float),
     probe: wp.array2d(dtype=float),  # configurations tested in one batch (rows >= candidates, VERIFY_BATCH)
-    probe_cand: wp.array(dtype=wp.int32),
+    probe_cand: wp.array(dtype=wp.int32),  # a probe row's candidate (in verification: its edge)
     probe_valid: wp.array(dtype=wp.int32),
     ends: wp.array2d(dtype=float),  # the tested shortcut's two end configurations
     q_scratch: wp.array2d(dtype=float),
@@ -187,7 +187,7 @@ def shortcut_kernel(
     sphere_world: wp.array2d(dtype=wp.vec3),
     # Out
     path_out: wp.array2d(dtype=float),  # room for waypoints + rounds rows
-    dense_out: wp.array(dtype=wp.int32),  # per row k: EDGE_UNCHECKED, EDGE_DENSE or EDGE_STRIDED
+    dense_out: wp.array(dtype=wp.int32),  # per row k: EDGE_UNCHECKED, EDGE_DENSE, EDGE_STRIDED or EDGE_INPUT
     waypoints_out: wp.array(dtype=wp.int32),
     verified_out: wp.array(dtype=wp.int32),  # 1: every edge checked densely and free
     failed_out: wp.array(dtype=wp.int32),  # the row of the edge verification found in collision, else -1

@@ -28,6 +28,25 @@ def test_scenes_share_one_table_in_order():
     assert empty.prim_start.numpy().tolist() == [0, 0] and empty.prim_type.shape == (1,)  # padded
 
 
+def test_bounding_boxes_hold_their_primitives():
+    """The culls' boxes: each primitive's world box, and each environment's box around all of its primitives
+    (an environment without any: a box near nothing)."""
+    scenes = _scenes()
+    env = put_scenes(scenes, "cpu")
+    half, centre = env.prim_bound_half.numpy()[:3], env.prim_bound_center.numpy()[:3]
+    np.testing.assert_allclose(half[0], [0.2, 0.3, 0.15], atol=2e-4)  # an axis-aligned box: its half extents
+    np.testing.assert_allclose(half[2], [0.05] * 3, atol=2e-4)
+    env_c, env_h = env.env_bound_center.numpy(), env.env_bound_half.numpy()
+    lo, hi = env_c[0] - env_h[0], env_c[0] + env_h[0]
+    assert (lo <= (centre[:2] - half[:2]).min(0)).all() and (hi >= (centre[:2] + half[:2]).max(0)).all()
+    assert (env_h[1] < 0).all() and np.allclose(env_c[2], centre[2], atol=1e-6)
+    rng = np.random.default_rng(0)
+    for prim in scenes[0].primitives:  # every corner of a primitive's world box lies inside its box
+        lo, hi = prim.world_aabb()
+        corners = lo + (hi - lo) * rng.integers(0, 2, (8, 3))
+        assert (np.abs(corners - env_c[0]) <= env_h[0] + 1e-6).all()
+
+
 def test_scene_and_sampler_uploads_name_bad_input():
     scenes = _scenes()
     with pytest.raises(ValueError, match="unknown collision backend 'mesh'"):

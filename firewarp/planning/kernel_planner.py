@@ -416,8 +416,8 @@ def finish_path(checker: Checker, path: np.ndarray, start, goal, shortcutter: Pa
     fails the dense check.
 
     A verifying shortcutter has already checked every edge at the dense spacing inside its launch and
-    says which edge failed; `validate_path` runs only without one (it would cost ~1.5-3 ms a failure,
-    its reasons naming the links: `firewarp validate` on a result gives those).
+    says which edge failed; `validate_path` runs only without one (naming the colliding links would
+    cost ~1.5-3 ms a failure, and the planner searches again anyway).
     """
     path[0], path[-1] = start, goal
     if shortcutter is not None:
