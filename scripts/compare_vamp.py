@@ -183,13 +183,6 @@ class Config:
     experience: object  # planning.samplers.Experience
 
 
-def path_length(path) -> float:
-    """Joint-space length (rad; the torso's metres counted as radians, as VAMP's cost) of a (N, D) path."""
-    import numpy as np
-
-    return float(np.linalg.norm(np.diff(np.asarray(path, np.float64), axis=0), axis=1).sum())
-
-
 def median_ms(values) -> float | None:
     return 1e3 * statistics.median(values) if values else None
 
@@ -222,7 +215,7 @@ def main(argv=None, require_vamp: bool = True) -> int:
     from firewarp.collision import Checker
     from firewarp.datasets.mbm import load_problem, parse_ids, select_problems
     from firewarp.planning.factory import resolve_range
-    from firewarp.planning.status import PlanStatus
+    from firewarp.planning.status import PlanStatus, path_length  # (joint-space: the torso's metres as radians)
     from firewarp.planning.validate import validate_path
     from firewarp.query import SamplerSpec, plan_query
     from firewarp.robot import JointLimitError, RobotModel

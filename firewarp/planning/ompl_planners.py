@@ -44,7 +44,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from .status import PlanResult, PlanStats, PlanStatus
+from .status import PlanResult, PlanStats, PlanStatus, path_length
 
 PREFIX = "ompl:"
 DEFAULT_PLANNER = "ompl:RRTConnect"
@@ -423,8 +423,7 @@ class OMPLPlanner:
         else:
             reason = [f"approximate solution only (goal not reached within {float(time_limit):g} s)"]
         stats.waypoints = int(len(waypoints))
-        stats.path_length = (float(np.linalg.norm(np.diff(waypoints, axis=0), axis=1).sum())
-                                if len(waypoints) > 1 else 0.0)
+        stats.path_length = path_length(waypoints)
         return result(status, path=waypoints, reason=reason)
 
 

@@ -177,9 +177,7 @@ class PlanResult:
     @property
     def path_length(self) -> float:
         """Joint-space (Euclidean) length of the path, 0 for none."""
-        if len(self.path) < 2:
-            return 0.0
-        return float(np.linalg.norm(np.diff(self.path, axis=0), axis=1).sum())
+        return path_length(self.path)
 
     def to_json_dict(self) -> dict[str, Any]:
         return {
@@ -203,6 +201,14 @@ class PlanResult:
 
 
 _STAT_FIELDS = tuple(f for f in PlanStats.__dataclass_fields__ if f != "extra")
+
+
+def path_length(path) -> float:
+    """Joint-space (Euclidean) length of a (N, D) path, 0 below two waypoints."""
+    path = np.asarray(path, np.float64)
+    if len(path) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
 
 
 def _as_reason_list(value: Any) -> list[str]:
