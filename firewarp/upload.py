@@ -101,7 +101,7 @@ def _robot_arrays(robot: RobotModel, device: str):
 
 def _primitive_table(scenes: list[Scene]) -> tuple[np.ndarray, ...]:
     """Kernel tables of the scenes' primitives, in order: codes, world->local 4x4, size parameters,
-    bounding spheres (from each scene's `primitive_table`)."""
+    bounding spheres (centres, radii), world bounding boxes' half extents (from each scene's `primitive_table`)."""
     tables = [scene.primitive_table() for scene in scenes]
     cat = lambda name, shape: np.concatenate([getattr(t, name) for t in tables]) if tables else np.zeros(shape)  # noqa: E731
     rot, position, codes = cat("rotation", (0, 3, 3)), cat("position", (0, 3)), cat("code", (0,)).astype(np.int32)
