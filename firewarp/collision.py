@@ -18,6 +18,10 @@ from .upload import BACKEND_CODES, moving_links, put_robot, put_scenes
 
 BACKENDS = tuple(BACKEND_CODES)
 DEFAULT_EDGE_RESOLUTION = 1.0 / 32.0  # joint-space distance between checked configurations (VAMP's)
+# The 26 unit directions to a cube's faces, edges and corners (`Checker.blocked_directions`).
+LATTICE_DIRECTIONS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+                               if (i, j, k) != (0, 0, 0)], np.float64)
+LATTICE_DIRECTIONS /= np.linalg.norm(LATTICE_DIRECTIONS, axis=1, keepdims=True)
 
 
 @dataclass(frozen=True)
@@ -277,6 +281,50 @@ class Checker:
         """float (B,): smallest environment clearance over all spheres (m; < 0 = penetration)."""
         clearance, _ = self._sphere_report(self._batch(q))
         return clearance.min(axis=1)
+
+    def blocked_directions(self, q, link: str, reach: float) -> int:
+        """How many of the 26 lattice directions (a cube's faces, edges and corners) from `link`'s origin
+        at configuration q meet an obstacle within `reach` m: how enclosed the link is there (a gripper
+        in a shelf bin ~21-24, above a table ~15-19). Exact rays against primitives; against the occupied
+        voxels (marched at half a voxel) with the voxel backend."""
+        if link not in self.robot.link_names:
+            raise ValueError(f"unknown link {link!r}; the robot's links: {', '.join(self.robot.link_names)}")
+        q = self._batch(q)[:1]
+        index = self.robot.link_names.index(link)
+        if self.backend != "primitives":
+            origin = self.link_poses(q)[0, index, :3]
+            steps = np.arange(1, int(np.ceil(2 * reach / self.grid.size)) + 1) * (self.grid.size / 2)
+            steps = np.minimum(steps, reach)
+            cells = np.floor((origin + LATTICE_DIRECTIONS[:, None, :] * steps[:, None] - self.grid.origin)
+                             / self.grid.size).astype(np.int64)
+            own = np.floor((origin - self.grid.origin) / self.grid.size).astype(np.int64)
+            inside = np.all((cells >= 0) & (cells < self.grid.shape), axis=-1) & np.any(cells != own, axis=-1)
+            hit = np.zeros(cells.shape[:2], bool)  # (the origin's own voxel is left out: it may touch an obstacle)
+            hit[inside] = self.occupancy.occupied[tuple(cells[inside].T)]
+            return int(hit.any(axis=1).sum())
+        run = self.blocked_directions_launch()
+        run.set(link=index, reach=float(reach))
+        run.put("q", q)
+        run.launch()
+        return int(run.get("count", 1)[0])
+
+    def blocked_directions_launch(self) -> RecordedLaunch:
+        """`blocked_directions`' recorded launch (primitives backend), made on first use; a caller timing
+        queries makes it before, as a planner's set-up records its launches (~0.15 ms)."""
+        from .kernels import raycast  # (imported on first use: most checkers never cast a ray)
+
+        wp = self.wp
+        if "directions" not in self._scratch:
+            self._scratch["directions"] = wp.array(LATTICE_DIRECTIONS.astype(np.float32), dtype=wp.vec3,
+                                                   device=self.device)
+        directions = self._scratch["directions"]
+        return self.recorded_launch(
+            "blocked-directions", raycast.blocked_directions_kernel, 1,
+            {"q": ((self.robot.dof,), float), "pose": ((len(self.robot.link_names),), wp.transform),
+             "count": ((), wp.int32)},
+            lambda io, n: [self._robot_arrays, self._env_arrays, io["q"], 0, 0.0, directions, io["pose"],
+                           io["count"]],
+            threads=lambda n: 1)
 
     def explain(self, q) -> list[str]:
         """Why a single state is invalid (joint limits, obstacle contacts, self-contacts)."""

@@ -13,8 +13,8 @@ import numpy as np
 from .fire.retrieval import ConcurrentRetrieval, DeferredRetrieval, RetrievalConfig, check_near, make_sampler, preload
 from .planning.factory import KERNEL_PLANNERS, PARALLEL_PLANNER, is_kernel_planner, resolve_range
 from .planning.kernel_planner import KernelPlanner, KernelPlannerConfig
-from .planning.samplers import (CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2, SAMPLER_KINDS,
-                                Experience, Sampler)
+from .planning.samplers import (CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2, ENCLOSURE_REACH,
+                                SAMPLER_KINDS, Experience, Sampler)
 from .planning.status import PlanResult
 
 __all__ = ["SAMPLER_KINDS", "Experience", "SamplerSpec", "plan_query", "sampler_label"]
@@ -44,6 +44,10 @@ class SamplerSpec:
     # with `defer`: the sampler until the retrieval is due: "uniform", or "static" (every critical sample of
     # `db`, STATIC's mixture; firewarp's: easy problems solved early then pay no retrieval)
     interim: str = "uniform"
+    # with `defer`: retrieve at once instead where at least this many of the 26 lattice directions from the
+    # goal's hand meet an obstacle within ENCLOSURE_REACH (`Checker.blocked_directions`: a goal in a shelf
+    # bin, where experience pays at once; firewarp's); None: always defer
+    enclosed: int | None = None
 
     def __post_init__(self):
         if self.targets not in (None, "both", "goal"):
@@ -55,6 +59,10 @@ class SamplerSpec:
             raise ValueError(f"the interim sampler is 'uniform' or 'static', not {self.interim!r}")
         if self.interim == "static" and not (self.defer > 0 and self.db is not None):
             raise ValueError("an interim static sampler needs a deferred retrieval (defer > 0) and its database (db)")
+        if self.enclosed is not None and not (int(self.enclosed) == self.enclosed and 1 <= self.enclosed <= 26
+                                              and self.defer > 0):
+            raise ValueError(f"an enclosed goal is 1-26 blocked directions, with a deferred retrieval (defer > 0); "
+                             f"got {self.enclosed!r} with defer {self.defer}")
 
     def retrieval_config(self, experience: Experience = Experience.GMM) -> RetrievalConfig:
         """What is retrieved and the mixture made of it; lambda, sigma^2, the query targets and the grids they
@@ -73,6 +81,13 @@ class SamplerSpec:
             return 0.0
         config = self.retrieval_config(experience)
         seconds = preload(self.kind, self.db, self.model, config)
+        if self.enclosed is not None:  # the ray kernels of `Checker.blocked_directions`
+            from .device import init_warp
+            from .kernels import raycast
+
+            t0 = time.perf_counter()
+            init_warp().load_module(raycast, device="cpu")
+            seconds += time.perf_counter() - t0
         return seconds + (preload("static", self.db, None, config) if self.interim == "static" else 0.0)
 
 
@@ -97,7 +112,8 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
     time; a retrieval that fails after the search succeeded leaves the path and says why in
     `stats.retrieval_error`. With `sampler.defer` > 0 the query runs that many iterations uniformly
     (`sampler.interim` "static": with every critical sample of the database, its cost counted) first and
-    then retrieves (workspace included) within its time; solved before, it retrieves nothing.
+    then retrieves (workspace included) within its time; solved before, it retrieves nothing. With
+    `sampler.enclosed` as well, a goal whose hand is enclosed (`SamplerSpec.enclosed`) retrieves at once instead.
     """
     range_ = resolve_range(range_, name)
     if name == PARALLEL_PLANNER:
@@ -115,12 +131,20 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         retrieval = sampler.retrieval_config(experience)
         start = Sampler(np.zeros((0, robot.dof)), retrieval.sigma2, retrieval.mix, "uniform")
         planner = KernelPlanner(checker, start, config).setup()
+        if sampler.enclosed is not None and checker.backend == "primitives":
+            checker.blocked_directions_launch()  # (recorded with the planner's launches: set-up, untimed)
         if sampler.kind != "uniform":
             args = (sampler.kind, problem.scene, problem.start, problem.goal, checker, sampler.db, sampler.model,
                     retrieval)
+            enclosed = False
+            if sampler.enclosed is not None:  # (counted in the query's time, as what it decides)
+                t_enc = time.perf_counter()
+                blocked = checker.blocked_directions(problem.goal, robot.hand_link, ENCLOSURE_REACH)
+                enclosed = blocked >= sampler.enclosed
+                info.update(goal_blocked_directions=blocked, enclosure_s=time.perf_counter() - t_enc)
             if sampler.concurrent:
                 pending = ConcurrentRetrieval(*args)  # started after the set-up: the query's time counts from here
-            elif sampler.defer > 0:
+            elif sampler.defer > 0 and not enclosed:
                 if sampler.interim == "static":  # every stored critical sample until the retrieval is due
                     interim = make_sampler("static", problem.scene, problem.start, problem.goal, checker, sampler.db,
                                            None, retrieval)
@@ -132,19 +156,21 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
                 retrieved = make_sampler(*args)
                 t_set = time.perf_counter()
                 planner.set_sampler(retrieved.sampler)
-                retrieval_s, info = retrieved.time_s + time.perf_counter() - t_set, retrieved.plan_stats()
+                retrieval_s = retrieved.time_s + time.perf_counter() - t_set
+                info.update(retrieved.plan_stats())
             info.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2)
         if pending is None:
-            result = planner.solve(problem.start, problem.goal, time_limit=max(time_limit - retrieval_s, 1e-3),
+            before = retrieval_s + info.get("enclosure_s", 0.0)
+            result = planner.solve(problem.start, problem.goal, time_limit=max(time_limit - before, 1e-3),
                                    problem=problem.id)
-            result.time_s += retrieval_s + info.get("occupancy_s", 0.0)  # the workspace built for it counts too
+            result.time_s += before + info.get("occupancy_s", 0.0)  # the workspace built for it counts too
         else:  # the solve's wall time already covers the retrieval it overlapped
             try:
                 result = planner.solve(problem.start, problem.goal, time_limit=time_limit, problem=problem.id,
                                        pending_sampler=pending.poll,
                                        pending_due=getattr(pending, "due_in", None))
-                result.time_s = (time.perf_counter() - pending.started + pending.occupancy_s
-                                 + info.get("interim_s", 0.0))  # (the interim sampler: made before it started)
+                result.time_s = (time.perf_counter() - pending.started + pending.occupancy_s + info.get("interim_s", 0.0)
+                                 + info.get("enclosure_s", 0.0))  # (both made before it started)
             finally:  # never leave the worker busy into the next query's timing
                 try:
                     retrieved = pending.wait()

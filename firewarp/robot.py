@@ -32,6 +32,7 @@ FETCH_PROJECTION_LINKS = (
     "forearm_roll_link", "wrist_flex_link", "wrist_roll_link", "gripper_link",
     "l_gripper_finger_link", "r_gripper_finger_link",
 )
+FETCH_END_EFFECTOR = "gripper_link"  # the hand's frame (between the fingers)
 LIMIT_TOLERANCE = 1e-4
 
 
@@ -93,6 +94,7 @@ class RobotModel:
     sphere_radius: np.ndarray
     self_pairs: np.ndarray
     projection_links: tuple[str, ...] = ()
+    end_effector: str = ""  # the hand's link; "" : the last link the group's joints move (`hand_link`)
     source: dict = field(default_factory=dict, compare=False)
 
     @property
@@ -103,6 +105,11 @@ class RobotModel:
     def num_spheres(self) -> int:
         return len(self.sphere_radius)
 
+    @property
+    def hand_link(self) -> str:
+        """`end_effector`, or else the last link (in chain order) that the group's joints move."""
+        return self.end_effector or self.link_names[int(np.flatnonzero(self.link_q_index >= 0)[-1])]
+
     # ------------------------------------------------------------------ loading
     @classmethod
     def fetch(cls) -> "RobotModel":
@@ -110,7 +117,7 @@ class RobotModel:
         base = resources.files("firewarp.assets") / "fetch"
         return cls.load(Path(str(base / "fetch_spheres.urdf")), Path(str(base / "fetch.srdf")),
                         group="arm_with_torso", fixed_joint_values=FETCH_TUCK,
-                        projection_links=FETCH_PROJECTION_LINKS)
+                        projection_links=FETCH_PROJECTION_LINKS, end_effector=FETCH_END_EFFECTOR)
 
     @classmethod
     def fetch_shared(cls) -> "RobotModel":
@@ -120,7 +127,7 @@ class RobotModel:
     @classmethod
     def load(cls, urdf: str | Path, srdf: str | Path, group: str = "arm_with_torso",
              fixed_joint_values: dict[str, float] | None = None,
-             projection_links: tuple[str, ...] = ()) -> "RobotModel":
+             projection_links: tuple[str, ...] = (), end_effector: str = "") -> "RobotModel":
         try:
             model = yourdfpy.URDF.load(str(urdf), load_meshes=False, build_scene_graph=False,
                                        load_collision_meshes=False).robot
@@ -199,14 +206,14 @@ class RobotModel:
         radii = np.asarray(radii, np.float64)[order_by_link]
 
         self_pairs = _self_collision_pairs(order, link_parent, link_q, sphere_link, disabled)
-        for name in projection_links:
+        for name in (*projection_links, *([end_effector] if end_effector else [])):
             if name not in index:
-                raise RobotModelError(f"projection link {name!r} is not in the URDF")
+                raise RobotModelError(f"link {name!r} (projection or end effector) is not in the URDF")
         return cls(name=model.name, joint_names=tuple(active), lower=lower, upper=upper,
                    link_names=tuple(order), link_parent=link_parent, link_origin=link_origin,
                    link_joint_type=link_type, link_axis=link_axis, link_q_index=link_q,
                    sphere_link=sphere_link, sphere_center=centers, sphere_radius=radii,
-                   self_pairs=self_pairs, projection_links=tuple(projection_links),
+                   self_pairs=self_pairs, projection_links=tuple(projection_links), end_effector=end_effector,
                    source={"urdf": str(urdf), "srdf": str(srdf), "group": group})
 
     # ------------------------------------------------------------------ states

@@ -5,12 +5,14 @@ of an `EnvArrays` (`firewarp.upload.put_scenes`).
 u + 0.5, v + 0.5); `sense_voxels_kernel` casts the same rays and accumulates hit points into a voxel
 grid (count and sum per voxel, so the cloud is one mean surface point per occupied voxel, as an
 octomap of the sensed scene keeps one cell per hit voxel); `first_hit_kernel` casts arbitrary rays
-(visibility tests).
+(visibility tests); `blocked_directions_kernel` counts the directions in which a robot link's
+origin meets an obstacle within a reach (how enclosed the link is).
 """
 
 import warp as wp
 
-from .types import PRIM_BOX, PRIM_CYLINDER, EnvArrays
+from .fk import fk_links
+from .types import PRIM_BOX, PRIM_CYLINDER, EnvArrays, RobotArrays
 
 wp.set_module_options({"enable_backward": False})
 
@@ -213,3 +215,28 @@ def first_hit_kernel(
 ):
     tid = wp.tid()
     t_out[tid] = cast_ray(env, 0, origin_in[tid], direction_in[tid])
+
+
+@wp.kernel
+def blocked_directions_kernel(
+    # Model
+    robot: RobotArrays,
+    env: EnvArrays,  # environment 0 is cast against
+    # In
+    q_in: wp.array2d(dtype=float),  # row 0
+    link: int,
+    reach: float,
+    direction_in: wp.array(dtype=wp.vec3),  # unit vectors
+    # Out
+    link_pose_out: wp.array2d(dtype=wp.transform),  # row 0: scratch
+    count_out: wp.array(dtype=wp.int32),
+):
+    """count_out[0] = the rays from link `link`'s origin at q_in[0] along direction_in that hit a
+    primitive within `reach` (one thread: a query is a few dozen rays)."""
+    fk_links(robot, q_in, 0, 0, link_pose_out)
+    o = wp.transform_get_translation(link_pose_out[0, link])
+    n = int(0)
+    for i in range(direction_in.shape[0]):
+        if cast_ray(env, 0, o, direction_in[i]) <= reach:
+            n += 1
+    count_out[0] = n

@@ -79,14 +79,15 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "several columns (default: default)")
     ap.add_argument("--dynamic-domain", action=argparse.BooleanOptionalAction, default=True,
                     help="firewarp rrtc's dynamic domain (default on, as the CLI)")
-    ap.add_argument("--sampler", dest="samplers", action="append", default=None, metavar="KIND[-connect][/N][:both|:goal][~S][^M][%K][+static]",
+    ap.add_argument("--sampler", dest="samplers", action="append", default=None, metavar="KIND[-connect][/N][:both|:goal][~S][^M][%K][+static][=E]",
                     help="firewarp sampler: uniform, fire, flame, static or mpnet (--mpnet-model); '-connect' for firewarp's CONNECT "
                          "experience (`plan --experience connect`) instead of the paper's GMM; '/N' to retrieve "
                          "only after N uniform iterations (`plan --retrieve-after N`); ':both' / ':goal' for FIRE's "
                          "query targets (`plan --query-targets`); '~S' for the GMM's sigma^2 (`plan --sigma2 S`); '^M' for the "
                          "distance of FIRE's query grids from a target (`plan --query-near M`, 'inf': every grid); '%K' for "
                          "CONNECT's components (`plan --connect-components K`); '+static' (with /N) for STATIC's mixture until "
-                         "the retrieval is due (`plan --interim-sampler static`); repeat for "
+                         "the retrieval is due (`plan --interim-sampler static`); '=E' (with /N) to retrieve at once where "
+                         "the goal's hand is enclosed, E of 26 directions blocked (`plan --retrieve-at-once-enclosed E`); repeat for "
                          "side-by-side columns (default uniform)")
     ap.add_argument("--db", default=None, help="experience database (firewarp mine) for fire/flame/static")
     ap.add_argument("--model", default=None, help="encoder checkpoint (firewarp train) for fire")
@@ -227,7 +228,8 @@ def main(argv=None, require_vamp: bool = True) -> int:
 
     configs = []
     for name in args.samplers:
-        rest, _, interim = name.partition("+")
+        rest, _, enclosed = name.partition("=")
+        rest, _, interim = rest.partition("+")
         rest, _, components = rest.partition("%")
         rest, _, near = rest.partition("^")
         spec, _, sigma2 = rest.partition("~")
@@ -240,7 +242,9 @@ def main(argv=None, require_vamp: bool = True) -> int:
             sigma2 = float(sigma2) if sigma2 else None
             near = float(near) if near else None
             components = int(components) if components else None
-            if interim not in ("", "static") or (interim and not defer):
+            enclosed = int(enclosed) if enclosed else None
+            if interim not in ("", "static") or (interim and not defer) or \
+                    (enclosed is not None and not (defer and 1 <= enclosed <= 26)):
                 raise ValueError
             if sampler not in ("uniform", "fire", "flame", "static", "mpnet") or not defer >= 0 or \
                     (sampler == "uniform" and (how or after or sigma2)) or targets not in ("", "both", "goal") or \
@@ -248,9 +252,9 @@ def main(argv=None, require_vamp: bool = True) -> int:
                     (components is not None and (components < 1 or experience is not Experience.CONNECT)):
                 raise ValueError
         except ValueError:
-            raise SystemExit(f"compare_vamp: bad --sampler {name!r} (KIND[-connect][/N][:both|:goal][~S][^M][%K][+static], "
+            raise SystemExit(f"compare_vamp: bad --sampler {name!r} (KIND[-connect][/N][:both|:goal][~S][^M][%K][+static][=E], "
                              "KIND one of uniform, fire, flame, static, mpnet; S, M > 0; K >= 1 with -connect; "
-                             "+static with /N)") from None
+                             "+static and =E (1-26) with /N)") from None
         for range_ in args.ranges:
             range_ = None if range_ is None or range_.lower() == "default" else range_
             label = f"{args.planner}:{name}" + ("" if range_ is None else f"@{range_}")
@@ -258,7 +262,8 @@ def main(argv=None, require_vamp: bool = True) -> int:
             model = {"fire": args.model, "mpnet": args.mpnet_model}.get(sampler)
             configs.append(Config(label, SamplerSpec(sampler, None if sampler == "mpnet" else args.db, model,
                                                      sigma2=sigma2, defer=defer, targets=targets or None,
-                                                     near=near, components=components, interim=interim or "uniform"),
+                                                     near=near, components=components, interim=interim or "uniform",
+                                                     enclosed=enclosed),
                                   resolved, experience))
     if len({c.label for c in configs}) < len(configs):
         raise SystemExit("compare_vamp: the same --sampler/--range given twice")

@@ -226,6 +226,9 @@ def test_concurrent_retrieval_needs_an_experience_sampler(problems, tmp_path):
                        (["--sampler", "static", "--query-targets", "goal"], "--query-targets is for --sampler fire"),
                        (["--sampler", "static", "--connect-components", "50"], "is for --experience connect"),
                        (["--sampler", "static", "--interim-sampler", "static"], "needs --retrieve-after N and --db"),
+                       (["--sampler", "static", "--retrieve-at-once-enclosed", "21"], "needs --retrieve-after N"),
+                       (["--sampler", "static", "--retrieve-after", "9", "--retrieve-at-once-enclosed", "27"],
+                        "not in the range 1<=x<=26"),
                        (["--sampler", "fire", "--query-near", "0"], "not in the range x>0"), (["--sampler", "fire", "--query-near", "nan"],
                                                                           "not a finite number")):
         r = CliRunner().invoke(main, ["plan", "--problems", str(problems), "--out", str(tmp_path / "o.jsonl"),

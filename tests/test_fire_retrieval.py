@@ -361,6 +361,22 @@ def test_a_deferred_retrieval_waits_for_its_iterations(setup):
     assert interim.status.solved and validate_path(interim.path, p.start, p.goal, checker, robot).valid
     assert s.interim_sampler == "static" and 0 < s.interim_s < interim.time_s and s.mixture_samples > 0
     assert s.sampler_installed_s is None and s.retrieval_s == 0 and checker.packed_occupancy_if_built is None
+    # With `enclosed`, a goal whose hand is that enclosed retrieves at once (no interim, no deferral); else defers.
+    blocked = Checker(robot, p.scene, device="cpu").blocked_directions(p.goal, robot.hand_link, 0.4)
+    assert 1 <= blocked < 26  # (a shelf bin)
+    for enclosed, at_once in ((blocked, True), (blocked + 1, False)):
+        checker = Checker(robot, p.scene, device="cpu")
+        r = plan_query("rrtc", robot, checker, p, 5.0, seed=3, dynamic_domain=True, experience=Experience.CONNECT,
+                       sampler=SamplerSpec("fire", str(db_path), str(model_path), defer=10**9, interim="static",
+                                           enclosed=enclosed))
+        s = r.stats
+        assert r.status.solved and validate_path(r.path, p.start, p.goal, checker, robot).valid
+        assert s.goal_blocked_directions == blocked and 0 < s.enclosure_s < r.time_s
+        assert (s.retrieval_s > 0 and s.gmm_components > 0) == at_once
+        assert (s.deferred_iterations is None and s.interim_sampler is None) == at_once
+    for bad in ({"enclosed": 0, "defer": 10}, {"enclosed": 27, "defer": 10}, {"enclosed": 21}):
+        with pytest.raises(ValueError, match="enclosed goal"):
+            SamplerSpec(**{"kind": "fire", "db": str(db_path), "model": str(model_path), **bad})
     for bad in ({"interim": "flame", "defer": 10}, {"interim": "static"}, {"interim": "static", "defer": 10, "db": None}):
         with pytest.raises(ValueError, match="interim"):
             SamplerSpec(**{"kind": "fire", "db": str(db_path), "model": str(model_path), **bad})

@@ -14,7 +14,8 @@ from typing import Any
 
 import click
 
-from ..planning.samplers import CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2
+from ..planning.samplers import (CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2, ENCLOSED_DIRECTIONS,
+                                 ENCLOSURE_REACH)
 from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_label, device_callback, fail, fetch_robot,
                       hold_exclusive, ids_callback, latest_by_problem, load_problem_or_fail, make_checker,
                       planner_callback, planner_label, read_results, select_problems_or_fail, sensed_backend,
@@ -79,6 +80,11 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
               help="With --retrieve-after: the sampler until the retrieval is due. static: every critical sample "
                    "of --db, as --sampler static (firewarp's, not the paper's): easy problems are solved before "
                    "the retrieval and pay none of it.")
+@click.option("--retrieve-at-once-enclosed", "enclosed", type=click.IntRange(1, 26), default=None,
+              help="With --retrieve-after: retrieve at once instead where at least this many of the 26 lattice "
+                   f"directions from the goal's hand meet an obstacle within {ENCLOSURE_REACH} m (a goal in a shelf "
+                   f"bin; firewarp's, not the paper's). {ENCLOSED_DIRECTIONS} separates MBM's shelf bins (21-24) "
+                   "from its tables and Cage (12-20).")
 @click.option("--dynamic-domain/--no-dynamic-domain", default=True, show_default=True,
               help="rrtc and prrtc: VAMP-style dynamic domain and balanced trees (VAMP's default; "
                    "--no-dynamic-domain is the paper's plain RRT-Connect).")
@@ -109,7 +115,7 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
 def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, mix, sigma2,
          experience: str, query_targets: str | None, query_near: float | None, connect_components: int | None,
-         concurrent_retrieval: bool, retrieve_after: int, interim_sampler: str, dynamic_domain,
+         concurrent_retrieval: bool, retrieve_after: int, interim_sampler: str, enclosed: int | None, dynamic_domain,
          seed, backend: str, sensed: bool, device,
          simplify: bool, edge_step: float, out: Path, overwrite: bool, progress) -> None:
     """Plan MBM problems and append one JSON line per problem to --out."""
@@ -154,6 +160,9 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
     if interim_sampler != "uniform" and not (retrieve_after and db is not None):
         raise click.BadParameter("--interim-sampler static needs --retrieve-after N and --db",
                                  param_hint="--interim-sampler")
+    if enclosed is not None and not retrieve_after:
+        raise click.BadParameter("--retrieve-at-once-enclosed needs --retrieve-after N (it decides when not to defer)",
+                                 param_hint="--retrieve-at-once-enclosed")
     experience = Experience(experience)
     if connect_components is not None and experience is not Experience.CONNECT:
         raise click.BadParameter("--connect-components is for --experience connect", param_hint="--connect-components")
@@ -164,7 +173,7 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
                                  "--retrieve-after", param_hint="--planner")
     spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model), mix, sigma2,
                        concurrent_retrieval, retrieve_after, query_targets, query_near, connect_components,
-                       interim_sampler)
+                       interim_sampler, enclosed)
     if sampler != "uniform":  # a damaged database or model stops here, before any problem is planned
         try:
             spec.preload(experience)

@@ -37,6 +37,11 @@ CONNECT_MIX = 0.8  # Experience.CONNECT: the goal tree's default lambda
 # Experience.CONNECT: the default sigma^2 (the paper's GMM: 0.2); chosen on generated problems, not the MBM
 # ones: 7-15% faster than 0.2 on the shelves and Cage, as fast on the easy sets (docs/results/connect-sigma2-validation.txt).
 CONNECT_SIGMA2 = 0.4
+# A deferred retrieval that retrieves at once where the goal's hand is enclosed (`SamplerSpec.enclosed`; firewarp's).
+# The threshold from the distributions on 40 generated problems per set: shelf bins 95-100% at >= 21 of 26,
+# tables 5-7%, box and Cage none (docs/benchmarks.md).
+ENCLOSURE_REACH = 0.4  # m: an obstacle this near the goal's hand blocks its direction (`SamplerSpec.enclosed`)
+ENCLOSED_DIRECTIONS = 21  # blocked directions of 26 that make a goal enclosed: MBM's shelf bins 21-24, tables, Cage 12-20
 # Experience.CONNECT with FIRE: query primitives only from the local grids within this distance (m) of one of
 # the goal's projection points (the paper: every grid); chosen on generated problems (docs/results/connect-near-validation.txt).
 CONNECT_NEAR = 0.2
