@@ -126,31 +126,31 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
                                      simplify=simplify, dynamic_domain=dynamic_domain, balance=dynamic_domain,
                                      experience=experience,
                                      experience_components=int(sampler.components or CONNECT_COMPONENTS))
-        # Uniform until told otherwise (a concurrent retrieval: until it is ready); allocation untimed. The
-        # uniform sampler carries the mixture's sigma^2 and lambda, so the retrieved GMM is written in place.
+        # Uniform (or a deferred retrieval's STATIC interim) until told otherwise (a concurrent retrieval: until it
+        # is ready); allocation untimed. The start sampler carries the mixture's sigma^2 and lambda, so the
+        # retrieved GMM is written in place.
         retrieval = sampler.retrieval_config(experience)
         start = Sampler(np.zeros((0, robot.dof)), retrieval.sigma2, retrieval.mix, "uniform")
+        args = (sampler.kind, problem.scene, problem.start, problem.goal, checker, sampler.db, sampler.model, retrieval)
+        enclosed = False
+        if sampler.kind != "uniform" and sampler.enclosed is not None:
+            if checker.backend == "primitives":
+                checker.blocked_directions_launch()  # (recorded as the planner's launches are: set-up, untimed)
+            t_enc = time.perf_counter()  # (counted in the query's time, as what it decides)
+            blocked = checker.blocked_directions(problem.goal, robot.hand_link, ENCLOSURE_REACH)
+            enclosed = blocked >= sampler.enclosed
+            info.update(goal_blocked_directions=blocked, enclosure_s=time.perf_counter() - t_enc)
+        deferred = sampler.kind != "uniform" and not sampler.concurrent and sampler.defer > 0 and not enclosed
+        if deferred and sampler.interim == "static":  # every stored critical sample until the retrieval is due
+            interim = make_sampler("static", problem.scene, problem.start, problem.goal, checker, sampler.db, None,
+                                   retrieval)
+            info.update(interim_sampler="static", interim_s=interim.time_s)
+            start = interim.sampler  # uploaded by the planner's set-up: the same samples for every query
         planner = KernelPlanner(checker, start, config).setup()
-        if sampler.enclosed is not None and checker.backend == "primitives":
-            checker.blocked_directions_launch()  # (recorded with the planner's launches: set-up, untimed)
         if sampler.kind != "uniform":
-            args = (sampler.kind, problem.scene, problem.start, problem.goal, checker, sampler.db, sampler.model,
-                    retrieval)
-            enclosed = False
-            if sampler.enclosed is not None:  # (counted in the query's time, as what it decides)
-                t_enc = time.perf_counter()
-                blocked = checker.blocked_directions(problem.goal, robot.hand_link, ENCLOSURE_REACH)
-                enclosed = blocked >= sampler.enclosed
-                info.update(goal_blocked_directions=blocked, enclosure_s=time.perf_counter() - t_enc)
             if sampler.concurrent:
                 pending = ConcurrentRetrieval(*args)  # started after the set-up: the query's time counts from here
-            elif sampler.defer > 0 and not enclosed:
-                if sampler.interim == "static":  # every stored critical sample until the retrieval is due
-                    interim = make_sampler("static", problem.scene, problem.start, problem.goal, checker, sampler.db,
-                                           None, retrieval)
-                    t_set = time.perf_counter()
-                    planner.set_sampler(interim.sampler)
-                    info.update(interim_sampler="static", interim_s=interim.time_s + time.perf_counter() - t_set)
+            elif deferred:
                 pending = DeferredRetrieval(*args, after=sampler.defer)
             else:
                 retrieved = make_sampler(*args)

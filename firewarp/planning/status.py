@@ -101,7 +101,7 @@ class PlanStats:
     concurrent: int | None = None
     deferred_iterations: int | None = None  # the retrieval was due after these iterations (interim sampler's)
     interim_sampler: str | None = None  # a deferred retrieval's sampler until it is due ("static"; absent: uniform)
-    interim_s: float | None = None  # making and installing that sampler (inside the query's time)
+    interim_s: float | None = None  # making that sampler (inside the query's time; the planner's set-up uploads it)
     goal_blocked_directions: int | None = None  # with SamplerSpec.enclosed: `Checker.blocked_directions` at the goal
     enclosure_s: float | None = None  # computing it (inside the query's time)
     retrieval_error: str | None = None
