@@ -414,7 +414,7 @@ def _planner(item, where) -> PlannerSpec:
 
 
 def _sampler(item, where) -> SamplerSpec:
-    # (the query options an experiment's runs do not honour -- targets, near, components, defer, interim -- are refused)
+    # (the query options an experiment's runs do not honour -- targets, near, components, defer, interim, enclosed -- are refused)
     item = _mapping(item, "sampler", where, ["name", "kind", "db", "model", "mix", "sigma2", "concurrent", "experience",
                                              "method", "group"])
     kind = str(item.get("kind", item["name"]))
