@@ -302,15 +302,20 @@ class Checker:
             hit = np.zeros(cells.shape[:2], bool)  # (the origin's own voxel is left out: it may touch an obstacle)
             hit[inside] = self.occupancy.occupied[tuple(cells[inside].T)]
             return int(hit.any(axis=1).sum())
-        run = self.blocked_directions_launch()
+        run = self._blocked_directions_run()
         run.set(link=index, reach=float(reach))
         run.put("q", q)
         run.launch()
         return int(run.get("count", 1)[0])
 
-    def blocked_directions_launch(self) -> RecordedLaunch:
-        """`blocked_directions`' recorded launch (primitives backend), made on first use; a caller timing
-        queries makes it before, as a planner's set-up records its launches (~0.15 ms)."""
+    def prepare_blocked_directions(self) -> None:
+        """Make what `blocked_directions` reads (its recorded launch, ~0.15 ms; the voxel backend's grid
+        exists already): a caller timing queries calls this first, as a planner's set-up records its launches."""
+        if self.backend == "primitives":
+            self._blocked_directions_run()
+
+    def _blocked_directions_run(self) -> RecordedLaunch:
+        """`blocked_directions`' recorded launch (primitives backend), made on first use."""
         from .kernels import raycast  # (imported on first use: most checkers never cast a ray)
 
         wp = self.wp

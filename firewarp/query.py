@@ -81,13 +81,6 @@ class SamplerSpec:
             return 0.0
         config = self.retrieval_config(experience)
         seconds = preload(self.kind, self.db, self.model, config)
-        if self.enclosed is not None:  # the ray kernels of `Checker.blocked_directions`
-            from .device import init_warp
-            from .kernels import raycast
-
-            t0 = time.perf_counter()
-            init_warp().load_module(raycast, device="cpu")
-            seconds += time.perf_counter() - t0
         return seconds + (preload("static", self.db, None, config) if self.interim == "static" else 0.0)
 
 
@@ -134,8 +127,7 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         args = (sampler.kind, problem.scene, problem.start, problem.goal, checker, sampler.db, sampler.model, retrieval)
         enclosed = False
         if sampler.kind != "uniform" and sampler.enclosed is not None:
-            if checker.backend == "primitives":
-                checker.blocked_directions_launch()  # (recorded as the planner's launches are: set-up, untimed)
+            checker.prepare_blocked_directions()  # (set-up, untimed, as the planner's recorded launches)
             t_enc = time.perf_counter()  # (counted in the query's time, as what it decides)
             blocked = checker.blocked_directions(problem.goal, robot.hand_link, ENCLOSURE_REACH)
             enclosed = blocked >= sampler.enclosed
