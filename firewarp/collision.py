@@ -302,7 +302,7 @@ class Checker:
             hit = np.zeros(cells.shape[:2], bool)  # (the origin's own voxel is left out: it may touch an obstacle)
             hit[inside] = self.occupancy.occupied[tuple(cells[inside].T)]
             return int(hit.any(axis=1).sum())
-        run = self._blocked_directions_run()
+        run = self._scratch.get(("launch", "blocked-directions")) or self._blocked_directions_run()
         run.set(link=index, reach=float(reach))
         run.put("q", q)
         run.launch()

@@ -12,7 +12,7 @@ import warp as wp
 
 from .collide import segment_free
 from .fk import dist2_rows, dist_rows, interpolate_rows
-from .sampling import sample_listed, sample_near, sample_state, select_nearest, uniform01
+from .sampling import sample_listed, sample_near, sample_state, select_nearest_center, uniform01
 from .simd_scan import column_scan
 from .types import EXPERIENCE_CONNECT, EnvArrays, PlannerParams, RobotArrays, SamplerArrays, TreeArrays
 
@@ -309,9 +309,9 @@ def select_components(sampler: SamplerArrays, params: PlannerParams, trees: Tree
     """EXPERIENCE_CONNECT: instance b's components, its environment's centres nearest the goal (the root
     of tree 1), into trees.component[b] and trees.component_count[b]."""
     k0 = sampler.center_start[e]
-    trees.component_count[b] = select_nearest(sampler.centers, k0, sampler.center_start[e + 1] - k0, trees.nodes,
-                                              tree_row(params, b, 1, 0), params.experience_components,
-                                              trees.component, b)
+    trees.component_count[b] = select_nearest_center(sampler, k0, sampler.center_start[e + 1] - k0, trees.nodes,
+                                                     tree_row(params, b, 1, 0), params.experience_components,
+                                                     trees.component, trees.component_key, b)
 
 
 @wp.func

@@ -123,45 +123,94 @@ def sample_listed(
     return False
 
 
-@wp.func_native("""
-const int dof = target.shape[1];
+# The m nearest so far as a max-heap in order[b, :m], their squared distances in keys[b, :m]: a centre
+# that is not nearer than the heap's top costs one comparison, and only ~m log(n / m) of n displace it.
+_HEAP = r"""const int m = count < n ? count : n;
+if (m <= 0) return 0;
+int* heap = &wp::index(order, b, 0);  // (rows of freshly allocated arrays: unit inner stride)
+float* heap_key = &wp::index(keys, b, 0);
+auto sift_down = [&](int pos, int item, float item_key) {
+    while (true) {
+        int child = 2 * pos + 1;
+        if (child >= m) break;
+        if (child + 1 < m && heap_key[child + 1] > heap_key[child]) ++child;
+        if (heap_key[child] <= item_key) break;
+        heap[pos] = heap[child];
+        heap_key[pos] = heap_key[child];
+        pos = child;
+    }
+    heap[pos] = item;
+    heap_key[pos] = item_key;
+};
+for (int i = 0; i < m; ++i) {
+    heap[i] = i;
+    heap_key[i] = key(i);
+}
+for (int pos = m / 2 - 1; pos >= 0; --pos) sift_down(pos, heap[pos], heap_key[pos]);
+"""
+
+
+@wp.func_native(r"""const int dof = target.shape[1];
+const int rs = (int)(centers.strides[0] / sizeof(float)), cs = (int)(centers.strides[1] / sizeof(float));
+const int qs = (int)(target.strides[1] / sizeof(float));
+const float* c0 = &wp::index(centers, k0, 0);
+const float* q = &wp::index(target, target_row, 0);
 auto key = [&](int i) {
+    const float* c = c0 + i * rs;
     float s = 0.0f;
     for (int j = 0; j < dof; ++j) {
-        const float d = wp::index(centers, k0 + i, j) - wp::index(target, target_row, j);
+        const float d = c[j * cs] - q[j * qs];
         s += d * d;
     }
     return s;
 };
-for (int i = 0; i < n; ++i) wp::index(order, b, i) = i;
-const int m = count < n ? count : n;
-// Hoare's quickselect: afterwards no entry before position m - 1 is farther than one after it.
-int lo = 0, hi = n - 1;
-while (m > 0 && lo < hi) {
-    const float pivot = key(wp::index(order, b, (lo + hi) / 2));
-    int i = lo, j = hi;
-    while (i <= j) {
-        while (key(wp::index(order, b, i)) < pivot) ++i;
-        while (key(wp::index(order, b, j)) > pivot) --j;
-        if (i <= j) {
-            const int swap = wp::index(order, b, i);
-            wp::index(order, b, i) = wp::index(order, b, j);
-            wp::index(order, b, j) = swap;
-            ++i;
-            --j;
-        }
-    }
-    if (m - 1 <= j) hi = j;
-    else if (m - 1 >= i) lo = i;
-    else break;
+""" + _HEAP + r"""for (int i = m; i < n; ++i) {
+    const float d = key(i);
+    if (d < heap_key[0]) sift_down(0, i, d);
 }
 return m;
 """)
 def select_nearest(centers: wp.array2d(dtype=float), k0: int, n: int, target: wp.array2d(dtype=float),
-                   target_row: int, count: int, order: wp.array2d(dtype=wp.int32), b: int) -> int:
-    """order[b, :n] = the offsets 0 .. n-1 of centres [k0, k0 + n), the min(count, n) nearest to
-    target[target_row] first (in no particular order; O(n) expected); returns min(count, n)."""
+                   target_row: int, count: int, order: wp.array2d(dtype=wp.int32), keys: wp.array2d(dtype=float),
+                   b: int) -> int:
+    """order[b, :m] = the offsets (into centres [k0, k0 + n)) of the m = min(count, n) centres nearest
+    to target[target_row], in no particular order (keys[b, :m]: scratch); returns m. O(n log m) at worst."""
     ...
+
+
+@wp.func_native(column_scan("0", r"""auto key = [&](int i) {  // centre k0 + i, across the columns
+    float s = 0.0f;
+    for (int j = 0; j < dof; ++j) {
+        const float d = col0[j * stride + k0 + i] - q[j];
+        s += d * d;
+    }
+    return s;
+};
+""" + _HEAP + r"""const int k1 = k0 + n, first = k0 + m;
+for (int i = first - first % 8; i < k1; i += 8) {
+{distance}    const vi hit = (d < heap_key[0]) & (idx >= first) & (idx < k1);
+    if (!__builtin_reduce_or(hit)) continue;
+    for (int w = 0; w < 8; ++w)
+        if (hit[w] && d[w] < heap_key[0]) sift_down(0, i + w - k0, d[w]);  // (the top shrinks)
+}
+return m;
+"""))
+def simd_select_nearest(columns: wp.array2d(dtype=float), column_row: int, k0: int, n: int,
+                        work: wp.array2d(dtype=float), target_row: int, count: int, dof: int,
+                        order: wp.array2d(dtype=wp.int32), keys: wp.array2d(dtype=float), b: int) -> int:
+    """`select_nearest` by 8-centre blocks of the column layout (reads up to 7 columns past k0 + n)."""
+    ...
+
+
+@wp.func
+def select_nearest_center(sampler: SamplerArrays, k0: int, n: int, target: wp.array2d(dtype=float),
+                          target_row: int, count: int, order: wp.array2d(dtype=wp.int32),
+                          keys: wp.array2d(dtype=float), b: int) -> int:
+    """`select_nearest` over the sampler's centres [k0, k0 + n), by the column layout where it has one."""
+    if sampler.simd != 0:
+        return simd_select_nearest(sampler.center_columns, 0, k0, n, target, target_row, count, target.shape[1],
+                                   order, keys, b)
+    return select_nearest(sampler.centers, k0, n, target, target_row, count, order, keys, b)
 
 
 @wp.func_native(column_scan("-1", r"""int count = 0;

@@ -138,3 +138,4 @@ class TreeArrays:
     # from the first) ordered so that the first component_count[b] are those nearest the goal.
     component: wp.array2d(dtype=wp.int32)
     component_count: wp.array(dtype=wp.int32)  # -1: to be selected at the next launch
+    component_key: wp.array2d(dtype=float)  # EXPERIENCE_CONNECT: the selection's scratch (B x components)

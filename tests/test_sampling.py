@@ -1,5 +1,6 @@
-"""The samplers against numpy: the GMM mixed with uniform (its distribution, statistically) and the
-mixture-centre choice of BiEST's local sampling (Warp scalar and CPU SIMD)."""
+"""The samplers against numpy: the GMM mixed with uniform (its distribution, statistically), the
+mixture-centre choice of BiEST's local sampling and Experience.CONNECT's nearest components (Warp scalar
+and CPU SIMD)."""
 
 from __future__ import annotations
 
@@ -127,30 +128,40 @@ def test_gmm_sampler_matches_numpy_with_clamping():
 
 
 @wp.kernel
-def _select_kernel(centers: wp.array2d(dtype=float), k0: int, n: int, target: wp.array2d(dtype=float), count: int,
-                   order: wp.array2d(dtype=wp.int32), selected: wp.array(dtype=wp.int32)):
+def _select_kernel(sampler: types.SamplerArrays, k0: int, n: int, target: wp.array2d(dtype=float), count: int,
+                   order: wp.array2d(dtype=wp.int32), keys: wp.array2d(dtype=float),
+                   selected: wp.array(dtype=wp.int32)):
     b = wp.tid()
-    selected[b] = sampling.select_nearest(centers, k0, n, target, b, count, order, b)
+    selected[b] = sampling.select_nearest_center(sampler, k0, n, target, b, count, order, keys, b)
 
 
-@pytest.mark.parametrize("n,count", [(203, 40), (203, 1), (203, 203), (17, 40), (0, 5), (64, 63)])
-def test_select_nearest_matches_numpy(n, count):
-    """The quickselect's first entries are the centres nearest each target (ties: any of them)."""
+@pytest.mark.parametrize("simd", [False, True])
+@pytest.mark.parametrize("n,count", [(203, 40), (203, 1), (203, 203), (17, 40), (0, 5), (64, 63), (2000, 100)])
+def test_select_nearest_matches_numpy(n, count, simd):
+    """The selection's first entries are the centres nearest each target (ties: any of them), by rows and
+    by the SIMD column scan; the environment's centres start at an offset k0 that is not a multiple of 8."""
     rng = np.random.default_rng(n + count)
     k0, dof, targets = 3, 8, 12
     centers = rng.uniform(-1, 1, (k0 + n + 2, dof)).astype(np.float32)
-    centers[k0 + n // 2] = centers[k0]  # a duplicate: equal distances
+    if n:
+        centers[k0 + n // 2] = centers[k0]  # a duplicate: equal distances
+    # The environment's centres are rows k0 .. k0 + n; the 2 past them (the third environment's) are never chosen.
+    parts = [centers[:k0], centers[k0:k0 + n], centers[k0 + n:]]
+    arrays = put_samplers([Sampler.gmm(c) if len(c) else Sampler.uniform(dof) for c in parts], dof, "cpu", simd=simd)
+    assert arrays.simd == int(simd)
     queries = rng.uniform(-1, 1, (targets, dof)).astype(np.float32)
-    order = wp.zeros((targets, max(n, 1)), dtype=wp.int32)
+    queries[0] = -2.0  # outside the box: the centres' order by distance differs from the others'
+    order = wp.full((targets, max(n, 1)), -1, dtype=wp.int32)
+    keys = wp.zeros((targets, max(count, 1)), dtype=float)
     selected = wp.zeros(targets, dtype=wp.int32)
-    wp.launch(_select_kernel, dim=targets, inputs=[wp.array(centers, dtype=float), k0, n,
-                                                   wp.array(queries, dtype=float), count, order, selected])
+    wp.launch(_select_kernel, dim=targets, inputs=[arrays, k0, n, wp.array(queries, dtype=float), count, order, keys,
+                                                   selected])
     m = min(n, count)
     np.testing.assert_array_equal(selected.numpy(), m)
     for b in range(targets):
+        row = order.numpy()[b, :m]
+        assert len(set(row.tolist())) == m and row.min(initial=0) >= 0 and row.max(initial=0) < max(n, 1)
         if n == 0:
             continue
-        row = order.numpy()[b, :n]
-        assert sorted(row.tolist()) == list(range(n))  # a permutation of the offsets
         d2 = ((centers[k0:k0 + n].astype(np.float64) - queries[b]) ** 2).sum(1)
-        assert d2[row[:m]].max() <= np.sort(d2)[m - 1] + 1e-6  # the m chosen are the m nearest
+        assert d2[row].max() <= np.sort(d2)[m - 1] + 1e-5  # the m chosen are the m nearest

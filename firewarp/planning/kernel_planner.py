@@ -146,6 +146,8 @@ class _Engine:
         t.kd_offset = zeros((kd_batch, KD_STACK, robot.dof))
         t.nearest_d2 = zeros(b)
         t.component, t.component_count = zeros(self._component_shape(sampler_arrays), wp.int32), zeros(b, wp.int32)
+        connect = config.experience is Experience.CONNECT
+        t.component_key = zeros((b, config.experience_components) if connect else (1, 1))  # the selection's heap
         t.link_pose = zeros((b * lanes, len(robot.link_names)), wp.transform)
         t.sphere_world = zeros((b * lanes, robot.num_spheres + len(robot.link_names)), wp.vec3)
         self.rng, self.status = zeros(b * lanes, wp.uint32), zeros(b, wp.int32)
@@ -477,9 +479,10 @@ class KernelPlanner:
 
     def _sampler_arrays(self):
         # CPU: room for GMMs of up to SAMPLER_CAPACITY centres, written in place later (Engine.write_sampler).
-        # The centres' column copy serves BiEST's SIMD scan alone (RRT-Connect never reads it).
+        # The centres' column copy serves the SIMD scans: BiEST's near centres, Experience.CONNECT's selection.
         capacity = SAMPLER_CAPACITY if self.device == "cpu" else 0
-        simd = bool(self.checker.env_arrays.native) and self.config.algorithm is Algorithm.BIEST
+        simd = bool(self.checker.env_arrays.native) and (self.config.algorithm is Algorithm.BIEST
+                                                         or self.config.experience is Experience.CONNECT)
         return put_samplers([self.sampler], self.robot.dof, self.device, simd=simd, capacity=capacity)
 
     def clear(self) -> None:
