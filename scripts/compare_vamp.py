@@ -84,7 +84,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "experience (`plan --experience connect`) instead of the paper's GMM; '/N' to retrieve "
                          "only after N uniform iterations (`plan --retrieve-after N`); ':both' / ':goal' for FIRE's "
                          "query targets (`plan --query-targets`); '~S' for the GMM's sigma^2 (`plan --sigma2 S`); '^M' for the "
-                         "distance of FIRE's query grids from a target (`plan --query-near M`, 'inf': every grid); '%K' for "
+                         "distance of FIRE's query grids from a target (`plan --query-near M`, 'inf': every grid); '%%K' for "
                          "CONNECT's components (`plan --connect-components K`); '+static' (with /N) for STATIC's mixture until "
                          "the retrieval is due (`plan --interim-sampler static`); '=E' (with /N) to retrieve at once where "
                          "the goal's hand is enclosed, E of 26 directions blocked (`plan --retrieve-at-once-enclosed E`); repeat for "

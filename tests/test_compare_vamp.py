@@ -31,3 +31,11 @@ def test_sampler_names_carry_a_sigma2():
                 ["--sampler", "static-connect~x", "--db", "d.npz"]):
         with pytest.raises(SystemExit, match="bad --sampler"):
             main(bad, require_vamp=False)
+
+
+def test_every_script_prints_its_help():
+    """A '%' left unescaped in an argparse help string breaks `--help` alone (argparse formats it then)."""
+    for script in sorted((REPO_ROOT / "scripts").glob("*.py")):
+        done = subprocess.run([sys.executable, str(script), "--help"], capture_output=True, text=True, timeout=120,
+                              cwd=REPO_ROOT)
+        assert done.returncode == 0 and "usage:" in done.stdout.lower(), f"{script.name}: {done.stderr[-400:]}"
