@@ -360,9 +360,10 @@ def main(argv=None, require_vamp: bool = True) -> int:
                 for c in order:
                     col = columns[c.label]
                     col.runs += 1
-                    # Each run builds the workspace's occupancy grid anew (`occupancy_s`, in its total), as
-                    # one `firewarp plan` of the problem does: no run inherits another's grid.
-                    fresh = Checker(robot, problem.scene, device=args.device) if c.sampler.kind != "uniform" else checker
+                    # Each run gets a checker of its own, as one `firewarp plan` of the problem does: it builds the
+                    # workspace's occupancy grid anew (`occupancy_s`, in its total) and no column plans over
+                    # tables another column (or the validation) has just brought into the caches.
+                    fresh = Checker(robot, problem.scene, device=args.device)
                     result = firewarp_run(c, fresh, problem, seed)
                     ok = result.status is PlanStatus.EXACT_SOLUTION and validate_path(
                         result.path, problem.start, problem.goal, checker, robot).valid
