@@ -158,6 +158,7 @@ class RecordedLaunch:
         self.dim = dim
         self._args, self._fields, self._values = None, {}, {}  # the packed struct; name -> index; last set
         self._numbers = {}  # name -> int or float: the struct's plain number fields (with `_direct` only)
+        self._vectors = {}  # name -> the Warp vector / matrix type of the struct's field (with `_direct` only)
         self._direct = self._bind_cpu_entry() if self.views is not None else None
 
     def _bind_cpu_entry(self):
@@ -182,6 +183,9 @@ class RecordedLaunch:
         # Plain number fields: `set` writes them into the struct itself (0.1 µs; Warp's repacking: ~2-3 µs each).
         self._numbers = {arg.label: _CTYPE_NUMBERS[fields[i][1]] for i, arg in enumerate(cmd.kernel.adj.args)
                          if fields[i][1] in _CTYPE_NUMBERS}
+        # Warp vectors and matrices (ctypes arrays): a value of the field's own type is copied in (~0.3 µs).
+        self._vectors = {arg.label: fields[i][1] for i, arg in enumerate(cmd.kernel.adj.args)
+                         if isinstance(fields[i][1], type) and issubclass(fields[i][1], ctypes.Array)}
 
         def call():
             forward(ctypes.byref(cmd.params[0]), packed)  # params[0]: the launch bounds (set_dim)
@@ -191,12 +195,16 @@ class RecordedLaunch:
     def set(self, **values) -> None:
         """Kernel parameters by name; one equal to the value last set here (an array: the same object)
         is skipped, so a query pays for what changed alone."""
-        cmd, kept, numbers = self.launch_cmd, self._values, self._numbers
+        cmd, kept, numbers, vectors = self.launch_cmd, self._values, self._numbers, self._vectors
         for name, value in values.items():
             number = numbers.get(name)
             if number is not None and isinstance(value, (int, np.integer) if number is int else (int, float, np.number)):
                 setattr(self._args, self._fields[name][1], number(value))  # (`_direct` reads the struct alone;
                 continue  # writing a number costs less than comparing it)
+            if type(value) is vectors.get(name):  # (as a number: writing it costs less than comparing)
+                setattr(self._args, self._fields[name][1], value)
+                kept[name] = value
+                continue
             old = kept.get(name, _UNSET)
             if old is value or (old is not _UNSET and _same(old, value)):
                 continue

@@ -64,3 +64,29 @@ def test_equal_values_are_recognised_as_unchanged():
     assert not _same(wp.vec3i(1, 2, 3), wp.vec3d(1.0, 2.0, 3.0)) and _same(2.5, 2.5) and not _same(2, 2.0)
     a = wp.zeros(3, dtype=float, device="cpu")
     assert _same(a, a) and not _same(a, wp.zeros(3, dtype=float, device="cpu"))
+
+
+@wp.kernel
+def offset_kernel(shift: wp.vec3i, out: wp.array(dtype=wp.vec3i)):
+    out[wp.tid()] = shift + wp.vec3i(wp.tid(), 0, 0)
+
+
+@pytest.mark.parametrize("direct", [True, False], ids=["packed-entry", "warp-launch"])
+def test_recorded_launch_vectors_are_written_through(direct, monkeypatch):
+    """A Warp vector of the parameter's own type is copied into the packed struct (not through Warp); a value
+    of another kind (a tuple) still goes through Warp, and setting back an earlier value is not skipped."""
+    if not direct:
+        monkeypatch.setattr(RecordedLaunch, "_bind_cpu_entry", lambda self: None)
+    out = wp.zeros(2, dtype=wp.vec3i, device="cpu")
+    run = RecordedLaunch(wp.launch(offset_kernel, dim=2, inputs=[wp.vec3i(0, 0, 0), out], device="cpu",
+                                   record_cmd=True), dim=2)
+    calls = []
+    original = run.launch_cmd.set_param_by_name
+    monkeypatch.setattr(run.launch_cmd, "set_param_by_name", lambda name, value: (calls.append(name),
+                                                                                  original(name, value)))
+    first, second = wp.vec3i(1, 2, 3), wp.vec3i(7, 8, 9)
+    for shift in (first, second, first, (4, 5, 6)):
+        run.set(shift=shift)
+        run.launch()
+        np.testing.assert_array_equal(out.numpy(), [[shift[0] + i, shift[1], shift[2]] for i in range(2)])
+    assert calls == (["shift"] if direct else ["shift"] * 4)
