@@ -156,13 +156,17 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
             result = planner.solve(problem.start, problem.goal, time_limit=max(time_limit - before, 1e-3),
                                    problem=problem.id)
             result.time_s += before + info.get("occupancy_s", 0.0)  # the workspace built for it counts too
-        else:  # the solve's wall time already covers the retrieval it overlapped
+        else:
             try:
                 result = planner.solve(problem.start, problem.goal, time_limit=time_limit, problem=problem.id,
                                        pending_sampler=pending.poll,
                                        pending_due=getattr(pending, "due_in", None))
-                result.time_s = (time.perf_counter() - pending.started + pending.occupancy_s + info.get("interim_s", 0.0)
-                                 + info.get("enclosure_s", 0.0))  # (both made before it started)
+                # A concurrent retrieval's worker started before the solve: the query's time is the wall time
+                # since then. A deferred one retrieves between the solve's chunks: inside the solve's own
+                # clock, the one a uniform query reports.
+                since = time.perf_counter() - pending.started if sampler.concurrent else result.time_s
+                result.time_s = (since + pending.occupancy_s + info.get("interim_s", 0.0)
+                                 + info.get("enclosure_s", 0.0))  # (made before the solve started)
             finally:  # never leave the worker busy into the next query's timing
                 try:
                     retrieved = pending.wait()

@@ -667,7 +667,6 @@ class DeferredRetrieval:
         self._start, self._goal, self._config, self.after = start, goal, config, int(after)
         self.occupancy_s = 0.0  # built inside the query's time (reported in the retrieval's stats)
         self.retrieval: Retrieval | None = None  # once retrieved
-        self.started = time.perf_counter()  # a query's time counts from here
 
     def due_in(self, iterations: int) -> int:
         """Iterations left before the retrieval is due, given the query's so far."""
