@@ -193,6 +193,23 @@ def test_radius_union_matches_brute_force(setup):
     np.testing.assert_array_equal(retriever.radius_union(zq, np.sqrt(r2)), expected)
 
 
+def test_prepare_leaves_the_first_query_nothing_to_record(setup):
+    """`prepare` (untimed) runs one retrieval in a scene of its own, once per robot and device: the recorded
+    launches a query uses exist before the first timed one, and its answer is the same as without it."""
+    from firewarp.fire.retrieval import FireRetriever, RetrievalConfig
+
+    robot, problems, _, db_path, model_path, _ = setup
+    p = problems[0]
+    config = RetrievalConfig(goal_only=True, near=0.2)
+    cold, warm = (FireRetriever.from_files(db_path, model_path, config) for _ in range(2))
+    warm.prepare(Checker(robot, p.scene, device="cpu"))
+    assert warm._near_run is not None and warm._targets[1]["launch"] is not None
+    assert cold._near_run is None and cold._targets[1]["launch"] is None
+    a, _ = cold.retrieve(Checker(robot, p.scene, device="cpu"), p.start, p.goal)
+    b, _ = warm.retrieve(Checker(robot, p.scene, device="cpu"), p.start, p.goal)
+    np.testing.assert_array_equal(a, b)
+
+
 @pytest.mark.parametrize("latent", [3, 8, 12, 20])
 def test_latent_index_matches_brute_force(latent):
     """Database and query clouds of several spreads (an anisotropic cloud, tight clusters, duplicates):
