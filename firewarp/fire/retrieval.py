@@ -317,7 +317,7 @@ class FireRetriever:
 
     def prepare(self, checker) -> None:
         """Set up what a retrieval with this checker's robot needs, untimed: its projections' upload and, once
-        per robot and device, one retrieval in a scene of its own (a box before the robot), which records the
+        per robot and device, one retrieval in a scene of its own (a box by the hand), which records the
         launches and sizes the buffers the first timed query would otherwise (~6 ms in it)."""
         with self._lock:
             self.projector(checker)
@@ -327,8 +327,11 @@ class FireRetriever:
                 from ..scene import Primitive, Scene
 
                 robot = checker.robot
-                box = Primitive("warm-up", "box", (0.3, 0.3, 0.3), np.array([0.8, 0.0, 0.8]))
                 q = (np.asarray(robot.lower) + np.asarray(robot.upper)) / 2
+                hand = Checker(robot, Scene(), device=checker.device).link_poses(q[None])[0]
+                hand = np.asarray(hand[robot.link_names.index(robot.hand_link), :3], np.float64)
+                box = Primitive("warm-up", "box", (0.2, 0.2, 0.2), hand + np.array([0.15, 0.0, 0.0]))  # grids near it
+                self.index.queries(WARM_QUERY_ROWS)  # (room a query would otherwise grow, re-recording launches)
                 self.retrieve(Checker(robot, Scene([box]), device=checker.device), q, q)
                 self._warmed.add(key)
 
@@ -480,6 +483,8 @@ class FireRetriever:
         return np.take(self.samples, rows, axis=0), stats  # (a third of fancy indexing's time)
 
 
+# Query rows the warm-up reserves: MBM workspaces give 30-110 near the goal, up to ~3,300 from every grid.
+WARM_QUERY_ROWS = 4096
 CACHE_SIZE = 16  # retrievers kept per process: every sampler of an experiment stays loaded
 _CACHE: OrderedDict = OrderedDict()
 _CACHE_LOCK = threading.Lock()  # the retrieval worker (ConcurrentRetrieval) and the caller share it
