@@ -302,7 +302,7 @@ class Checker:
             hit = np.zeros(cells.shape[:2], bool)  # (the origin's own voxel is left out: it may touch an obstacle)
             hit[inside] = self.occupancy.occupied[tuple(cells[inside].T)]
             return int(hit.any(axis=1).sum())
-        run = self._scratch.get(("launch", "blocked-directions")) or self._blocked_directions_run()
+        run = self._blocked_directions_run()
         run.set(link=index, reach=float(reach))
         run.put("q", q)
         run.launch()
@@ -316,6 +316,9 @@ class Checker:
 
     def _blocked_directions_run(self) -> RecordedLaunch:
         """`blocked_directions`' recorded launch (primitives backend), made on first use."""
+        kept = self._scratch.get(("launch", "blocked-directions"))  # (`recorded_launch`'s key: a query skips
+        if kept is not None:  # building its arguments, ~15 us)
+            return kept
         from .kernels import raycast  # (imported on first use: most checkers never cast a ray)
 
         wp = self.wp

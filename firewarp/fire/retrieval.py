@@ -328,8 +328,7 @@ class FireRetriever:
 
                 robot = checker.robot
                 q = (np.asarray(robot.lower) + np.asarray(robot.upper)) / 2
-                hand = Checker(robot, Scene(), device=checker.device).link_poses(q[None])[0]
-                hand = np.asarray(hand[robot.link_names.index(robot.hand_link), :3], np.float64)
+                hand = self.projector(checker)(q)[0, -1]  # the last projection point (the hand's, last in the chain)
                 box = Primitive("warm-up", "box", (0.2, 0.2, 0.2), hand + np.array([0.15, 0.0, 0.0]))  # grids near it
                 self.index.queries(WARM_QUERY_ROWS)  # (room a query would otherwise grow, re-recording launches)
                 self.retrieve(Checker(robot, Scene([box]), device=checker.device), q, q)
