@@ -11,6 +11,7 @@ remaining time. On CUDA, RRT-Connect runs a warp of threads per tree pair (`kern
 from __future__ import annotations
 
 import enum
+import math
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -157,6 +158,7 @@ class _Engine:
                                   dtype=wp.int32, device=device)
         self.chunk = FIRST_CHUNK
         self._cpu = str(device) == "cpu"
+        self._single = self._cpu and b == 1  # one tree pair on the CPU: `search` and friends on scalars
         self._views: dict[int, np.ndarray] = {}  # CPU: host views of the arrays above, by id
         self._host_copies: dict[int, np.ndarray] = {}  # CUDA: host copies as of the last reset or search
         self._winner = np.full(problems, -1)  # per problem, its solving instance in the last search
@@ -250,6 +252,11 @@ class _Engine:
                       active: np.ndarray) -> np.ndarray:
         """Fresh trees rooted at the problems' starts and goals; per problem, whether both are valid."""
         n, run = self.config.instances, self._reset_launch
+        if self._single:  # one tree pair on the CPU: straight into the launch's views (numpy's calls cost more)
+            views = run.views
+            views["start"][0], views["goal"][0], views["seed"][0] = starts[0], goals[0], seeds[0]
+            run.launch()
+            return np.array([self._numpy(self.status)[0] != self.planners.STATUS_INVALID_ENDPOINTS])
         run.put("start", np.repeat(starts, n, axis=0).astype(np.float32))
         run.put("goal", np.repeat(goals, n, axis=0).astype(np.float32))
         run.put("seed", seeds[:self.batch].astype(np.int32))
@@ -267,6 +274,8 @@ class _Engine:
         Returns, per problem, solved, and the seconds into this call at which the chunk that solved
         it returned.
         """
+        if self._single:
+            return self._search_single(stop, active, between_chunks)
         cfg, P = self.config, self.planners
         t_run = time.perf_counter()
         self._winner = winner = np.full(self.problems, -1)
@@ -309,22 +318,52 @@ class _Engine:
         self._host_copies = {}
         return winner >= 0, found_s
 
+    def _search_single(self, stop: Callable[[], bool], active: np.ndarray,
+                       between_chunks: Callable[[], int | None] | None) -> tuple[np.ndarray, np.ndarray]:
+        """`search` for one tree pair on the CPU: the same chunks, bookkeeping on Python scalars."""
+        P, chunk_seconds = self.planners, self.config.chunk_seconds
+        t_run = time.perf_counter()
+        status_view = self._numpy(self.status)
+        if not active[0]:
+            status_view[0] = P.STATUS_STOPPED
+        run_iterations = None
+        solved, found_s = False, math.nan
+        while not stop():
+            cap = between_chunks() if between_chunks is not None else None
+            run_chunk = self._run_launch  # re-read: between_chunks may have installed another sampler
+            if run_iterations is None or run_iterations[1] is not run_chunk:
+                run_iterations = (run_chunk.views["iterations"], run_chunk)
+            t_launch = time.perf_counter()
+            iterations = self.chunk if cap is None else max(1, min(self.chunk, int(cap)))
+            run_iterations[0][0] = iterations
+            run_chunk.launch()
+            status = int(status_view[0])
+            elapsed = time.perf_counter() - t_launch
+            if iterations == self.chunk:  # (as `search`: about chunk_seconds a launch, at most 4x growth)
+                growth = min(MAX_CHUNK_GROWTH, chunk_seconds / max(elapsed, 1e-6))
+                self.chunk = int(min(max(iterations * growth, 4), 1 << 16))
+            if status == P.STATUS_SOLVED and active[0]:
+                solved, found_s = True, time.perf_counter() - t_run
+            if status != P.STATUS_RUNNING:
+                break
+        self._winner = np.array([0 if solved else -1])
+        return np.array([solved]), np.array([found_s])
+
     def raw_path(self, problem: int) -> np.ndarray:
         """The path through the trees of the problem's solving instance (start .. goal)."""
         b, n = problem * self.config.instances + int(self._winner[problem]), self.config.max_nodes
         # Copy only this instance's two trees: on CUDA the whole batch's trees are gigabytes.
         base = int(2 * b * n)
-        if self._cpu:
-            nodes = self._numpy(self.trees.nodes)[base:base + 2 * n]
-            parent = self._numpy(self.trees.parent)[base:base + 2 * n]
+        if self._cpu:  # (views of the whole arrays: rows are absolute)
+            nodes, parent, base = self._numpy(self.trees.nodes), self._numpy(self.trees.parent), 0
         else:
             nodes = self.trees.nodes[base:base + 2 * n].numpy()
             parent = self.trees.parent[base:base + 2 * n].numpy()
-        ends = self._numpy(self.connection)[b]
-        assert base <= ends[0] < base + n, "connection row outside the instance's start tree"
+        ends = self._numpy(self.connection)[b].tolist()
+        assert 2 * b * n <= ends[0] < (2 * b + 1) * n, "connection row outside the instance's start tree"
         halves = []
-        for tree in (0, 1):
-            row, chain = int(ends[tree]), []
+        for row in ends:
+            chain = []
             while row >= 0:
                 chain.append(row - base)
                 row = int(parent[row - base])
@@ -340,6 +379,11 @@ class _Engine:
         return int(self._host(self.stats)[self._rows(problem), self.planners.STAT_ITERATIONS].sum())
 
     def problem_stats(self, problem: int) -> PlanStats:
+        if self._single:  # (Python ints in one conversion per array)
+            P, s = self.planners, self._numpy(self.stats)[0].tolist()
+            return PlanStats(iterations=s[P.STAT_ITERATIONS], mixture_samples=s[P.STAT_MIXTURE],
+                             uniform_samples=s[P.STAT_UNIFORM], checks=int(self._numpy(self.checks)[0]),
+                             tree_sizes=self._numpy(self.trees.count)[0].tolist())
         rows = self._rows(problem)
         s, P = self._host(self.stats)[rows].sum(0), self.planners
         return PlanStats(iterations=int(s[P.STAT_ITERATIONS]), mixture_samples=int(s[P.STAT_MIXTURE]),
