@@ -53,6 +53,7 @@ if [[ ! -d "$site/warp" ]]; then
 fi
 # firewarp.kernels is the top-level kernels/ (pyproject's package-dir); this copy is the device's own.
 [[ -e firewarp/kernels ]] || ln -s ../kernels firewarp/kernels
+[[ -e firewarp/assets ]] || ln -s ../assets firewarp/assets
 export PYTHONPATH="$site:$root" FIREWARP_SHARED="$root/.gpurun/data" WARP_CACHE_PATH="$root/.devcache"
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv | tee "$out/gpu.txt"
 python3 -c "import warp as wp; wp.init(); print(wp.get_cuda_device_count(), 'CUDA devices')" 2>&1 | tail -2

@@ -72,13 +72,13 @@ def test_cuda_planner_takes_a_concurrent_retrieval(shared_data, tmp_path):
     save_model(tmp_path / "model.pt", model, {"radius": 0.1})
     files = (str(tmp_path / "db.npz"), str(tmp_path / "model.pt"))
     p = problems[0]
-    expected, _, _ = make_sampler("fire", p.scene, p.start, p.goal, Checker(robot, p.scene, device="cpu"), *files)
+    expected = make_sampler("fire", p.scene, p.start, p.goal, Checker(robot, p.scene, device="cpu"), *files).sampler
     checker = Checker(robot, p.scene, device="cuda")
     background = ConcurrentRetrieval("fire", p.scene, p.start, p.goal, checker, *files)
     config = KernelPlannerConfig(range=1.0, dynamic_domain=True, balance=True, instances=8)
     result = KernelPlanner(checker, Sampler.uniform(8), config).solve(p.start, p.goal, time_limit=30,
                                                                       pending_sampler=background.poll)
-    sampler, _, _ = background.wait()
+    sampler = background.wait().sampler
     np.testing.assert_allclose(sampler.centers, expected.centers)
     assert result.status is PlanStatus.EXACT_SOLUTION
     assert validate_path(result.path, p.start, p.goal, Checker(robot, p.scene, device="cpu"), robot).valid
