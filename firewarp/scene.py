@@ -337,9 +337,10 @@ class _DenseTarget:
 
 
 @functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=64)
 def _packed_layout(origin: tuple, size: float, shape: tuple, side: int):
-    """A grid's place in the world lattice of side^3 blocks -> (lattice index of block 0 (3,) int64, voxel
-    0's place in block 0, the blocks' array shape)."""
+    """A grid's place in the world lattice of side^3 blocks -> (lattice index of block 0 (3,) int64, read-only,
+    voxel 0's place in block 0, the blocks' array shape); kept per grid (a query near one place asks again)."""
     g0 = np.round(np.asarray(origin) / size).astype(np.int64)  # world index of voxel 0
     first = np.floor_divide(g0, side)
     offset = tuple(int(v) for v in g0 - first * side)

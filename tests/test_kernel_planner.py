@@ -330,6 +330,30 @@ def test_samplers_written_in_place_plan_as_freshly_uploaded_ones(toy, algorithm)
     assert reused._engine.sampler_arrays is not arrays and id(arrays.centers) not in reused._engine._views
 
 
+@pytest.mark.parametrize("algorithm", list(Algorithm))
+def test_one_tree_pair_on_scalars_takes_the_array_paths_steps(toy, algorithm):
+    """KernelPlanner's scalar bookkeeping for one tree pair on the CPU (`_Engine._single`) gives the
+    array path's result: the same path, counters and chunks, with a sampler installed mid-query and
+    with an endpoint in collision."""
+    checker = Checker(toy, wall_with_gap(0.06))
+    start, goal = np.array([-0.8, -0.8]), np.array([0.8, -0.8])
+    gmm = Sampler.gmm([[0.0, 0.5]], sigma2=0.002)
+    outcomes = []
+    for single in (True, False):
+        planner = KernelPlanner(checker, Sampler.uniform(2), KernelPlannerConfig(algorithm=algorithm, seed=4)).setup()
+        assert planner._engine._single
+        planner._engine._single = single
+        polls = []
+        pending = lambda: (polls.append(1), gmm if len(polls) >= 2 else None)[1]  # noqa: E731
+        r = planner.solve(start, goal, time_limit=10, pending_sampler=pending)
+        bad = planner.solve([0.0, -0.2], goal, time_limit=1)  # (the wall's middle)
+        s = r.stats
+        outcomes.append((r.status, r.path.tolist(), s.iterations, s.checks, s.mixture_samples, s.tree_sizes,
+                         s.iterations_before_sampler, len(polls), bad.status))
+    assert outcomes[0][0] is PlanStatus.EXACT_SOLUTION and outcomes[0][-1] is PlanStatus.INVALID_START
+    assert outcomes[0] == outcomes[1]
+
+
 def test_a_pending_sampler_is_installed_between_chunks(toy):
     checker = Checker(toy, wall_with_gap(0.045))
     start, goal = np.array([-0.8, -0.8]), np.array([0.8, -0.8])
