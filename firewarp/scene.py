@@ -337,7 +337,6 @@ class _DenseTarget:
 
 
 @functools.lru_cache(maxsize=64)
-@functools.lru_cache(maxsize=64)
 def _packed_layout(origin: tuple, size: float, shape: tuple, side: int):
     """A grid's place in the world lattice of side^3 blocks -> (lattice index of block 0 (3,) int64, read-only,
     voxel 0's place in block 0, the blocks' array shape); kept per grid (a query near one place asks again)."""

@@ -326,16 +326,13 @@ class _Engine:
         status_view = self._numpy(self.status)
         if not active[0]:
             status_view[0] = P.STATUS_STOPPED
-        run_iterations = None
         solved, found_s = False, math.nan
         while not stop():
             cap = between_chunks() if between_chunks is not None else None
             run_chunk = self._run_launch  # re-read: between_chunks may have installed another sampler
-            if run_iterations is None or run_iterations[1] is not run_chunk:
-                run_iterations = (run_chunk.views["iterations"], run_chunk)
             t_launch = time.perf_counter()
             iterations = self.chunk if cap is None else max(1, min(self.chunk, int(cap)))
-            run_iterations[0][0] = iterations
+            run_chunk.views["iterations"][0] = iterations
             run_chunk.launch()
             status = int(status_view[0])
             elapsed = time.perf_counter() - t_launch
