@@ -339,12 +339,13 @@ class _DenseTarget:
 @functools.lru_cache(maxsize=64)
 def _packed_layout(origin: tuple, size: float, shape: tuple, side: int):
     """A grid's place in the world lattice of side^3 blocks -> (lattice index of block 0 (3,) int64, read-only,
-    voxel 0's place in block 0, the blocks' array shape); kept per grid (a query near one place asks again)."""
+    voxel 0's place in block 0, the blocks' array shape, voxel 0's world index in plain ints); kept per grid
+    (a query near one place asks again)."""
     g0 = np.round(np.asarray(origin) / size).astype(np.int64)  # world index of voxel 0
     first = np.floor_divide(g0, side)
     offset = tuple(int(v) for v in g0 - first * side)
     first.setflags(write=False)
-    return first, offset, tuple(int(n) for n in -(-(np.asarray(shape) + offset) // side))
+    return first, offset, tuple(int(n) for n in -(-(np.asarray(shape) + offset) // side)), tuple(g0.tolist())
 
 
 class _PackedTarget:
@@ -362,7 +363,7 @@ class _PackedTarget:
     _pool_lock = threading.Lock()
 
     def __init__(self, grid: VoxelGrid):
-        self.first, self.offset, self.shape = _packed_layout(*grid.key, self.SIDE)
+        self.first, self.offset, self.shape, self.voxel0 = _packed_layout(*grid.key, self.SIDE)
         with self._pool_lock:
             free = self._pool.get(self.shape)
             self._buffers = free.pop() if free else None
@@ -480,11 +481,15 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, rows: np.ndarray, hal
             edges, count, count_host, none_listed, edges_host = _edge_buffer(wp, capacity)
             blocks = target.block_buffers(wp) if packed else none_listed
             lo, hi = target.touched if packed else ((0, 0, 0), (0, 0, 0))
-            launch.set(**params, num_prims=n, clip_lo=_vec3i(wp, clip[0]), clip_hi=_vec3i(wp, clip[1]),
-                       list_blocks=int(packed), host_lo=_vec3i(wp, lo), host_hi=_vec3i(wp, hi),
-                       occupied_inout=target.device_array(wp),
-                       edge_out=edges, edge_count_out=count, block_out=blocks[0], code_out=blocks[1],
-                       block_count_out=blocks[2])
+            occupied = target.device_array(wp)
+            kept, last = (params, occupied, edges, blocks), tables.get("kept")  # the same objects, query after query
+            if last is None or any(a is not b for a, b in zip(last, kept)):  # (`set` skips them too, but passing
+                # 16 names costs ~20 us with cold caches; `kept` holds them, so no id is reused while compared)
+                launch.set(**params, list_blocks=int(packed), occupied_inout=occupied, edge_out=edges,
+                           edge_count_out=count, block_out=blocks[0], code_out=blocks[1], block_count_out=blocks[2])
+                tables["kept"] = kept
+            launch.set(num_prims=n, clip_lo=_vec3i(wp, clip[0]), clip_hi=_vec3i(wp, clip[1]), host_lo=_vec3i(wp, lo),
+                       host_hi=_vec3i(wp, hi))
             launch.launch()
             listed = int(count_host[0])
             if listed <= edges.shape[0]:
@@ -607,10 +612,9 @@ class PackedOccupancy:
         target = _PackedTarget(grid)
         clip = None
         if blocks is not None:  # (plain ints: numpy costs more on three numbers)
-            side = _PackedTarget.SIDE
-            start = [int(f) * side + o for f, o in zip(target.first, target.offset)]  # grid voxel 0's world index
-            clip = tuple(tuple(min(max(int(b) * side - s0, 0), n) for b, s0, n in zip(box, start, grid.shape))
-                         for box in blocks)
+            side, s0, n = _PackedTarget.SIDE, target.voxel0, grid.shape
+            clip = tuple((min(max(int(b[0]) * side - s0[0], 0), n[0]), min(max(int(b[1]) * side - s0[1], 0), n[1]),
+                          min(max(int(b[2]) * side - s0[2], 0), n[2])) for b in blocks)
         _voxelize(scene, grid, target, clip)  # (an error leaves the buffers to the collector, not the pool)
         keys, codes = target.blocks()
         target.release()
