@@ -30,6 +30,7 @@ CUDA modules compile the snippets to no-ops: the database and the queries live o
 
 import warp as wp
 
+from . import primitives
 from .collide import CUDA_GUARD
 
 wp.set_module_options({"enable_backward": False, "optimization_level": 3})
@@ -251,6 +252,35 @@ def code_part_kernel(
     code_part(conv_w, conv_b, code_w, code_in, i, part_out, i)
 
 
+@wp.func
+def assign_code_rows(conv_w: wp.array2d(dtype=float), conv_b: wp.array(dtype=float), code_w: wp.array2d(dtype=float),
+                     code_in: wp.array(dtype=wp.uint64), count: int, limit: int, key_inout: wp.array(dtype=wp.uint64),
+                     key_row_inout: wp.array(dtype=wp.int32), filled_inout: wp.array(dtype=wp.int32),
+                     table_inout: wp.array2d(dtype=float), row_out: wp.array(dtype=wp.int32)) -> int:
+    """row_out[i] = the table row of code_in[i] for i < count; a code not yet kept takes the next free row
+    and its occupancy part is computed there (`code_part`), unless `limit` rows are in use: then
+    filled_inout[1] = 1, the rest is left undone and 0 returned (else 1). The host keeps the hash table
+    at most half full and table_inout as long as the rows the call can fill."""
+    filled = filled_inout[0]
+    done = int(1)
+    for i in range(count):
+        if done == 1:
+            slot = code_slot(key_inout, code_in, i)
+            if key_inout[slot] == code_in[i]:
+                row_out[i] = key_row_inout[slot]
+            elif filled >= limit:
+                filled_inout[1] = 1
+                done = 0
+            else:
+                key_inout[slot] = code_in[i]
+                key_row_inout[slot] = filled
+                code_part(conv_w, conv_b, code_w, code_in, i, table_inout, filled)
+                row_out[i] = filled
+                filled += 1
+    filled_inout[0] = filled
+    return done
+
+
 @wp.kernel
 def code_rows_kernel(
     # Model
@@ -268,26 +298,9 @@ def code_rows_kernel(
     # Out
     row_out: wp.array(dtype=wp.int32),
 ):
-    """One thread: row_out[i] = the table row of code_in[i] for i < count_in[0]; a code not yet kept takes
-    the next free row and its occupancy part is computed there (`code_part`), unless count_in[1] rows are
-    in use: then filled_inout[1] = 1 and the rest is left undone. The host keeps the hash table at most
-    half full and table_inout as long as the rows the call can fill."""
-    filled = filled_inout[0]
-    limit = count_in[1]
-    for i in range(count_in[0]):
-        slot = code_slot(key_inout, code_in, i)
-        if key_inout[slot] == code_in[i]:
-            row_out[i] = key_row_inout[slot]
-        elif filled >= limit:
-            filled_inout[1] = 1
-            break
-        else:
-            key_inout[slot] = code_in[i]
-            key_row_inout[slot] = filled
-            code_part(conv_w, conv_b, code_w, code_in, i, table_inout, filled)
-            row_out[i] = filled
-            filled += 1
-    filled_inout[0] = filled
+    """One thread: `assign_code_rows` of code_in[:count_in[0]] within count_in[1] rows."""
+    assign_code_rows(conv_w, conv_b, code_w, code_in, count_in[0], count_in[1], key_inout, key_row_inout,
+                     filled_inout, table_inout, row_out)
 
 
 _EMBED_LIMITS = f"const int MAX_UNITS = {MAX_UNITS}, MAX_PROJ = {MAX_PROJECTIONS};\n"
@@ -448,6 +461,62 @@ def embed_kernel(
     """
     embed_queries(first_w, layer_w, layer_dims, output_relu, basis_mean, basis, code_table, grid_row, grid_center,
                   num_grids, target_part, target_points, near2, kept_scratch, query_out, count_out)
+
+
+@wp.kernel
+def near_embed_kernel(
+    # Model (the occupancy branch, as `code_rows_kernel`; the rest, as `embed_kernel`)
+    conv_w: wp.array2d(dtype=float),
+    conv_b: wp.array(dtype=float),
+    code_w: wp.array2d(dtype=float),
+    first_w: wp.array2d(dtype=float),
+    layer_w: wp.array(dtype=float),
+    layer_dims: wp.array2d(dtype=wp.int32),
+    output_relu: int,
+    basis_mean: wp.array(dtype=float),
+    basis: wp.array2d(dtype=float),
+    # In
+    key_in: wp.array2d(dtype=wp.int64),
+    code_in: wp.array(dtype=wp.uint64),
+    num_grids: int,
+    side: wp.float64,
+    point_in: wp.array(dtype=wp.vec3),
+    num_points: int,
+    select2: float,
+    code_limit: int,
+    target_part: wp.array2d(dtype=float),
+    target_points: wp.array2d(dtype=float),
+    near2: float,
+    # In/Out (the encoder's kept codes, as `code_rows_kernel`)
+    key_inout: wp.array(dtype=wp.uint64),
+    key_row_inout: wp.array(dtype=wp.int32),
+    filled_inout: wp.array(dtype=wp.int32),
+    table_inout: wp.array2d(dtype=float),
+    # Scratch (num_grids + 8 rows)
+    kept_code: wp.array(dtype=wp.uint64),
+    grid_row: wp.array(dtype=wp.int32),
+    grid_center: wp.array2d(dtype=float),
+    kept_scratch: wp.array(dtype=wp.int32),
+    # Out
+    query_out: wp.array2d(dtype=float),
+    count_out: wp.array(dtype=wp.int32),  # [query rows (-1: the code table reached code_limit), grids kept]
+):
+    """One thread: a near query's local grids to its query rows in one launch, as the three launches of
+    `primitives.near_grids_kernel` (within sqrt(select2) of point_in), `code_rows_kernel` and
+    `embed_kernel` give them (the grids' rows padded to 8 with their first)."""
+    kept = primitives.select_near_grids(key_in, code_in, num_grids, side, point_in, num_points, select2,
+                                        grid_center, kept_code)
+    count_out[0] = 0
+    count_out[1] = kept
+    if kept > 0:
+        if assign_code_rows(conv_w, conv_b, code_w, kept_code, kept, code_limit, key_inout, key_row_inout,
+                            filled_inout, table_inout, grid_row) == 0:
+            count_out[0] = -1
+        else:
+            for k in range(kept, wp.max(((kept + 7) // 8) * 8, 8)):
+                grid_row[k] = grid_row[0]
+            embed_queries(first_w, layer_w, layer_dims, output_relu, basis_mean, basis, table_inout, grid_row,
+                          grid_center, kept, target_part, target_points, near2, kept_scratch, query_out, count_out)
 
 
 @wp.func_native(CUDA_GUARD.format(cuda="", cpu=_HEAD + r"""

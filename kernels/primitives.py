@@ -52,24 +52,13 @@ def contains_kernel(
     contains_out[g, w, p] = wp.int8(inside)
 
 
-@wp.kernel
-def near_grids_kernel(
-    # In
-    key_in: wp.array2d(dtype=wp.int64),
-    code_in: wp.array(dtype=wp.uint64),
-    num_grids: int,
-    side: wp.float64,
-    point_in: wp.array(dtype=wp.vec3),
-    num_points: int,
-    near2: float,
-    # Out
-    center_out: wp.array2d(dtype=float),
-    code_out: wp.array(dtype=wp.uint64),
-    count_out: wp.array(dtype=wp.int32),
-):
-    """One thread: the local grids g < num_grids (lattice key_in[g], side `side`, code code_in[g]) whose
-    centre lies within sqrt(near2) of one of point_in[:num_points], in order: centre to center_out[:, n],
-    code to code_out[n]; count_out[0] = n. The centres are `LocalGrids.centers` (float64) rounded to float."""
+@wp.func
+def select_near_grids(key_in: wp.array2d(dtype=wp.int64), code_in: wp.array(dtype=wp.uint64), num_grids: int,
+                      side: wp.float64, point_in: wp.array(dtype=wp.vec3), num_points: int, near2: float,
+                      center_out: wp.array2d(dtype=float), code_out: wp.array(dtype=wp.uint64)) -> int:
+    """The local grids g < num_grids (lattice key_in[g], side `side`, code code_in[g]) whose centre lies
+    within sqrt(near2) of one of point_in[:num_points], in order: centre to center_out[:, n], code to
+    code_out[n] -> n. The centres are `LocalGrids.centers` (float64) rounded to float."""
     n = int(0)
     half = wp.float64(0.5)
     for g in range(num_grids):
@@ -85,4 +74,24 @@ def near_grids_kernel(
                 center_out[k, n] = c[k]
             code_out[n] = code_in[g]
             n += 1
-    count_out[0] = n
+    return n
+
+
+@wp.kernel
+def near_grids_kernel(
+    # In
+    key_in: wp.array2d(dtype=wp.int64),
+    code_in: wp.array(dtype=wp.uint64),
+    num_grids: int,
+    side: wp.float64,
+    point_in: wp.array(dtype=wp.vec3),
+    num_points: int,
+    near2: float,
+    # Out
+    center_out: wp.array2d(dtype=float),
+    code_out: wp.array(dtype=wp.uint64),
+    count_out: wp.array(dtype=wp.int32),
+):
+    """One thread: `select_near_grids`; count_out[0] = the grids kept."""
+    count_out[0] = select_near_grids(key_in, code_in, num_grids, side, point_in, num_points, near2, center_out,
+                                     code_out)

@@ -203,11 +203,42 @@ def test_prepare_leaves_the_first_query_nothing_to_record(setup):
     config = RetrievalConfig(goal_only=True, near=0.2)
     cold, warm = (FireRetriever.from_files(db_path, model_path, config) for _ in range(2))
     warm.prepare(Checker(robot, p.scene, device="cpu"))
-    assert warm._near_run is not None and warm._targets[1]["launch"] is not None
-    assert cold._near_run is None and cold._targets[1]["launch"] is None
+    assert warm._fused is not None and cold._fused is None  # (the near query's one launch)
     a, _ = cold.retrieve(Checker(robot, p.scene, device="cpu"), p.start, p.goal)
     b, _ = warm.retrieve(Checker(robot, p.scene, device="cpu"), p.start, p.goal)
     np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("goal_only", [True, False])
+def test_one_launch_near_query_matches_its_three_steps(setup, goal_only):
+    """A near query's grids, code rows and embedding in one launch (`_near_embed`) write the query rows the
+    three launches write (`_near_workspace`, then `embed_queries`), over several scenes; where the code
+    table could pass its limit it declines (None) and the three steps, which can start it afresh, run."""
+    from firewarp.fire.retrieval import FireRetriever, RetrievalConfig
+
+    robot, problems, _, db_path, model_path, _ = setup
+    config = RetrievalConfig(goal_only=goal_only, near=0.3)
+    one, three = (FireRetriever.from_files(db_path, model_path, config) for _ in range(2))
+    for p in problems:
+        checker = Checker(robot, p.scene, device="cpu")
+        targets = np.array([p.goal] if goal_only else [p.start, p.goal])
+        points = one.projector(checker)(targets)
+        occupancy = one._near_occupancy(checker, np.asarray(points, np.float32).reshape(-1, 3))
+        n = one._near_embed(occupancy, targets, points)
+        workspace = three._near_workspace(occupancy, np.asarray(points, np.float32).reshape(-1, 3))
+        m = three.embed_queries(workspace, targets, points) if workspace.num_grids else 0
+        assert n == m and n > 0
+        np.testing.assert_array_equal(one.index.query_host[:n], three.index.query_host[:m])
+        a, _ = one.retrieve(checker, p.start, p.goal)
+        b, _ = three.retrieve(checker, p.start, p.goal)
+        np.testing.assert_array_equal(a, b)
+    full = one.encoder.kept_codes  # a table at its limit: declined, and the query answered the same
+    one.encoder.kept_codes = lambda n: None
+    try:
+        c, _ = one.retrieve(checker, p.start, p.goal)
+    finally:
+        one.encoder.kept_codes = full
+    np.testing.assert_array_equal(c, b)
 
 
 @pytest.mark.parametrize("latent", [3, 8, 12, 20])

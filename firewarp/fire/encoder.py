@@ -224,6 +224,24 @@ class InferenceEncoder:
                              f"keeps at most that many)")
 
     @property
+    def codes_lock(self):
+        """Held while a caller's launch reads or adds to the kept codes (`kept_codes`)."""
+        return self._codes_lock
+
+    def kept_codes(self, n: int):
+        """For a caller's own launch of `kernels.latent.assign_code_rows` over n codes, under `codes_lock`:
+        room for n new rows (the table grown here) -> (the occupancy branch's arrays, the kept codes' hash
+        keys, their rows, the fill counts, the table, the row limit to pass); None where the kept codes and
+        n new ones could pass the limit (`code_rows` then starts the table afresh)."""
+        limit = min(self.CODE_CACHE, len(self._hash[3][0]) // 2)
+        keys, key_rows, filled, (_, filled_host) = self._hash
+        if int(filled_host[0]) + n > limit:
+            return None
+        self._reserve(int(filled_host[0]) + n)
+        filled_host[1] = 0
+        return self._model_arrays(), keys, key_rows, filled, self._table, limit
+
+    @property
     def _filled(self) -> int:
         """Rows of `code_table` in use (the kernel's count)."""
         return int(self._hash[3][1][0])

@@ -32,6 +32,7 @@ import numpy as np
 
 from ..device import RecordedLaunch
 from ..planning.samplers import SAMPLER_KINDS, Sampler, check_mixture
+from ..scene import PackedOccupancy
 from .database import FireDatabase
 from .primitives import LW_SIDE_VOXELS, ObjectCache, Projector, local_grids
 from .results import Retrieval, RetrievalStats
@@ -291,6 +292,8 @@ class FireRetriever:
         self._grids = None  # the embedding's staging of a workspace's grid rows and centres (`embed_queries`)
         self._near2 = -1.0 if config.near is None else float(config.near) ** 2
         self._near_run: RecordedLaunch | None = None  # `_near_workspace`'s grid selection
+        self._fused: RecordedLaunch | None = None  # `_near_embed`'s launch
+        self._fused_generation = -1  # the index's query buffers it was recorded with
         self._count = wp.zeros(1, dtype=wp.int32, device="cpu")  # the embedding's query rows
         self._count_host = self._count.numpy()
         self._projectors = ObjectCache(4)  # robots
@@ -364,21 +367,29 @@ class FireRetriever:
                 self._workspaces.put(occupancy, workspace)
             return workspace
 
-    def _near_workspace(self, checker, points: np.ndarray) -> _Workspace:
-        """The local grids within `config.near` of the targets' projection points (T, P, 3) with their code
-        rows: from the checker's whole workspace if built, else voxelised in the lattice blocks around the
-        points alone (each block as the whole workspace's); codes of those grids only. Not kept: the
-        grids depend on the targets (a superset of what the embedding keeps, which decides exactly)."""
-        from ..scene import PackedOccupancy
-
-        near, side = float(self.config.near), LW_SIDE_VOXELS * checker.grid.size
-        p = np.asarray(points, np.float32).reshape(-1, 3)
+    def _near_occupancy(self, checker, p: np.ndarray):
+        """The occupancy a near query selects from, for projection points p (N, 3): the checker's whole
+        workspace if built, else voxelised in the lattice blocks around the points alone (each block as the
+        whole workspace's)."""
         occupancy = checker.packed_occupancy_if_built
         if occupancy is None:  # the blocks whose centre may lie within `near` of a point (plain floats: 6 numbers)
+            near, side = float(self.config.near), LW_SIDE_VOXELS * checker.grid.size
             low, high = p.min(0).tolist(), p.max(0).tolist()
             blocks = ([math.ceil((v - near) / side - 0.5) for v in low],
                       [math.floor((v + near) / side - 0.5) + 1 for v in high])
             occupancy = PackedOccupancy.from_scene(checker.scene, checker.grid, blocks=blocks)
+        return occupancy
+
+    def _near_select2(self) -> float:
+        """The squared reach of the near selection (the margin: the embedding decides in float32, in its own
+        order, which grids give a target primitives)."""
+        near = float(self.config.near)
+        return near * near * (1 + 1e-5) + 1e-9
+
+    def _near_workspace(self, occupancy, p: np.ndarray) -> _Workspace:
+        """The local grids of `occupancy` within `config.near` of projection points p (N, 3) with their code
+        rows (codes of those grids only). Not kept: the grids depend on the targets (a superset of what the
+        embedding keeps, which decides exactly)."""
         g = len(occupancy.codes)
         near_run = self._near_run
         if near_run is None or near_run.capacity < max(g, len(p)):
@@ -386,8 +397,9 @@ class FireRetriever:
         near_run.views["key"][:g] = occupancy.keys
         near_run.views["code"][:g] = occupancy.codes
         near_run.views["point"][:len(p)] = p
-        near_run.set(num_grids=g, side=side, num_points=len(p), near2=near * near * (1 + 1e-5) + 1e-9)
-        near_run.launch()  # (the margin: the embedding decides in float32, in its own order)
+        near_run.set(num_grids=g, side=LW_SIDE_VOXELS * occupancy.grid.size, num_points=len(p),
+                     near2=self._near_select2())
+        near_run.launch()
         kept = int(near_run.views["count"][0])
         padded = max(-(-kept // 8) * 8, 8)
         rows = np.zeros(padded, np.int32)
@@ -396,6 +408,57 @@ class FireRetriever:
             rows[:kept], generation = self.encoder.code_rows(near_run.views["kept_code"][:kept])
             rows[kept:] = rows[0]
         return _Workspace(kept, rows, near_run.views["center"][:, :padded], generation)
+
+    def _near_embed(self, occupancy, targets: np.ndarray, points: np.ndarray) -> int | None:
+        """`_near_workspace` and `embed_queries` in one launch (`kernels.latent.near_embed_kernel`: the
+        Python between three launches cost more than their kernels) -> query rows written; None where the
+        encoder's code table could pass its limit (the caller takes the two steps, which can start it afresh)."""
+        g = len(occupancy.codes)
+        if g == 0:
+            return 0
+        p = np.asarray(points, np.float32).reshape(-1, 3)
+        enc, slot = self.encoder, self._targets[len(targets)]
+        with enc.codes_lock:
+            kept = enc.kept_codes(g)
+            if kept is None:
+                return None
+            (conv_w, conv_b, code_w), keys, key_rows, filled, table, limit = kept
+            slot["part_host"][:] = enc.target_part(targets) + enc.first_b
+            slot["points_host"][:] = p.reshape(len(targets), -1)
+            self.index.queries(len(targets) * g)
+            run = self._fused
+            if run is None or run.capacity < max(g, len(p)) or self._fused_generation != self.index.generation:
+                capacity = max(g, len(p), 2 * (run.capacity if run else 512))
+                run = self._fused = self._fused_launch(capacity, (conv_w, conv_b, code_w), keys, key_rows, filled)
+                self._fused_generation = self.index.generation
+            run.views["key"][:g] = occupancy.keys
+            run.views["code"][:g] = occupancy.codes
+            run.views["point"][:len(p)] = p
+            run.set(num_grids=g, side=LW_SIDE_VOXELS * occupancy.grid.size, num_points=len(p),
+                    select2=self._near_select2(), code_limit=limit, target_part=slot["part"],
+                    target_points=slot["points"], table_inout=table)  # (the table is replaced when it grows)
+            run.launch()
+            n = int(run.views["count"][0])
+        return None if n < 0 else n
+
+    def _fused_launch(self, capacity: int, occupancy_branch, keys, key_rows, filled) -> RecordedLaunch:
+        """`kernels.latent.near_embed_kernel`'s recorded launch with room for `capacity` grids and points."""
+        from ..kernels import latent
+
+        wp = self.wp
+        io = {"key": wp.zeros((capacity, 3), dtype=wp.int64, device="cpu"),
+              "code": wp.zeros(capacity, dtype=wp.uint64, device="cpu"),
+              "point": wp.zeros(capacity, dtype=wp.vec3, device="cpu"),
+              "count": wp.zeros(2, dtype=wp.int32, device="cpu")}
+        scratch = [wp.zeros(capacity + 8, dtype=wp.uint64, device="cpu"), wp.zeros(capacity + 8, dtype=wp.int32, device="cpu"),
+                   wp.zeros((3, capacity + 8), dtype=float, device="cpu"), wp.zeros(capacity + 8, dtype=wp.int32, device="cpu")]
+        slot = self._targets[1]
+        launch = wp.launch(latent.near_embed_kernel, dim=1,
+                           inputs=[*occupancy_branch, *self._model, io["key"], io["code"], 0, 0.0, io["point"], 0, 0.0, 0,
+                                   slot["part"], slot["points"], self._near2, keys, key_rows, filled,
+                                   self.encoder.code_table, *scratch],
+                           outputs=[self.index.query, io["count"]], device="cpu", record_cmd=True)
+        return RecordedLaunch(launch, io, capacity)
 
     def _near_launch(self, capacity: int) -> RecordedLaunch:
         """`kernels.primitives.near_grids_kernel`'s recorded launch with room for `capacity` grids and points."""
@@ -465,10 +528,15 @@ class FireRetriever:
             else:
                 points = self.projector(checker)(targets)
                 t_near = time.perf_counter()
-                workspace = self._near_workspace(checker, points)
+                occupancy = self._near_occupancy(checker, np.asarray(points, np.float32).reshape(-1, 3))
                 occupancy_s = time.perf_counter() - t_near
+                workspace = None
             t1 = time.perf_counter()
-            n = self.embed_queries(workspace, targets, points) if workspace.num_grids else 0
+            n = self._near_embed(occupancy, targets, points) if workspace is None else None
+            if n is None:
+                if workspace is None:
+                    workspace = self._near_workspace(occupancy, np.asarray(points, np.float32).reshape(-1, 3))
+                n = self.embed_queries(workspace, targets, points) if workspace.num_grids else 0
             t2 = time.perf_counter()
             rows, entries = (self.index.run(self._entries, n, self.radius)[:2] if n
                              else (np.zeros(0, np.int32), 0))
