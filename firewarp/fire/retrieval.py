@@ -450,12 +450,13 @@ class FireRetriever:
               "code": wp.zeros(capacity, dtype=wp.uint64, device="cpu"),
               "point": wp.zeros(capacity, dtype=wp.vec3, device="cpu"),
               "count": wp.zeros(2, dtype=wp.int32, device="cpu")}
-        scratch = [wp.zeros(capacity + 8, dtype=wp.uint64, device="cpu"), wp.zeros(capacity + 8, dtype=wp.int32, device="cpu"),
-                   wp.zeros((3, capacity + 8), dtype=float, device="cpu"), wp.zeros(capacity + 8, dtype=wp.int32, device="cpu")]
+        rows = capacity + 8  # (a padded SIMD block)
+        scratch = [wp.zeros(rows, dtype=wp.uint64, device="cpu"), wp.zeros(rows, dtype=wp.int32, device="cpu"),
+                   wp.zeros((3, rows), dtype=float, device="cpu"), wp.zeros(rows, dtype=wp.int32, device="cpu")]
         slot = self._targets[1]
         launch = wp.launch(latent.near_embed_kernel, dim=1,
-                           inputs=[*occupancy_branch, *self._model, io["key"], io["code"], 0, 0.0, io["point"], 0, 0.0, 0,
-                                   slot["part"], slot["points"], self._near2, keys, key_rows, filled,
+                           inputs=[*occupancy_branch, *self._model, io["key"], io["code"], 0, 0.0, io["point"], 0,
+                                   0.0, 0, slot["part"], slot["points"], self._near2, keys, key_rows, filled,
                                    self.encoder.code_table, *scratch],
                            outputs=[self.index.query, io["count"]], device="cpu", record_cmd=True)
         return RecordedLaunch(launch, io, capacity)
