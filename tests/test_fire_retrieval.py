@@ -223,9 +223,10 @@ def test_one_launch_near_query_matches_its_three_steps(setup, goal_only):
         checker = Checker(robot, p.scene, device="cpu")
         targets = np.array([p.goal] if goal_only else [p.start, p.goal])
         points = one.projector(checker)(targets)
-        occupancy = one._near_occupancy(checker, np.asarray(points, np.float32).reshape(-1, 3))
-        n = one._near_embed(occupancy, targets, points)
-        workspace = three._near_workspace(occupancy, np.asarray(points, np.float32).reshape(-1, 3))
+        p32 = np.asarray(points, np.float32).reshape(-1, 3)
+        occupancy = one._near_occupancy(checker, p32)
+        n = one._near_embed(occupancy, targets, p32)
+        workspace = three._near_workspace(occupancy, p32)
         m = three.embed_queries(workspace, targets, points) if workspace.num_grids else 0
         assert n == m and n > 0
         np.testing.assert_array_equal(one.index.query_host[:n], three.index.query_host[:m])

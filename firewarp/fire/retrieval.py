@@ -409,14 +409,14 @@ class FireRetriever:
             rows[kept:] = rows[0]
         return _Workspace(kept, rows, near_run.views["center"][:, :padded], generation)
 
-    def _near_embed(self, occupancy, targets: np.ndarray, points: np.ndarray) -> int | None:
+    def _near_embed(self, occupancy, targets: np.ndarray, p: np.ndarray) -> int | None:
         """`_near_workspace` and `embed_queries` in one launch (`kernels.latent.near_embed_kernel`: the
-        Python between three launches cost more than their kernels) -> query rows written; None where the
-        encoder's code table could pass its limit (the caller takes the two steps, which can start it afresh)."""
+        Python between three launches cost more than their kernels), for targets (T, D) and their projection
+        points p (T x P, 3) float32 -> query rows written; None where the encoder's code table could pass its
+        limit (the caller takes the two steps, which can start it afresh)."""
         g = len(occupancy.codes)
         if g == 0:
             return 0
-        p = np.asarray(points, np.float32).reshape(-1, 3)
         enc, slot = self.encoder, self._targets[len(targets)]
         with enc.codes_lock:
             kept = enc.kept_codes(g)
@@ -526,18 +526,19 @@ class FireRetriever:
             if self.config.near is None:
                 workspace = self.workspace(checker.packed_occupancy)
                 points = self.projector(checker)(targets) if workspace.num_grids else None
+                t1 = time.perf_counter()
+                n = self.embed_queries(workspace, targets, points) if workspace.num_grids else 0
             else:
                 points = self.projector(checker)(targets)
+                p = np.asarray(points, np.float32).reshape(-1, 3)
                 t_near = time.perf_counter()
-                occupancy = self._near_occupancy(checker, np.asarray(points, np.float32).reshape(-1, 3))
+                occupancy = self._near_occupancy(checker, p)
                 occupancy_s = time.perf_counter() - t_near
-                workspace = None
-            t1 = time.perf_counter()
-            n = self._near_embed(occupancy, targets, points) if workspace is None else None
-            if n is None:
-                if workspace is None:
-                    workspace = self._near_workspace(occupancy, np.asarray(points, np.float32).reshape(-1, 3))
-                n = self.embed_queries(workspace, targets, points) if workspace.num_grids else 0
+                t1 = time.perf_counter()
+                n = self._near_embed(occupancy, targets, p)
+                if n is None:  # (the code table could pass its limit: the two steps, which can start it afresh)
+                    workspace = self._near_workspace(occupancy, p)
+                    n = self.embed_queries(workspace, targets, points) if workspace.num_grids else 0
             t2 = time.perf_counter()
             rows, entries = (self.index.run(self._entries, n, self.radius)[:2] if n
                              else (np.zeros(0, np.int32), 0))
