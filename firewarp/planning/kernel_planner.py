@@ -294,11 +294,7 @@ class _Engine:
             status = self._numpy(self.status)  # (synchronises)
             status = int(status[0]) if self.batch == 1 else status.copy()
             elapsed = time.perf_counter() - t_launch
-            # Adapt the chunk so that one launch takes about chunk_seconds, growing at most 4x a launch:
-            # a chunk sized on small trees must not grow them so far (BiEST's neighbour counts scan the
-            # whole tree) that it overruns the time limit.
-            growth = min(MAX_CHUNK_GROWTH, cfg.chunk_seconds / max(elapsed, 1e-6))
-            self.chunk = int(min(max(iterations * growth, 4), 1 << 16)) if iterations == self.chunk else self.chunk
+            self._adapt_chunk(iterations, elapsed)
             if self.batch == 1:  # one tree pair: the bookkeeping below on a scalar (numpy's calls cost more)
                 if status == P.STATUS_SOLVED and winner[0] < 0 and active[0]:
                     winner[0], found_s[0] = 0, time.perf_counter() - t_run
@@ -318,10 +314,18 @@ class _Engine:
         self._host_copies = {}
         return winner >= 0, found_s
 
+    def _adapt_chunk(self, iterations: int, elapsed: float) -> None:
+        """After a full chunk, size the next so that one launch takes about chunk_seconds, growing at most 4x a
+        launch: a chunk sized on small trees must not grow them so far (BiEST's neighbour counts scan the whole
+        tree) that it overruns the time limit. A chunk cut short (by a pending sampler's due) changes nothing."""
+        if iterations == self.chunk:
+            growth = min(MAX_CHUNK_GROWTH, self.config.chunk_seconds / max(elapsed, 1e-6))
+            self.chunk = int(min(max(iterations * growth, 4), 1 << 16))
+
     def _search_single(self, stop: Callable[[], bool], active: np.ndarray,
                        between_chunks: Callable[[], int | None] | None) -> tuple[np.ndarray, np.ndarray]:
         """`search` for one tree pair on the CPU: the same chunks, bookkeeping on Python scalars."""
-        P, chunk_seconds = self.planners, self.config.chunk_seconds
+        P = self.planners
         t_run = time.perf_counter()
         status_view = self._numpy(self.status)
         if not active[0]:
@@ -336,9 +340,7 @@ class _Engine:
             run_chunk.launch()
             status = int(status_view[0])
             elapsed = time.perf_counter() - t_launch
-            if iterations == self.chunk:  # (as `search`: about chunk_seconds a launch, at most 4x growth)
-                growth = min(MAX_CHUNK_GROWTH, chunk_seconds / max(elapsed, 1e-6))
-                self.chunk = int(min(max(iterations * growth, 4), 1 << 16))
+            self._adapt_chunk(iterations, elapsed)
             if status == P.STATUS_SOLVED and active[0]:
                 solved, found_s = True, time.perf_counter() - t_run
             if status != P.STATUS_RUNNING:
