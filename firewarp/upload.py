@@ -96,7 +96,25 @@ def _robot_arrays(robot: RobotModel, device: str):
     a.env_links = arr(np.asarray(env_links, np.int32), wp.int32)
     a.lower, a.upper = arr(r.lower, float), arr(r.upper, float)
     a.num_links, a.dof = n, r.dof
+    a.simd_fk = _simd_fk_address(a) if str(device) == "cpu" and os.environ.get("FIREWARP_SIMD_FK", "1") != "0" else 0
     return a
+
+
+def _simd_fk_address(arrays) -> int:
+    """Address of the robot's generated SIMD forward kinematics (`kernels.specialize.simd_fk_source`;
+    its module stays loaded for the process), or 0 where the generator does not take the robot."""
+    from .generated import import_generated
+    from .kernels import specialize
+
+    tables = specialize.tables_from_arrays(arrays)
+    source = specialize.simd_fk_source(tables)
+    if source is None:
+        return 0
+    wp = init_warp()
+    module = import_generated(f"robot_{tables.digest()}_simd_fk", lambda: source)
+    address = wp.zeros(1, dtype=wp.uint64, device="cpu")
+    wp.launch(module.simd_fk_address_kernel, dim=1, outputs=[address], device="cpu")
+    return int(address.numpy()[0])
 
 
 def _primitive_table(scenes: list[Scene]) -> tuple[np.ndarray, ...]:

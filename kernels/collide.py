@@ -105,9 +105,12 @@ def link_spheres(robot: RobotArrays, link_pose: wp.array2d(dtype=wp.transform), 
 
 # --------------------------------------------------------------------------- CPU SIMD path
 # Fused multiply-adds (the vector units have them; Warp's default flags do not contract).
+SIMD_SINCOS = Path(__file__).with_name("simd_sincos.inc").read_text()
 _SIMD_CORE = ("#pragma clang fp contract(fast)\n"
               f"const int SIMD_MAX_LINKS = {SIMD_MAX_LINKS};\nconst int SIMD_MAX_SPHERES = {SIMD_MAX_SPHERES};\n"
-              f"const int SIMD_MAX_DOF = {SIMD_MAX_DOF};\n" + Path(__file__).with_name("simd_collide.inc").read_text())
+              f"const int SIMD_MAX_DOF = {SIMD_MAX_DOF};\n"
+              + Path(__file__).with_name("simd_collide.inc").read_text().replace(
+                  "//#insert simd_sincos.inc (vsincos; collide.py inserts the file here)\n", SIMD_SINCOS))
 # CUDA modules compile these functions too, but never call them (EnvArrays.native is 0 there).
 CUDA_GUARD = "#if defined(__CUDA_ARCH__)\n{cuda}\n#else\n{cpu}\n#endif\n"
 

@@ -10,6 +10,9 @@
 // the snippets guard it out of CUDA builds, and EnvArrays.native is 0 on CUDA devices.
 typedef float vf __attribute__((ext_vector_type(8)));
 typedef int vi __attribute__((ext_vector_type(8)));
+// The robot-specialised forward kinematics: link rotations (row-major), positions and bounding-sphere
+// centres of the links with spheres, and placed[l] = false for every link with geometry.
+typedef void (*SimdFk)(const vf* q, vf (*link_rot)[9], vf (*link_pos)[3], vf (*bound_world)[3], bool* placed);
 // SIMD_MAX_LINKS, SIMD_MAX_SPHERES and SIMD_MAX_DOF are defined ahead of this text by collide.py.
 // Bitmask of the lanes set in m (all bits of a set lane are 1): one movemask instruction with AVX.
 #if defined(__AVX__)
@@ -19,22 +22,7 @@ const vi lane_bit = {1, 2, 4, 8, 16, 32, 64, 128};
 auto lanes = [&](vi m) -> int { return __builtin_reduce_or(m & lane_bit); };
 #endif
 
-auto vsincos = [](vf x, vf& s, vf& c) {
-    // Cody-Waite reduction to [-pi/4, pi/4] and Cephes' single-precision polynomials (|err| < 1e-7).
-    vf j = __builtin_elementwise_roundeven(x * 0.63661977236758134f);
-    vf r = x - j * 1.5703125f;
-    r = r - j * 4.837512969970703125e-4f;
-    r = r - j * 7.54978995489188216e-8f;
-    vf r2 = r * r;
-    vf sr = r + r * r2 * (-1.6666654611e-1f + r2 * (8.3321608736e-3f + r2 * (-1.9515295891e-4f)));
-    vf cr = 1.0f - 0.5f * r2 + r2 * r2 * (4.166664568298827e-2f + r2 * (-1.388731625493765e-3f + r2 * 2.443315711809948e-5f));
-    vi quadrant = __builtin_convertvector(j, vi) & 3;
-    vi swap = (quadrant & 1) != 0;
-    vf s0 = swap ? cr : sr;
-    vf c0 = swap ? sr : cr;
-    s = ((quadrant & 2) != 0) ? -s0 : s0;
-    c = (((quadrant + 1) & 2) != 0) ? -c0 : c0;
-};
+//#insert simd_sincos.inc (vsincos; collide.py inserts the file here)
 
 // Signed distance of the lanes' points (local frame of the primitive) <= r, as in primitive_distance.
 auto prim_within = [](int kind, const wp::vec3& size, vf x, vf y, vf z, vf r) -> vi {
@@ -102,10 +90,14 @@ auto collide_block = [&](const vf* q, bool stop_when_all) -> int {
         hit |= lanes((q[j] < robot.lower.data[j]) | (q[j] > robot.upper.data[j]));
     if (stop(hit)) return hit;
 
-    // Forward kinematics (as fk_links): parent pose * joint origin * joint motion. Identity origin
-    // rotations and joint axes along a coordinate axis (all of the Fetch's) take short paths.
+    // Forward kinematics (as fk_links): parent pose * joint origin * joint motion. The robot's own
+    // straight-line code where upload made it (kernels/specialize.py `simd_fk_source`: ~20% of a
+    // free configuration's check), else the tables: identity origin rotations and joint axes along
+    // a coordinate axis (all of the Fetch's) take short paths.
     const int num_links = robot.num_links;
-    for (int l = 0; l < num_links; ++l) {
+    if (robot.simd_fk != 0)
+        reinterpret_cast<SimdFk>(robot.simd_fk)(q, link_rot, link_pos, bound_world, placed);
+    for (int l = 0; l < num_links && robot.simd_fk == 0; ++l) {
         if (!robot.link_has_geometry.data[l]) continue;  // nothing below it is ever tested
         const float* o = &robot.link_origin_rot.data[l].data[0][0];
         const wp::vec3 op = robot.link_origin.data[l].p;

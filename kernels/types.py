@@ -51,6 +51,9 @@ class RobotArrays:
     upper: wp.array(dtype=float)
     num_links: int
     dof: int
+    # CPU SIMD path: address of the robot's generated forward kinematics (`SimdFk` in simd_collide.inc,
+    # made by `upload.put_robot`); 0: the tables' loop (CUDA, or a robot the generator does not cover).
+    simd_fk: wp.uint64
 
 
 @wp.struct

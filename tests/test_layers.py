@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # Lowest first; a module may import its own layer and the layers below it.
 LAYERS = [
     ("firewarp.device", "firewarp.jsonl", "firewarp.yamlio", "firewarp.parallel", "firewarp.kernels",
-     "firewarp.assets"),
+     "firewarp.assets", "firewarp.generated"),
     ("firewarp.robot", "firewarp.scene"),
     ("firewarp.upload", "firewarp.collision"),
     ("firewarp.planning",),

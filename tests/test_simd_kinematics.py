@@ -76,3 +76,34 @@ def test_simd_matches_warp_path_on_oblique_arm(oblique, backend):
     a, b = q[:1500], q[1500:3000]
     steps = rng.integers(1, 30, len(a)).astype(np.int32)
     np.testing.assert_array_equal(simd.valid_edges(a, b, steps=steps), scalar.valid_edges(a, b, steps=steps))
+
+
+def _table_loop_checker(robot: RobotModel, scene: Scene, monkeypatch) -> Checker:
+    """A checker over `robot` (a fresh copy: uploads are kept per robot) whose SIMD path's FK is the table loop."""
+    with monkeypatch.context() as m:
+        m.setenv("FIREWARP_SIMD_FK", "0")
+        return Checker(robot, scene, device="cpu")
+
+
+def test_generated_fk_answers_as_the_table_loop(oblique, monkeypatch, tmp_path):
+    """The robot's generated SIMD forward kinematics (`RobotArrays.simd_fk`) against the table loop: the
+    same states and edges, on the oblique arm (prismatic, oblique axes, rotated origins) and the Fetch."""
+    d = tmp_path / "oblique"
+    d.mkdir()
+    (d / "oblique.urdf").write_text(URDF)
+    (d / "oblique.srdf").write_text(SRDF)
+    cases = [(oblique, lambda: RobotModel.load(d / "oblique.urdf", d / "oblique.srdf", group="arm"), _scene()),
+             (RobotModel.fetch(), RobotModel.fetch, Scene(primitives=[
+                 Primitive("shelf", "box", (0.3, 0.4, 0.02), np.array([0.7, 0.0, 0.8])),
+                 Primitive("post", "cylinder", (0.05, 0.6), np.array([0.6, 0.4, 0.6]))]))]
+    rng = np.random.default_rng(5)
+    for robot, load, scene in cases:
+        generated = Checker(robot, scene, device="cpu")
+        generic = _table_loop_checker(load(), scene, monkeypatch)
+        assert generated.robot_arrays.simd_fk != 0 and generic.robot_arrays.simd_fk == 0
+        q = rng.uniform(robot.lower, robot.upper, size=(4000, robot.dof))
+        want = generic.valid_states(q)
+        assert 0.1 < want.mean() < 0.95
+        np.testing.assert_array_equal(generated.valid_states(q), want)
+        a, b = q[:1000], q[1000:2000]
+        np.testing.assert_array_equal(generated.valid_edges(a, b), generic.valid_edges(a, b))

@@ -1,63 +1,26 @@
-"""Host side of the robot-specialised kernels (`kernels/specialize.py`): generate, cache, import.
+"""Host side of the robot-specialised CUDA kernels (`kernels/specialize.py`).
 
-The generated source is written once per robot table hash under Warp's kernel cache
-(`WARP_CACHE_PATH`, see `device.init_warp`), imported as `firewarp.kernels.robot_<hash>`, and
-compiled by Warp like any module (its binaries are cached by Warp too). `SpecializedChecker`
-answers the validity queries of a `Checker` through the generated code, for tests and benchmarks.
+The generated source is imported as `firewarp.kernels.robot_<hash>` (`generated.import_generated`:
+written once per robot table hash under Warp's kernel cache) and compiled by Warp like any module.
+`SpecializedChecker` answers the validity queries of a `Checker` through the generated code, for
+tests and benchmarks.
 """
 
 from __future__ import annotations
 
-import importlib.util
-import os
-import sys
-import tempfile
-import threading
-from pathlib import Path
-from types import ModuleType
-
 import numpy as np
 
 from ..collision import Checker
-from ..device import init_warp
-
-_lock = threading.Lock()
-_modules: dict[str, ModuleType] = {}
+from ..generated import import_generated
 
 
-def source_dir() -> Path:
-    """Where generated modules are written: beside Warp's kernel binaries."""
-    wp = init_warp()
-    return Path(wp.config.kernel_cache_dir) / "firewarp_specialized"
-
-
-def robot_module(robot_arrays) -> ModuleType:
+def robot_module(robot_arrays):
     """The specialised module of an uploaded robot (`kernels.types.RobotArrays`), generated on first
     use and kept per process; its file is rewritten only when missing."""
     from ..kernels import specialize
 
     tables = specialize.tables_from_arrays(robot_arrays)
-    digest = tables.digest()
-    with _lock:
-        module = _modules.get(digest)
-        if module is not None:
-            return module
-        path = source_dir() / f"robot_{digest}.py"
-        source = specialize.generate_source(tables)
-        if not path.is_file() or path.read_text() != source:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
-            with os.fdopen(fd, "w") as f:
-                f.write(source)
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, path)  # whole or not at all: another process may import it meanwhile
-        name = f"firewarp.kernels.robot_{digest}"
-        spec = importlib.util.spec_from_file_location(name, path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-        _modules[digest] = module
-        return module
+    return import_generated(f"robot_{tables.digest()}", lambda: specialize.generate_source(tables))
 
 
 class SpecializedChecker:
