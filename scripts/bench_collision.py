@@ -4,11 +4,13 @@
 
 Uses the first scene of an MBM set when one is given (default: ../shared/data/mbm/problems/
 bookshelf_small if present), else the bundled demo shelf. Every row is measured in this run; on the
-CPU the SIMD path (the default) and Warp's scalar path are both measured, with their ratio.
+CPU the SIMD path (the default, with the robot's generated forward kinematics), the SIMD path with the
+table loop's FK (`FIREWARP_SIMD_FK=0`) and Warp's scalar path are measured, with the ratios.
 """
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -52,7 +54,7 @@ def main(problems: Path, devices: str, repeat: int, num_edges: int) -> None:
     b = np.clip(b, robot.lower, robot.upper)
     click.echo(f"scene: {scene_file} ({len(scene.primitives)} primitives), {robot.num_spheres} spheres, "
                f"{len(robot.self_pairs)} self sphere pairs")
-    header = (f"{'device':8} {'backend':10} {'path':7} " + " ".join(f"{'B=' + str(n):>10}" for n in BATCHES)
+    header = (f"{'device':8} {'backend':10} {'path':9} " + " ".join(f"{'B=' + str(n):>10}" for n in BATCHES)
               + f" {'edges/s':>10} {'cfg/edge':>9}")
     click.echo("configurations per second (best of %d)" % repeat)
     click.echo(header)
@@ -61,25 +63,29 @@ def main(problems: Path, devices: str, repeat: int, num_edges: int) -> None:
             click.echo(f"{device:8} (no CUDA device: skipped)")
             continue
         for backend in ("primitives", "voxels"):
-            paths = (True, False) if device == "cpu" else (False,)
+            # (name, SIMD path, generated FK); the table loop's FK needs a fresh robot (uploads are kept per robot).
+            paths = ([("simd", True, True), ("simd-tab", True, False), ("warp", False, True)] if device == "cpu"
+                     else [("warp", False, True)])
             measured = {}
-            for simd in paths:
-                checker = Checker(robot, scene, backend=backend, device=device,
+            for name, simd, generated in paths:
+                os.environ["FIREWARP_SIMD_FK"] = "1" if generated else "0"
+                checker = Checker(robot if generated else RobotModel.fetch(), scene, backend=backend, device=device,
                                   config=CheckerConfig(backend=backend, simd=simd))
+                os.environ.pop("FIREWARP_SIMD_FK")
                 rates = []
                 for n in BATCHES:
                     checker.valid_states(q[:n])  # warm-up (allocations)
                     rates.append(n / _best_of(repeat, lambda: checker.valid_states(q[:n])))
                 checker.valid_edges(a, b)
                 rates.append(num_edges / _best_of(repeat, lambda: checker.valid_edges(a, b)))
-                measured[simd] = rates
+                measured[name] = np.array(rates)
                 steps = checker.edge_steps(a, b).mean() + 1
-                click.echo(f"{device:8} {backend:10} {'simd' if checker.simd else 'warp':7} "
+                click.echo(f"{device:8} {backend:10} {name:9} "
                            + " ".join(f"{r:10.3g}" for r in rates[:-1]) + f" {rates[-1]:10.3g} {steps:9.1f}")
-            if len(measured) == 2:
-                ratio = np.array(measured[True]) / np.array(measured[False])
-                click.echo(f"{device:8} {backend:10} {'ratio':7} " + " ".join(f"{r:9.1f}x" for r in ratio))
-
+            for label, num, den in (("simd/warp", "simd", "warp"), ("gen/tab", "simd", "simd-tab")):
+                if num in measured and den in measured:
+                    ratio = measured[num] / measured[den]
+                    click.echo(f"{device:8} {backend:10} {label:9} " + " ".join(f"{r:9.2f}x" for r in ratio))
 
 if __name__ == "__main__":
     main()
