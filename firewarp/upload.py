@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import threading
+import warnings
 import weakref
 
 import numpy as np
@@ -111,7 +112,12 @@ def _simd_fk_address(arrays) -> int:
     if source is None:
         return 0
     wp = init_warp()
-    module = import_generated(f"robot_{tables.digest()}_simd_fk", lambda: source)
+    try:
+        module = import_generated(f"robot_{tables.digest()}_simd_fk", lambda: source)
+    except OSError as error:  # (a read-only kernel cache: the table loop gives the same answers)
+        warnings.warn(f"firewarp: the robot's generated forward kinematics could not be written ({error}); "
+                      "the CPU checks use the table loop", RuntimeWarning, stacklevel=2)
+        return 0
     address = wp.zeros(1, dtype=wp.uint64, device="cpu")
     wp.launch(module.simd_fk_address_kernel, dim=1, outputs=[address], device="cpu")
     return int(address.numpy()[0])
