@@ -413,6 +413,8 @@ def simd_fk_source(tables: RobotTables) -> str | None:
 
     if tables.num_links > SIMD_MAX_LINKS or tables.dof > SIMD_MAX_DOF or tables.num_spheres > SIMD_MAX_SPHERES:
         return None
+    if any(int(p) >= l for l, p in enumerate(tables.link_parent)):
+        return None  # (the chain needs parents first; the table loop has the same order)
     code = _SimdCode()
     frames = _forward_kinematics(code, tables)
     start = tables.link_sphere_start
