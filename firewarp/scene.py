@@ -449,6 +449,16 @@ def _voxelize(scene: "Scene", grid: VoxelGrid, target, clip: tuple | None = None
     _fill_by_kernels(target, grid, prims, t.voxel_rows, half, (tuple(lo), tuple(hi)))
 
 
+def packed_lattice(grid: VoxelGrid) -> tuple:
+    """`PackedOccupancy`'s layout of `grid`, for kernels that voxelise into packed blocks themselves
+    (`kernels.latent.voxel_near_embed_kernel`) -> (lattice index of block 0 (3,) int64, voxel 0's place in
+    block 0, the blocks' array shape, voxel 0's world index); with `VOXEL_EDGE_TOL`, the voxeliser's."""
+    return _packed_layout(*grid.key, _PackedTarget.SIDE)
+
+
+VOXEL_EDGE_TOL = _EDGE_TOL
+
+
 @functools.lru_cache(maxsize=64)
 def _grid_params(wp, origin: tuple, size: float, offset: tuple) -> dict:
     """The voxeliser's grid parameters as Warp values (made once per grid: a query only compares them)."""

@@ -445,6 +445,44 @@ def index_bound(origin: wp.vec3d, size: wp.float64, clip_lo: wp.vec3i, clip_hi: 
     return out
 
 
+@wp.func
+def voxelize_primitives(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp.vec3i, edge_tol: wp.float64,
+                        clip_lo: wp.vec3i, clip_hi: wp.vec3i, num_prims: int, prim_in: wp.array2d(dtype=wp.float64),
+                        list_blocks: int, host_lo: wp.vec3i, host_hi: wp.vec3i, occupied_inout: Any,
+                        edge_out: wp.array2d(dtype=wp.int32), edge_count_out: wp.array(dtype=wp.int32),
+                        block_out: wp.array2d(dtype=wp.int32), code_out: wp.array(dtype=wp.uint64),
+                        block_count_out: wp.array(dtype=wp.int32)):
+    """`primitives_kernel`'s work (also run inside `kernels.latent.voxel_near_embed_kernel`)."""
+    lo = wp.vec3i(host_lo[0], host_lo[1], host_lo[2])
+    hi = wp.vec3i(host_hi[0], host_hi[1], host_hi[2])
+    for b in range(num_prims):
+        test = test_of(prim_in, b)
+        start = index_bound(origin, size, clip_lo, clip_hi, prim_in, b, wp.float64(-1.0), 0)
+        stop = index_bound(origin, size, clip_lo, clip_hi, prim_in, b, wp.float64(1.0), 1)
+        side = stop - start
+        if test == ON_HOST or side[0] <= 0 or side[1] <= 0 or side[2] <= 0:
+            continue
+        for a in range(3):
+            lo[a] = wp.min(lo[a], (start[a] + offset[a]) // 4)
+            hi[a] = wp.max(hi[a], (stop[a] - 1 + offset[a]) // 4 + 1)
+        if test == UPRIGHT_BOX:
+            upright_box(origin, size, half, offset, prim_in, start, stop, occupied_inout, b)
+        elif test == BOX:
+            longest = int(0)  # (np.argmax: the first of equal sides)
+            if side[1] > side[longest]:
+                longest = 1
+            if side[2] > side[longest]:
+                longest = 2
+            any_box(origin, size, half, offset, edge_tol, prim_in, start, stop, longest, occupied_inout, edge_out,
+                    edge_count_out, b)
+        else:
+            upright_round(origin, size, half, offset, edge_tol, prim_in, start, stop, occupied_inout, edge_out,
+                          edge_count_out, b)
+    block_count_out[0] = -1
+    if list_blocks != 0 and edge_count_out[0] == 0:
+        compact(occupied_inout, lo, hi, block_out, code_out, block_count_out)
+
+
 @wp.kernel
 def primitives_kernel(
     # Model
@@ -476,34 +514,8 @@ def primitives_kernel(
     test. Then, when `list_blocks` and nothing was left to the host, a packed target's non-empty blocks
     are listed and cleared (`compact`, over the blocks the primitives' index boxes and the host's box
     touch: an MBM scene's are 3-20% of the grid's); else block_count_out[0] = -1."""
-    lo = wp.vec3i(host_lo[0], host_lo[1], host_lo[2])
-    hi = wp.vec3i(host_hi[0], host_hi[1], host_hi[2])
-    for b in range(num_prims):
-        test = test_of(prim_in, b)
-        start = index_bound(origin, size, clip_lo, clip_hi, prim_in, b, wp.float64(-1.0), 0)
-        stop = index_bound(origin, size, clip_lo, clip_hi, prim_in, b, wp.float64(1.0), 1)
-        side = stop - start
-        if test == ON_HOST or side[0] <= 0 or side[1] <= 0 or side[2] <= 0:
-            continue
-        for a in range(3):
-            lo[a] = wp.min(lo[a], (start[a] + offset[a]) // 4)
-            hi[a] = wp.max(hi[a], (stop[a] - 1 + offset[a]) // 4 + 1)
-        if test == UPRIGHT_BOX:
-            upright_box(origin, size, half, offset, prim_in, start, stop, occupied_inout, b)
-        elif test == BOX:
-            longest = int(0)  # (np.argmax: the first of equal sides)
-            if side[1] > side[longest]:
-                longest = 1
-            if side[2] > side[longest]:
-                longest = 2
-            any_box(origin, size, half, offset, edge_tol, prim_in, start, stop, longest, occupied_inout, edge_out,
-                    edge_count_out, b)
-        else:
-            upright_round(origin, size, half, offset, edge_tol, prim_in, start, stop, occupied_inout, edge_out,
-                          edge_count_out, b)
-    block_count_out[0] = -1
-    if list_blocks != 0 and edge_count_out[0] == 0:
-        compact(occupied_inout, lo, hi, block_out, code_out, block_count_out)
+    voxelize_primitives(origin, size, half, offset, edge_tol, clip_lo, clip_hi, num_prims, prim_in, list_blocks,
+                        host_lo, host_hi, occupied_inout, edge_out, edge_count_out, block_out, code_out, block_count_out)
 
 
 # Both targets: a dense grid of bytes (OccupancyGrid) and packed 4^3 blocks (PackedOccupancy). Launch
