@@ -449,16 +449,6 @@ def _voxelize(scene: "Scene", grid: VoxelGrid, target, clip: tuple | None = None
     _fill_by_kernels(target, grid, prims, t.voxel_rows, half, (tuple(lo), tuple(hi)))
 
 
-def packed_lattice(grid: VoxelGrid) -> tuple:
-    """`PackedOccupancy`'s layout of `grid`, for kernels that voxelise into packed blocks themselves
-    (`kernels.latent.voxel_near_embed_kernel`) -> (lattice index of block 0 (3,) int64, voxel 0's place in
-    block 0, the blocks' array shape, voxel 0's world index); with `VOXEL_EDGE_TOL`, the voxeliser's."""
-    return _packed_layout(*grid.key, _PackedTarget.SIDE)
-
-
-VOXEL_EDGE_TOL = _EDGE_TOL
-
-
 @functools.lru_cache(maxsize=64)
 def _grid_params(wp, origin: tuple, size: float, offset: tuple) -> dict:
     """The voxeliser's grid parameters as Warp values (made once per grid: a query only compares them)."""
@@ -540,6 +530,51 @@ def _voxelizer_launch(wp, packed: bool, n: int):
                            device="cpu", record_cmd=True)
         kept = _LAUNCHES[packed] = (RecordedLaunch(launch), {"prim": prim.numpy(), "arrays": (prim,)})
     return kept
+
+
+class _NearBlocks:
+    """`PackedOccupancy.near_points`' recorded launch for one grid: its blocks (all zero between launches), the
+    primitive table (`capacity` rows) and the outputs' host views. One launch at a time (_NEAR_LOCK)."""
+
+    MAX_POINTS = 64
+
+    def __init__(self, grid: VoxelGrid, capacity: int):
+        from .kernels import voxelize
+
+        wp = init_warp()
+        first, offset, shape, voxel0 = _packed_layout(*grid.key, _PackedTarget.SIDE)
+        blocks = int(np.prod(shape))
+        io = {"prim": wp.zeros((capacity, voxelize.PRIM_COLUMNS), dtype=wp.float64, device="cpu"),
+              "point": wp.zeros(self.MAX_POINTS, dtype=wp.vec3, device="cpu"),
+              "blocks": wp.zeros(shape, dtype=wp.uint64, device="cpu"),
+              "key": wp.zeros((blocks, 3), dtype=wp.int64, device="cpu"),
+              "code": wp.zeros(blocks, dtype=wp.uint64, device="cpu"),
+              "count": wp.zeros(1, dtype=wp.int32, device="cpu")}
+        origin, size, _ = grid.key
+        launch = wp.launch(
+            voxelize.near_blocks_kernel, dim=1,
+            inputs=[wp.vec3d(*origin), wp.float64(size), wp.float64(size / 2), wp.vec3i(*offset),
+                    wp.float64(_EDGE_TOL), wp.vec3i(*(int(v) for v in first)), wp.vec3i(*voxel0),
+                    wp.vec3i(*grid.shape), 0, io["prim"], wp.float64(0.0), io["point"], 0, io["blocks"],
+                    wp.zeros((_EDGE_ROWS, 4), dtype=wp.int32, device="cpu"), wp.zeros(1, dtype=wp.int32, device="cpu"),
+                    wp.zeros((blocks, 3), dtype=wp.int32, device="cpu")],
+            outputs=[io["key"], io["code"], io["count"]], device="cpu", record_cmd=True)
+        self.run, self.grid, self.capacity = RecordedLaunch(launch, io, capacity), grid, capacity
+
+    def __call__(self, cls, rows: np.ndarray, points: np.ndarray, near: float):
+        run = self.run
+        run.views["prim"][:len(rows)] = rows
+        run.views["point"][:len(points)] = points
+        run.set(num_prims=len(rows), num_points=len(points), near=float(near))
+        run.launch()
+        g = int(run.views["count"][0])
+        if g < 0:
+            return None
+        return cls(grid=self.grid, keys=run.views["key"][:g].copy(), codes=run.views["code"][:g].copy())
+
+
+_NEAR_RUNS: dict = {}  # grid key -> _NearBlocks
+_NEAR_LOCK = threading.Lock()
 
 
 _EDGE_ROWS = 1024  # the listed-voxel buffer's first size
@@ -629,3 +664,18 @@ class PackedOccupancy:
         keys, codes = target.blocks()
         target.release()
         return cls(grid=grid, keys=keys, codes=codes)
+
+    @classmethod
+    def near_points(cls, scene: Scene, grid: VoxelGrid, points: np.ndarray, near: float) -> "PackedOccupancy | None":
+        """`from_scene` over the blocks whose centre may lie within `near` of one of `points` (N, 3) float32, in
+        one kernel launch (`kernels.voxelize.near_blocks_kernel`: the Python of the steps cost more than the
+        kernel); None where the voxeliser needs the host (a point cloud, a tilted cylinder, voxels it leaves
+        to the per-voxel test): then `from_scene(scene, grid, blocks)`."""
+        table = scene.primitive_table() if not scene.is_point_cloud else None
+        if table is None or len(table.tilted_cylinders) or len(points) > _NearBlocks.MAX_POINTS:
+            return None
+        with _NEAR_LOCK:
+            near_run = _NEAR_RUNS.get(grid.key)
+            if near_run is None or near_run.capacity < len(table.voxel_rows):
+                near_run = _NEAR_RUNS[grid.key] = _NearBlocks(grid, max(len(table.voxel_rows), 64))
+            return near_run(cls, table.voxel_rows, points, near)

@@ -30,7 +30,7 @@ CUDA modules compile the snippets to no-ops: the database and the queries live o
 
 import warp as wp
 
-from . import primitives, voxelize
+from . import primitives
 from .collide import CUDA_GUARD
 
 wp.set_module_options({"enable_backward": False, "optimization_level": 3})
@@ -463,51 +463,6 @@ def embed_kernel(
                   num_grids, target_part, target_points, near2, kept_scratch, query_out, count_out)
 
 
-@wp.func
-def near_embed(conv_w: wp.array2d(dtype=float), conv_b: wp.array(dtype=float), code_w: wp.array2d(dtype=float),
-               first_w: wp.array2d(dtype=float), layer_w: wp.array(dtype=float), layer_dims: wp.array2d(dtype=wp.int32),
-               output_relu: int, basis_mean: wp.array(dtype=float), basis: wp.array2d(dtype=float),
-               key_in: wp.array2d(dtype=wp.int64), code_in: wp.array(dtype=wp.uint64), num_grids: int,
-               side: wp.float64, point_in: wp.array(dtype=wp.vec3), num_points: int, select2: float, code_limit: int,
-               target_part: wp.array2d(dtype=float), target_points: wp.array2d(dtype=float), near2: float,
-               key_inout: wp.array(dtype=wp.uint64), key_row_inout: wp.array(dtype=wp.int32),
-               filled_inout: wp.array(dtype=wp.int32), table_inout: wp.array2d(dtype=float),
-               kept_code: wp.array(dtype=wp.uint64), grid_row: wp.array(dtype=wp.int32),
-               grid_center: wp.array2d(dtype=float), kept_scratch: wp.array(dtype=wp.int32),
-               query_out: wp.array2d(dtype=float), count_out: wp.array(dtype=wp.int32)):
-    """`near_embed_kernel`'s work (see there)."""
-    kept = primitives.select_near_grids(key_in, code_in, num_grids, side, point_in, num_points, select2,
-                                        grid_center, kept_code)
-    embed_near_grids(conv_w, conv_b, code_w, first_w, layer_w, layer_dims, output_relu, basis_mean, basis, kept,
-                     code_limit, target_part, target_points, near2, key_inout, key_row_inout, filled_inout,
-                     table_inout, kept_code, grid_row, grid_center, kept_scratch, query_out, count_out)
-
-
-@wp.func
-def embed_near_grids(conv_w: wp.array2d(dtype=float), conv_b: wp.array(dtype=float), code_w: wp.array2d(dtype=float),
-                     first_w: wp.array2d(dtype=float), layer_w: wp.array(dtype=float),
-                     layer_dims: wp.array2d(dtype=wp.int32), output_relu: int, basis_mean: wp.array(dtype=float),
-                     basis: wp.array2d(dtype=float), kept: int, code_limit: int, target_part: wp.array2d(dtype=float),
-                     target_points: wp.array2d(dtype=float), near2: float, key_inout: wp.array(dtype=wp.uint64),
-                     key_row_inout: wp.array(dtype=wp.int32), filled_inout: wp.array(dtype=wp.int32),
-                     table_inout: wp.array2d(dtype=float), kept_code: wp.array(dtype=wp.uint64),
-                     grid_row: wp.array(dtype=wp.int32), grid_center: wp.array2d(dtype=float),
-                     kept_scratch: wp.array(dtype=wp.int32), query_out: wp.array2d(dtype=float),
-                     count_out: wp.array(dtype=wp.int32)):
-    """The selected grids' (kept_code[:kept], grid_center) code rows and embedding (`near_embed`'s rest)."""
-    count_out[0] = 0
-    count_out[1] = kept
-    if kept > 0:
-        if assign_code_rows(conv_w, conv_b, code_w, kept_code, kept, code_limit, key_inout, key_row_inout,
-                            filled_inout, table_inout, grid_row) == 0:
-            count_out[0] = -1
-        else:
-            for k in range(kept, wp.max(((kept + 7) // 8) * 8, 8)):
-                grid_row[k] = grid_row[0]
-            embed_queries(first_w, layer_w, layer_dims, output_relu, basis_mean, basis, table_inout, grid_row,
-                          grid_center, kept, target_part, target_points, near2, kept_scratch, query_out, count_out)
-
-
 @wp.kernel
 def near_embed_kernel(
     # Model (the occupancy branch, as `code_rows_kernel`; the rest, as `embed_kernel`)
@@ -549,113 +504,19 @@ def near_embed_kernel(
     """One thread: a near query's local grids to its query rows in one launch, as the three launches of
     `primitives.near_grids_kernel` (within sqrt(select2) of point_in), `code_rows_kernel` and
     `embed_kernel` give them (the grids' rows padded to 8 with their first)."""
-    near_embed(conv_w, conv_b, code_w, first_w, layer_w, layer_dims, output_relu, basis_mean, basis, key_in, code_in,
-               num_grids, side, point_in, num_points, select2, code_limit, target_part, target_points, near2, key_inout,
-               key_row_inout, filled_inout, table_inout, kept_code, grid_row, grid_center, kept_scratch, query_out,
-               count_out)
-
-
-@wp.kernel
-def voxel_near_embed_kernel(
-    # Model (the encoder, as `near_embed_kernel`)
-    conv_w: wp.array2d(dtype=float),
-    conv_b: wp.array(dtype=float),
-    code_w: wp.array2d(dtype=float),
-    first_w: wp.array2d(dtype=float),
-    layer_w: wp.array(dtype=float),
-    layer_dims: wp.array2d(dtype=wp.int32),
-    output_relu: int,
-    basis_mean: wp.array(dtype=float),
-    basis: wp.array2d(dtype=float),
-    # Model (the grid, as `voxelize.primitives_kernel`; `first`: the lattice index of packed block 0, `voxel0`:
-    # the world voxel index of grid voxel 0, `shape`: the grid's voxels)
-    origin: wp.vec3d,
-    size: wp.float64,
-    half: wp.float64,
-    offset: wp.vec3i,
-    edge_tol: wp.float64,
-    first: wp.vec3i,
-    voxel0: wp.vec3i,
-    shape: wp.vec3i,
-    # In
-    num_prims: int,
-    prim_in: wp.array2d(dtype=wp.float64),
-    near: wp.float64,  # the blocks voxelised: those whose centre may lie within `near` of a point
-    point_in: wp.array(dtype=wp.vec3),
-    num_points: int,
-    select2: float,
-    code_limit: int,
-    code_room: int,  # new code rows the table has room for (the caller's reserve)
-    target_part: wp.array2d(dtype=float),
-    target_points: wp.array2d(dtype=float),
-    near2: float,
-    # In/Out (the blocks all zero before and after; the encoder's kept codes, as `near_embed_kernel`)
-    occupied_inout: wp.array3d(dtype=wp.uint64),
-    key_inout: wp.array(dtype=wp.uint64),
-    key_row_inout: wp.array(dtype=wp.int32),
-    filled_inout: wp.array(dtype=wp.int32),
-    table_inout: wp.array2d(dtype=float),
-    # Scratch (edge_out: any rows; the others one row per block of occupied_inout, + 8)
-    edge_out: wp.array2d(dtype=wp.int32),
-    edge_count: wp.array(dtype=wp.int32),
-    block_index: wp.array2d(dtype=wp.int32),
-    block_code: wp.array(dtype=wp.uint64),
-    block_count: wp.array(dtype=wp.int32),
-    block_key: wp.array2d(dtype=wp.int64),
-    kept_code: wp.array(dtype=wp.uint64),
-    grid_row: wp.array(dtype=wp.int32),
-    grid_center: wp.array2d(dtype=float),
-    kept_scratch: wp.array(dtype=wp.int32),
-    # Out
-    query_out: wp.array2d(dtype=float),
-    count_out: wp.array(dtype=wp.int32),  # as near_embed_kernel's; [0] < -1: declined (-2: voxels left to the host,
-    # -3: more near grids than query rows), the blocks cleared
-):
-    """One thread: the near blocks of a scene of primitives voxelised (`voxelize.primitives_kernel` clipped to
-    the blocks `FireRetriever._near_occupancy` picks, listed and cleared), then `near_embed_kernel` on them:
-    a near query's local grids to its query rows in one launch. A primitive that leaves voxels to the host's
-    per-voxel test, or more near grids than query rows, declines (the caller takes the steps apart)."""
-    side_m = wp.float64(4) * size
-    lo = wp.vec3i(0, 0, 0)
-    hi = wp.vec3i(0, 0, 0)
-    for a in range(3):
-        low = wp.float64(point_in[0][a])
-        high = low
-        for p in range(1, num_points):
-            v = wp.float64(point_in[p][a])
-            low = wp.min(low, v)
-            high = wp.max(high, v)
-        b0 = int(wp.ceil((low - near) / side_m - wp.float64(0.5)))
-        b1 = int(wp.floor((high + near) / side_m - wp.float64(0.5))) + 1
-        lo[a] = wp.min(wp.max(b0 * 4 - voxel0[a], 0), shape[a])
-        hi[a] = wp.min(wp.max(b1 * 4 - voxel0[a], 0), shape[a])
-    edge_count[0] = 0
-    empty = wp.vec3i(occupied_inout.shape[0], occupied_inout.shape[1], occupied_inout.shape[2])
-    voxelize.voxelize_primitives(origin, size, half, offset, edge_tol, lo, hi, num_prims, prim_in, 1, empty,
-                                 wp.vec3i(0, 0, 0), occupied_inout, edge_out, edge_count, block_index, block_code,
-                                 block_count)
-    if block_count[0] < 0:  # (not listed, so not cleared: every block the clip box reaches)
-        for i in range((lo[0] + offset[0]) // 4, (hi[0] - 1 + offset[0]) // 4 + 1):
-            for j in range((lo[1] + offset[1]) // 4, (hi[1] - 1 + offset[1]) // 4 + 1):
-                for k in range((lo[2] + offset[2]) // 4, (hi[2] - 1 + offset[2]) // 4 + 1):
-                    occupied_inout[i, j, k] = wp.uint64(0)
-        count_out[0] = -2
-        count_out[1] = 0
-        return
-    g = block_count[0]
-    for n in range(g):
-        for a in range(3):
-            block_key[n, a] = wp.int64(block_index[n, a] + first[a])
-    kept = primitives.select_near_grids(block_key, block_code, g, side_m, point_in, num_points, select2, grid_center,
-                                        kept_code)
-    if kept * target_part.shape[0] > query_out.shape[0]:
-        count_out[0] = -3  # (the blocks were listed, so cleared)
-        count_out[1] = 0
-        return
-    embed_near_grids(conv_w, conv_b, code_w, first_w, layer_w, layer_dims, output_relu, basis_mean, basis, kept,
-                     wp.min(code_limit, filled_inout[0] + code_room), target_part, target_points, near2, key_inout,
-                     key_row_inout, filled_inout, table_inout, kept_code, grid_row, grid_center, kept_scratch,
-                     query_out, count_out)
+    kept = primitives.select_near_grids(key_in, code_in, num_grids, side, point_in, num_points, select2,
+                                        grid_center, kept_code)
+    count_out[0] = 0
+    count_out[1] = kept
+    if kept > 0:
+        if assign_code_rows(conv_w, conv_b, code_w, kept_code, kept, code_limit, key_inout, key_row_inout,
+                            filled_inout, table_inout, grid_row) == 0:
+            count_out[0] = -1
+        else:
+            for k in range(kept, wp.max(((kept + 7) // 8) * 8, 8)):
+                grid_row[k] = grid_row[0]
+            embed_queries(first_w, layer_w, layer_dims, output_relu, basis_mean, basis, table_inout, grid_row,
+                          grid_center, kept, target_part, target_points, near2, kept_scratch, query_out, count_out)
 
 
 @wp.func_native(CUDA_GUARD.format(cuda="", cpu=_HEAD + r"""

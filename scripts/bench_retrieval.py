@@ -26,9 +26,7 @@ workload for timing; the retrieved share is not the real one's). `--query-target
 goal's primitives alone (`plan --query-targets goal`, the default for `--experience connect`), and
 `--query-near 0.2` only those of the grids within 0.2 m of its projection points (that default's too):
 then the retrieval voxelises and codes the blocks near the target itself, and "occupancy" is that
-(the codes included; each query builds its own: the repeat's is not shown). In a scene of primitives
-the voxeliser decides alone (every MBM set) that happens inside the embedding's launch
-(`FireRetriever._voxel_near_embed`): "occupancy" then reads "in embed", its time counted there.
+(the codes included; each query builds its own: the repeat's is not shown).
 The machine is named first: run it with nothing else running. Problem i of every set runs before problem i + 1 of any (the machine's speed drifts).
 """
 
@@ -189,8 +187,7 @@ def main() -> None:
         f, r = split("first"), split("repeat")
         every = row["first"] + row["repeat"]
         codes = f"{ms(row['codes']):6.3f}" if row["codes"] else f"{'incl.':>6s}"
-        occupancy = f"{'in embed':>9s}" if config.near is not None and not any(row["occ"]) else f"{ms(row['occ']):9.2f}"
-        print(f"{name:17s} {len(problems[name]):3d} {occupancy} {codes} | {f[0]:11.3f} "
+        print(f"{name:17s} {len(problems[name]):3d} {ms(row['occ']):9.2f} {codes} | {f[0]:11.3f} "
               f"{f[1]:6.3f} {f[2]:6.3f} {f[3]:6.3f} | {r[0]:12.3f} {r[1]:6.3f} {r[2]:6.3f} {r[3]:6.3f} | "
               f"{np.median([s.query_primitives for s in every]):7.0f} "
               f"{np.median([s.gmm_components for s in every]):6.0f} "

@@ -179,7 +179,26 @@ def _assert_occupancy(scene, grid, err_msg="", region: bool = True):
         part = PackedOccupancy.from_scene(scene, grid, blocks=(lo, hi))
         np.testing.assert_array_equal(part.keys, blocks.keys[inside], err_msg=err_msg)
         np.testing.assert_array_equal(part.codes, blocks.codes[inside], err_msg=err_msg)
+    if region:  # one launch over the blocks near some points (those whose centre may lie within `near` of one)
+        from firewarp import scene as scene_module
+
+        rng = np.random.default_rng(len(scene.primitives))
+        points = (grid.origin + rng.uniform(0.2, 0.8, (5, 3)) * np.asarray(grid.shape) * grid.size).astype(np.float32)
+        near, side = 0.15, LW_SIDE_VOXELS * grid.size
+        lo = np.ceil((points.min(0).astype(np.float64) - near) / side - 0.5)
+        hi = np.floor((points.max(0).astype(np.float64) + near) / side - 0.5) + 1
+        part = PackedOccupancy.near_points(scene, grid, points, near)
+        NEAR_POINTS_ANSWERED.append(part is not None)
+        if grid.key in scene_module._NEAR_RUNS:  # (blocks left all zero, answered or not)
+            assert not scene_module._NEAR_RUNS[grid.key].run.views["blocks"].any(), err_msg
+        if part is not None:
+            inside = np.all((blocks.keys >= lo) & (blocks.keys < hi), axis=1)
+            np.testing.assert_array_equal(part.keys, blocks.keys[inside], err_msg=err_msg)
+            np.testing.assert_array_equal(part.codes, blocks.codes[inside], err_msg=err_msg)
     return got
+
+
+NEAR_POINTS_ANSWERED: list = []  # per `_assert_occupancy` region check: whether near_points answered (not the host)
 
 
 def test_kernel_lists_the_blocks_the_host_set(monkeypatch):
@@ -258,6 +277,7 @@ def test_occupancy_matches_testing_every_voxel(shared_data, monkeypatch):
             checked += got.any()
     assert checked >= 28
     assert any(listed_by_kernel) and not all(listed_by_kernel)  # both ways of reading the blocks
+    assert any(NEAR_POINTS_ANSWERED) and not all(NEAR_POINTS_ANSWERED)  # one launch, and the host's steps
 
 
 def test_occupancy_with_more_listed_voxels_than_the_buffer_holds(monkeypatch):

@@ -149,25 +149,14 @@ def test_fire_retrieves_the_latent_radius_neighbours(setup):
     assert close.sampler.is_uniform == (len(hit) == 0)
     if len(hit):
         np.testing.assert_array_equal(close.sampler.centers, db.samples[hit])
-    # A checker that has not built its workspace: the blocks around the goal alone are voxelised, inside the
-    # embedding's launch (a scene of boxes), or apart (the query's occupancy, reported apart) where that
-    # declines; the same samples come back either way.
-    from firewarp.fire.retrieval import FireRetriever
-
-    for one_launch in (True, False):
-        fresh = Checker(robot, p.scene, device="cpu")
-        kept = FireRetriever._voxel_near_embed
-        if not one_launch:
-            FireRetriever._voxel_near_embed = lambda *args: None
-        try:
-            region = make_sampler("fire", p.scene, p.start, p.goal, fresh, db_path, model_path,
-                                  RetrievalConfig(goal_only=True, near=0.25))
-        finally:
-            FireRetriever._voxel_near_embed = kept
-        assert fresh.packed_occupancy_if_built is None and region.stats.embed_s > 0
-        assert (region.occupancy_s == region.stats.occupancy_s == 0) == one_launch and region.occupancy_s >= 0
-        assert region.stats.query_primitives == close.stats.query_primitives
-        np.testing.assert_array_equal(region.sampler.centers, close.sampler.centers)
+    # A checker that has not built its workspace: the blocks around the goal alone are voxelised (the
+    # query's occupancy, reported apart), and the same samples come back.
+    fresh = Checker(robot, p.scene, device="cpu")
+    region = make_sampler("fire", p.scene, p.start, p.goal, fresh, db_path, model_path,
+                          RetrievalConfig(goal_only=True, near=0.25))
+    assert fresh.packed_occupancy_if_built is None and region.occupancy_s > 0 and region.stats.occupancy_s > 0
+    assert region.stats.query_primitives == close.stats.query_primitives
+    np.testing.assert_array_equal(region.sampler.centers, close.sampler.centers)
     with pytest.raises(ValueError, match="positive distance"):
         RetrievalConfig(near=0.0)
     assert RetrievalConfig(near=float("inf")).near is None  # no limit: every grid, the paper's
@@ -214,8 +203,7 @@ def test_prepare_leaves_the_first_query_nothing_to_record(setup):
     config = RetrievalConfig(goal_only=True, near=0.2)
     cold, warm = (FireRetriever.from_files(db_path, model_path, config) for _ in range(2))
     warm.prepare(Checker(robot, p.scene, device="cpu"))
-    assert warm._voxel_runs and warm._fused is not None  # (the near query's one launch, and the steps apart)
-    assert not cold._voxel_runs and cold._fused is None
+    assert warm._fused is not None and cold._fused is None  # (the near query's one launch)
     a, _ = cold.retrieve(Checker(robot, p.scene, device="cpu"), p.start, p.goal)
     b, _ = warm.retrieve(Checker(robot, p.scene, device="cpu"), p.start, p.goal)
     np.testing.assert_array_equal(a, b)
@@ -252,49 +240,6 @@ def test_one_launch_near_query_matches_its_three_steps(setup, goal_only):
     finally:
         one.encoder.kept_codes = full
     np.testing.assert_array_equal(c, b)
-
-
-@pytest.mark.parametrize("goal_only", [True, False])
-def test_one_launch_voxel_near_query_matches_its_steps(setup, goal_only):
-    """The near blocks voxelised and embedded in one launch (`_voxel_near_embed`) write the query rows of the
-    steps apart (`_near_occupancy`, then `_near_embed`), on MBM scenes and with a ball or an upright cylinder
-    near the goal; the ball's voxels on its boundary are left to the host, so the kernel declines. Either way
-    the blocks are all zero again and `retrieve` answers as the steps do."""
-    from firewarp.fire.retrieval import FireRetriever, RetrievalConfig
-    from firewarp.scene import Primitive
-
-    robot, problems, _, db_path, model_path, _ = setup
-    config = RetrievalConfig(goal_only=goal_only, near=0.3)
-    one, steps = (FireRetriever.from_files(db_path, model_path, config) for _ in range(2))
-    cases = [(p, p.scene) for p in problems]
-    for p in problems[:2]:
-        checker = Checker(robot, p.scene, device="cpu")
-        hand = checker.link_poses(p.goal[None])[0, list(robot.link_names).index(robot.hand_link), :3]
-        grid = checker.grid  # a ball on a voxel centre, radius + half a voxel = 2 voxels: cubes touch it exactly
-        ball = grid.origin + (np.floor((hand - grid.origin) / grid.size) + 0.5) * grid.size + [0, 5 * grid.size, 0]
-        for extra in (Primitive("ball", "sphere", (1.5 * grid.size,), ball),
-                      Primitive("post", "cylinder", (0.033, 0.2), hand + np.array([0.1, -0.12, 0.0]))):
-            cases.append((p, Scene(primitives=[*p.scene.primitives, extra])))
-    declined = answered = 0
-    for p, scene in cases:
-        checker = Checker(robot, scene, device="cpu")
-        targets = np.array([p.goal] if goal_only else [p.start, p.goal])
-        p32 = np.asarray(one.projector(checker)(targets), np.float32).reshape(-1, 3)
-        n = one._voxel_near_embed(checker, targets, p32)
-        assert not one._voxel_runs[checker.grid.key].views["blocks"].any()
-        m = steps._near_embed(steps._near_occupancy(checker, p32), targets, p32)
-        if n is None:
-            declined += 1
-        else:
-            answered += 1
-            assert n == m and n > 0
-            np.testing.assert_array_equal(one.index.query_host[:n], steps.index.query_host[:m])
-        a, _ = one.retrieve(checker, p.start, p.goal)
-        steps._voxel_near_embed = lambda *args: None  # (the steps apart in `retrieve` too)
-        b, _ = steps.retrieve(checker, p.start, p.goal)
-        del steps._voxel_near_embed
-        np.testing.assert_array_equal(a, b)
-    assert answered >= len(problems) and declined >= 1  # (both ways taken)
 
 
 @pytest.mark.parametrize("latent", [3, 8, 12, 20])
@@ -448,9 +393,8 @@ def test_a_deferred_retrieval_waits_for_its_iterations(setup):
         assert result.status.solved and validate_path(result.path, p.start, p.goal, checker, robot).valid
         s = result.stats
         assert s.iterations_before_sampler == 1 and s.deferred_iterations == 1 and s.gmm_components > 0
-        # the paper's GMM: the whole workspace, timed apart; CONNECT: the grids near the goal alone (not kept),
-        # voxelised inside the embedding's launch
-        assert s.retrieval_s > 0 and (s.occupancy_s > 0) == (experience is Experience.GMM)
+        assert s.retrieval_s > 0 and s.occupancy_s > 0
+        # the paper's GMM: the whole workspace; CONNECT: the grids near the goal alone (not kept)
         assert (checker.packed_occupancy_if_built is not None) == (experience is Experience.GMM)
         assert result.time_s > s.retrieval_s + s.occupancy_s  # both inside the query's time
     checker = Checker(robot, p.scene, device="cpu")

@@ -11,8 +11,8 @@ of the encoder's code table) is built with the workspace, before the timed retri
 which a query's total counts), and kept for the next queries there; a query then costs the
 projections of its targets (one FK launch), the embedding of its primitives and the latent radius
 union (`kernels/latent.py`, on the host). A near query (`RetrievalConfig.near`) over a checker that has
-not built its workspace voxelises only the blocks near its targets, inside the embedding's launch where
-the voxeliser decides every voxel itself (`_voxel_near_embed`; its time is then the embedding's).
+not built its workspace voxelises only the blocks near its targets, in one launch where the voxeliser
+needs no host test (`PackedOccupancy.near_points`), timed as its occupancy.
 
 `make_sampler(kind, scene, start, goal, checker, db_path, model_path)` serves `firewarp plan
 --sampler fire|flame|static|mpnet|uniform`; the returned retrieval time (decomposition, projections,
@@ -296,8 +296,6 @@ class FireRetriever:
         self._near_run: RecordedLaunch | None = None  # `_near_workspace`'s grid selection
         self._fused: RecordedLaunch | None = None  # `_near_embed`'s launch
         self._fused_generation = -1  # the index's query buffers it was recorded with
-        self._voxel_runs: dict = {}  # grid key -> `_voxel_near_embed`'s launch and its blocks (all zero between calls)
-        self._one_launch = True  # near queries try `_voxel_near_embed` (`prepare` warms the steps apart too)
         self._count = wp.zeros(1, dtype=wp.int32, device="cpu")  # the embedding's query rows
         self._count_host = self._count.numpy()
         self._projectors = ObjectCache(4)  # robots
@@ -338,12 +336,10 @@ class FireRetriever:
                 hand = self.projector(checker)(q)[0, -1]  # the last projection point (the hand's, last in the chain)
                 box = Primitive("warm-up", "box", (0.2, 0.2, 0.2), hand + np.array([0.15, 0.0, 0.0]))  # grids near it
                 self.index.queries(WARM_QUERY_ROWS)  # (room a query would otherwise grow, re-recording launches)
-                for one_launch in (True, False):  # (a near query's one launch, and the steps apart it may decline to)
-                    self._one_launch = one_launch
-                    try:
-                        self.retrieve(Checker(robot, Scene([box]), device=checker.device), q, q)
-                    finally:
-                        self._one_launch = True
+                warm = Checker(robot, Scene([box]), device=checker.device)
+                self.retrieve(warm, q, q)
+                if self.config.near is not None:  # (the host's voxeliser, where `near_points` declines)
+                    PackedOccupancy.from_scene(warm.scene, warm.grid, blocks=((0, 0, 0), (1, 1, 1)))
                 self._warmed.add(key)
 
     def projector(self, checker) -> Projector:
@@ -381,6 +377,8 @@ class FireRetriever:
         workspace if built, else voxelised in the lattice blocks around the points alone (each block as the
         whole workspace's)."""
         occupancy = checker.packed_occupancy_if_built
+        if occupancy is None:  # one launch where the voxeliser needs no host test (every MBM scene)
+            occupancy = PackedOccupancy.near_points(checker.scene, checker.grid, p, float(self.config.near))
         if occupancy is None:  # the blocks whose centre may lie within `near` of a point (plain floats: 6 numbers)
             near, side = float(self.config.near), LW_SIDE_VOXELS * checker.grid.size
             low, high = p.min(0).tolist(), p.max(0).tolist()
@@ -449,74 +447,6 @@ class FireRetriever:
             run.launch()
             n = int(run.views["count"][0])
         return None if n < 0 else n
-
-    def _voxel_near_embed(self, checker, targets: np.ndarray, p: np.ndarray) -> int | None:
-        """`_near_occupancy` and `_near_embed` in one launch (`kernels.latent.voxel_near_embed_kernel`: the
-        Python of the voxeliser's steps cost more than its kernel) for a scene of primitives the voxeliser
-        decides alone -> query rows written; None where it does not apply or its kernel declined (the
-        caller takes the steps apart). The near blocks' voxelisation counts in the embedding's time."""
-        scene = checker.scene
-        if scene.is_point_cloud:
-            return None
-        table = scene.primitive_table()
-        rows = table.voxel_rows
-        if len(table.tilted_cylinders) or len(rows) == 0:
-            return None
-        enc, slot = self.encoder, self._targets[len(targets)]
-        with enc.codes_lock:
-            kept = enc.kept_codes(NEAR_CODE_ROOM)
-            if kept is None:
-                return None
-            (conv_w, conv_b, code_w), keys, key_rows, filled, code_table, limit = kept
-            slot["part_host"][:] = enc.target_part(targets) + enc.first_b
-            slot["points_host"][:] = p.reshape(len(targets), -1)
-            self.index.queries(len(targets) * NEAR_CODE_ROOM)
-            run = self._voxel_runs.get(checker.grid.key)
-            if run is None or run.capacity < len(rows) or run.generation != self.index.generation:
-                run = self._voxel_runs[checker.grid.key] = self._voxel_launch(
-                    checker.grid, max(len(rows), 2 * (run.capacity if run else 32)), (conv_w, conv_b, code_w),
-                    keys, key_rows, filled)
-            run.views["prim"][:len(rows)] = rows
-            run.views["point"][:len(p)] = p
-            run.set(num_prims=len(rows), num_points=len(p), code_limit=limit, code_room=NEAR_CODE_ROOM,
-                    target_part=slot["part"], target_points=slot["points"], key_inout=keys, key_row_inout=key_rows,
-                    filled_inout=filled, table_inout=code_table)  # (the table is replaced when it grows)
-            run.launch()
-            n = int(run.views["count"][0])
-        return None if n < 0 else n
-
-    def _voxel_launch(self, grid, capacity: int, occupancy_branch, keys, key_rows, filled) -> RecordedLaunch:
-        """`kernels.latent.voxel_near_embed_kernel`'s recorded launch over `grid`'s packed blocks, with room for
-        `capacity` primitives."""
-        from ..kernels import latent, voxelize
-        from ..scene import VOXEL_EDGE_TOL, packed_lattice
-
-        wp = self.wp
-        first, offset, shape, voxel0 = packed_lattice(grid)
-        blocks = int(np.prod(shape)) + 8  # (a padded SIMD block)
-        io = {"prim": wp.zeros((capacity, voxelize.PRIM_COLUMNS), dtype=wp.float64, device="cpu"),
-              "point": wp.zeros(MAX_NEAR_POINTS, dtype=wp.vec3, device="cpu"),
-              "count": wp.zeros(2, dtype=wp.int32, device="cpu"),
-              "blocks": wp.zeros(shape, dtype=wp.uint64, device="cpu")}  # (all zero between launches)
-        scratch = [wp.zeros((1024, 4), dtype=wp.int32, device="cpu"), wp.zeros(1, dtype=wp.int32, device="cpu"),
-                   wp.zeros((blocks, 3), dtype=wp.int32, device="cpu"), wp.zeros(blocks, dtype=wp.uint64, device="cpu"),
-                   wp.zeros(1, dtype=wp.int32, device="cpu"), wp.zeros((blocks, 3), dtype=wp.int64, device="cpu"),
-                   wp.zeros(blocks, dtype=wp.uint64, device="cpu"), wp.zeros(blocks, dtype=wp.int32, device="cpu"),
-                   wp.zeros((3, blocks), dtype=float, device="cpu"), wp.zeros(blocks, dtype=wp.int32, device="cpu")]
-        origin, size, _ = grid.key
-        slot = self._targets[1]
-        launch = wp.launch(latent.voxel_near_embed_kernel, dim=1,
-                           inputs=[*occupancy_branch, *self._model, wp.vec3d(*origin), wp.float64(size),
-                                   wp.float64(size / 2), wp.vec3i(*offset), wp.float64(VOXEL_EDGE_TOL),
-                                   wp.vec3i(*(int(v) for v in first)), wp.vec3i(*voxel0), wp.vec3i(*grid.shape), 0,
-                                   io["prim"], wp.float64(self.config.near), io["point"], 0, self._near_select2(),
-                                   0, 0, slot["part"], slot["points"], self._near2,
-                                   io["blocks"], keys, key_rows, filled,
-                                   self.encoder.code_table, *scratch],
-                           outputs=[self.index.query, io["count"]], device="cpu", record_cmd=True)
-        run = RecordedLaunch(launch, io, capacity)
-        run.generation = self.index.generation
-        return run
 
     def _fused_launch(self, capacity: int, occupancy_branch, keys, key_rows, filled) -> RecordedLaunch:
         """`kernels.latent.near_embed_kernel`'s recorded launch with room for `capacity` grids and points."""
@@ -608,18 +538,14 @@ class FireRetriever:
             else:
                 points = self.projector(checker)(targets)
                 p = np.asarray(points, np.float32).reshape(-1, 3)
+                t_near = time.perf_counter()
+                occupancy = self._near_occupancy(checker, p)
+                occupancy_s = time.perf_counter() - t_near
                 t1 = time.perf_counter()
-                n = (self._voxel_near_embed(checker, targets, p) if self._one_launch and len(p) <= MAX_NEAR_POINTS
-                     and checker.packed_occupancy_if_built is None else None)
-                if n is None:  # the steps apart: the near blocks (or the built grid), then their embedding
-                    t_near = time.perf_counter()
-                    occupancy = self._near_occupancy(checker, p)
-                    occupancy_s = time.perf_counter() - t_near
-                    t1 += occupancy_s
-                    n = self._near_embed(occupancy, targets, p)
-                    if n is None:  # (the code table could pass its limit: the two steps, which can start it afresh)
-                        workspace = self._near_workspace(occupancy, p)
-                        n = self.embed_queries(workspace, targets, points) if workspace.num_grids else 0
+                n = self._near_embed(occupancy, targets, p)
+                if n is None:  # (the code table could pass its limit: the two steps, which can start it afresh)
+                    workspace = self._near_workspace(occupancy, p)
+                    n = self.embed_queries(workspace, targets, points) if workspace.num_grids else 0
             t2 = time.perf_counter()
             rows, entries = (self.index.run(self._entries, n, self.radius)[:2] if n
                              else (np.zeros(0, np.int32), 0))
@@ -633,10 +559,6 @@ class FireRetriever:
         return np.take(self.samples, rows, axis=0), stats  # (a third of fancy indexing's time)
 
 
-# A one-launch near query (`_voxel_near_embed`): new code rows it may fill (more: the steps apart, which can
-# start the code table afresh; MBM workspaces keep 30-110 grids near the goal) and projection points it takes.
-NEAR_CODE_ROOM = 512
-MAX_NEAR_POINTS = 64
 # Query rows the warm-up reserves: MBM workspaces give 30-110 near the goal, up to ~3,300 from every grid.
 WARM_QUERY_ROWS = 4096
 CACHE_SIZE = 16  # retrievers kept per process: every sampler of an experiment stays loaded
