@@ -672,10 +672,11 @@ class PackedOccupancy:
         kernel); None where the voxeliser needs the host (a point cloud, a tilted cylinder, voxels it leaves
         to the per-voxel test): then `from_scene(scene, grid, blocks)`."""
         table = scene.primitive_table() if not scene.is_point_cloud else None
-        if table is None or len(table.tilted_cylinders) or len(points) > _NearBlocks.MAX_POINTS:
+        if table is None or len(table.tilted_cylinders) or not 0 < len(points) <= _NearBlocks.MAX_POINTS:
             return None
         with _NEAR_LOCK:
             near_run = _NEAR_RUNS.get(grid.key)
             if near_run is None or near_run.capacity < len(table.voxel_rows):
-                near_run = _NEAR_RUNS[grid.key] = _NearBlocks(grid, max(len(table.voxel_rows), 64))
+                capacity = max(len(table.voxel_rows), 2 * near_run.capacity if near_run else 64)
+                near_run = _NEAR_RUNS[grid.key] = _NearBlocks(grid, capacity)
             return near_run(cls, table.voxel_rows, points, near)

@@ -19,6 +19,8 @@ The kernel writes one of two targets (`mark`'s overloads): a dense grid of bytes
 the grid packed in 4^3-voxel blocks of 64 bits (`PackedOccupancy`, FIRE's local grids), so a workspace's
 local grids come from its primitives without the dense grid and its decomposition; a packed target's
 non-empty blocks are then listed by the same launch (`compact`) unless voxels were left to the host.
+`near_blocks_kernel` does the same for the blocks near a few points, its clip computed in the launch
+(`PackedOccupancy.near_points`: a FIRE query near its goal).
 """
 
 from typing import Any
@@ -452,7 +454,7 @@ def voxelize_primitives(origin: wp.vec3d, size: wp.float64, half: wp.float64, of
                         edge_out: wp.array2d(dtype=wp.int32), edge_count_out: wp.array(dtype=wp.int32),
                         block_out: wp.array2d(dtype=wp.int32), code_out: wp.array(dtype=wp.uint64),
                         block_count_out: wp.array(dtype=wp.int32)):
-    """`primitives_kernel`'s work (also run inside `kernels.latent.voxel_near_embed_kernel`)."""
+    """`primitives_kernel`'s work (also `near_blocks_kernel`'s)."""
     lo = wp.vec3i(host_lo[0], host_lo[1], host_lo[2])
     hi = wp.vec3i(host_hi[0], host_hi[1], host_hi[2])
     for b in range(num_prims):
