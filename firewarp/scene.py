@@ -559,18 +559,17 @@ class _NearBlocks:
                     wp.zeros((_EDGE_ROWS, 4), dtype=wp.int32, device="cpu"), wp.zeros(1, dtype=wp.int32, device="cpu"),
                     wp.zeros((blocks, 3), dtype=wp.int32, device="cpu")],
             outputs=[io["key"], io["code"], io["count"]], device="cpu", record_cmd=True)
-        self.run, self.grid, self.capacity = RecordedLaunch(launch, io, capacity), grid, capacity
+        self.run, self.capacity = RecordedLaunch(launch, io, capacity), capacity
 
-    def __call__(self, cls, rows: np.ndarray, points: np.ndarray, near: float):
+    def __call__(self, rows: np.ndarray, points: np.ndarray, near: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """(keys, codes) of the listed blocks (copies), or None where the kernel left voxels to the host."""
         run = self.run
         run.views["prim"][:len(rows)] = rows
         run.views["point"][:len(points)] = points
         run.set(num_prims=len(rows), num_points=len(points), near=float(near))
         run.launch()
         g = int(run.views["count"][0])
-        if g < 0:
-            return None
-        return cls(grid=self.grid, keys=run.views["key"][:g].copy(), codes=run.views["code"][:g].copy())
+        return None if g < 0 else (run.views["key"][:g].copy(), run.views["code"][:g].copy())
 
 
 _NEAR_RUNS: dict = {}  # grid key -> _NearBlocks
@@ -679,4 +678,5 @@ class PackedOccupancy:
             if near_run is None or near_run.capacity < len(table.voxel_rows):
                 capacity = max(len(table.voxel_rows), 2 * near_run.capacity if near_run else 64)
                 near_run = _NEAR_RUNS[grid.key] = _NearBlocks(grid, capacity)
-            return near_run(cls, table.voxel_rows, points, near)
+            blocks = near_run(table.voxel_rows, points, near)
+        return None if blocks is None else cls(grid=grid, keys=blocks[0], codes=blocks[1])

@@ -68,10 +68,14 @@ def main(problems: Path, devices: str, repeat: int, num_edges: int) -> None:
                      else [("warp", False, True)])
             measured = {}
             for name, simd, generated in paths:
+                kept = os.environ.get("FIREWARP_SIMD_FK")
                 os.environ["FIREWARP_SIMD_FK"] = "1" if generated else "0"
                 checker = Checker(robot if generated else RobotModel.fetch(), scene, backend=backend, device=device,
                                   config=CheckerConfig(backend=backend, simd=simd))
-                os.environ.pop("FIREWARP_SIMD_FK")
+                if kept is None:  # (the caller's setting back)
+                    os.environ.pop("FIREWARP_SIMD_FK")
+                else:
+                    os.environ["FIREWARP_SIMD_FK"] = kept
                 rates = []
                 for n in BATCHES:
                     checker.valid_states(q[:n])  # warm-up (allocations)
@@ -86,6 +90,7 @@ def main(problems: Path, devices: str, repeat: int, num_edges: int) -> None:
                 if num in measured and den in measured:
                     ratio = measured[num] / measured[den]
                     click.echo(f"{device:8} {backend:10} {label:9} " + " ".join(f"{r:9.2f}x" for r in ratio))
+
 
 if __name__ == "__main__":
     main()
