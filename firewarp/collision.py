@@ -54,6 +54,7 @@ class Checker:
         self.backend = backend
         self.device = resolve_device(device)
         self.grid = VoxelGrid.covering(*workspace_bounds(robot))
+        self.grid.key  # (made now, not in a query: the voxelisers find their kept layouts by it)
         self._occupancy: OccupancyGrid | None = None
         self._packed: PackedOccupancy | None = None
         self._scratch: dict[str, object] = {}

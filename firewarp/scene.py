@@ -7,6 +7,7 @@ cut from it, and the `voxels` collision backend reads its distance field.
 from __future__ import annotations
 
 import functools
+import operator
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -160,7 +161,7 @@ class Scene:
         upload makes it; the occupancy grids read it again)."""
         kept = self.__dict__.get("_table")
         prims = self.primitives
-        if kept is None or len(kept.primitives) != len(prims) or any(a is not b for a, b in zip(kept.primitives, prims)):
+        if kept is None or len(kept.primitives) != len(prims) or any(map(operator.is_not, kept.primitives, prims)):
             kept = self.__dict__["_table"] = PrimitiveTable.of(prims)
         return kept
 

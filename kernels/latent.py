@@ -307,7 +307,7 @@ _EMBED_LIMITS = f"const int MAX_UNITS = {MAX_UNITS}, MAX_PROJ = {MAX_PROJECTIONS
 
 
 @wp.func_native(CUDA_GUARD.format(cuda="", cpu=_HEAD + _EMBED_LIMITS + r"""
-const int units = target_part.shape[1], projections = first_w.shape[0] - 3;
+const int units = first_b.shape[0], projections = first_w.shape[0] - 3, dof = target_w.shape[0];
 const int table_stride = (int)(code_table.strides[0] / sizeof(float));
 const float* table = &wp::index(code_table, 0, 0);
 const int layers = layer_dims.shape[0], latent = basis.shape[0];
@@ -339,8 +339,14 @@ auto run = [&](auto tag) {
 """ + _WIDTH + r"""
     int* kept = &wp::index(kept_scratch, 0);
     int base = 0;  // query rows written so far (the targets' primitives follow one another)
-    for (int t = 0; t < target_part.shape[0]; ++t) {
+    for (int t = 0; t < target_in.shape[0]; ++t) {
         const float* point = &wp::index(target_points, t, 0);
+        float part[MAX_UNITS];  // the first layer's value from x_target t, the bias included
+        for (int u = 0; u < units; ++u) part[u] = wp::index(first_b, u);
+        for (int j = 0; j < dof; ++j) {
+            const float x = wp::index(target_in, t, j);
+            for (int u = 0; u < units; ++u) part[u] += x * wp::index(target_w, j, u);
+        }
         // The grids this target's primitives come from: all, or those within `near` of a projection point.
         int kept_count = 0;
         for (int g0 = 0; g0 < num_grids; g0 += 8) {
@@ -378,7 +384,7 @@ auto run = [&](auto tag) {
             vf ha[MAX_UNITS], hb[MAX_UNITS];
             vf* h = ha;
             vf* next = hb;
-            for (int u = 0; u < units; ++u) h[u] = wp::index(target_part, t, u);
+            for (int u = 0; u < units; ++u) h[u] = part[u];
             for (int w = 0; w < 8 && i0 + 8 + w < kept_count; ++w) {  // the next grids' rows on their way
                 const float* next_part = table + (size_t)wp::index(grid_row, kept[i0 + 8 + w]) * table_stride;
                 for (int c = 0; c < units; c += 16) __builtin_prefetch(next_part + c);
@@ -412,11 +418,12 @@ auto run = [&](auto tag) {
     wp::index(count_out, 0) = base;
 };
 """ + _DISPATCH.format(width="query_out.shape[1]", ret="")))
-def embed_queries(first_w: wp.array2d(dtype=float), layer_w: wp.array(dtype=float),
+def embed_queries(first_w: wp.array2d(dtype=float), target_w: wp.array2d(dtype=float), first_b: wp.array(dtype=float),
+                  layer_w: wp.array(dtype=float),
                   layer_dims: wp.array2d(dtype=wp.int32), output_relu: int, basis_mean: wp.array(dtype=float),
                   basis: wp.array2d(dtype=float), code_table: wp.array2d(dtype=float),
                   grid_row: wp.array(dtype=wp.int32), grid_center: wp.array2d(dtype=float), num_grids: int,
-                  target_part: wp.array2d(dtype=float), target_points: wp.array2d(dtype=float), near2: float,
+                  target_in: wp.array2d(dtype=float), target_points: wp.array2d(dtype=float), near2: float,
                   kept_scratch: wp.array(dtype=wp.int32), query_out: wp.array2d(dtype=float),
                   count_out: wp.array(dtype=wp.int32)):
     """query_out: the latent points of target t's primitives (grid g with x_target t, in the basis), target
@@ -429,6 +436,8 @@ def embed_queries(first_w: wp.array2d(dtype=float), layer_w: wp.array(dtype=floa
 def embed_kernel(
     # Model
     first_w: wp.array2d(dtype=float),
+    target_w: wp.array2d(dtype=float),
+    first_b: wp.array(dtype=float),
     layer_w: wp.array(dtype=float),
     layer_dims: wp.array2d(dtype=wp.int32),
     output_relu: int,
@@ -439,7 +448,7 @@ def embed_kernel(
     grid_row: wp.array(dtype=wp.int32),
     grid_center: wp.array2d(dtype=float),
     num_grids: int,
-    target_part: wp.array2d(dtype=float),
+    target_in: wp.array2d(dtype=float),
     target_points: wp.array2d(dtype=float),
     near2: float,
     # Scratch
@@ -452,15 +461,16 @@ def embed_kernel(
 
     first_w[i, u]: the first layer's weights on [v (3), x_proj (P)] (the standardisation folded in);
     code_table[grid_row[g], u]: its value from grid g's occupancy code (grid_row and the centres
-    grid_center[:, g] padded to a multiple of 8 grids, the padding any valid row); target_part[t, u]:
-    from x_target t, the bias included; target_points[t]: t's projection points (x, y, z each); near2: the
-    squared distance from a grid centre to t's nearest projection point within which the grid gives t a
-    primitive (< 0: every grid), kept_scratch: room for a target's grids (num_grids);
+    grid_center[:, g] padded to a multiple of 8 grids, the padding any valid row); target_w[j, u] and
+    first_b[u]: its weights on x_target (D) and its bias; target_in[t]: x_target t; target_points[t]: t's
+    projection points (x, y, z each); near2: the squared distance from a grid centre to t's nearest
+    projection point within which the grid gives t a primitive (< 0: every grid), kept_scratch: room for a
+    target's grids (num_grids);
     layer_dims[l] = (inputs, outputs, weight offset, bias offset) into layer_w (row-major weights);
     the latent point z goes out as (z - basis_mean) @ basis, zero-padded to the row width.
     """
-    embed_queries(first_w, layer_w, layer_dims, output_relu, basis_mean, basis, code_table, grid_row, grid_center,
-                  num_grids, target_part, target_points, near2, kept_scratch, query_out, count_out)
+    embed_queries(first_w, target_w, first_b, layer_w, layer_dims, output_relu, basis_mean, basis, code_table,
+                  grid_row, grid_center, num_grids, target_in, target_points, near2, kept_scratch, query_out, count_out)
 
 
 @wp.kernel
@@ -470,6 +480,8 @@ def near_embed_kernel(
     conv_b: wp.array(dtype=float),
     code_w: wp.array2d(dtype=float),
     first_w: wp.array2d(dtype=float),
+    target_w: wp.array2d(dtype=float),
+    first_b: wp.array(dtype=float),
     layer_w: wp.array(dtype=float),
     layer_dims: wp.array2d(dtype=wp.int32),
     output_relu: int,
@@ -484,7 +496,7 @@ def near_embed_kernel(
     num_points: int,
     select2: float,
     code_limit: int,
-    target_part: wp.array2d(dtype=float),
+    target_in: wp.array2d(dtype=float),
     target_points: wp.array2d(dtype=float),
     near2: float,
     # In/Out (the encoder's kept codes, as `code_rows_kernel`)
@@ -515,8 +527,9 @@ def near_embed_kernel(
         else:
             for k in range(kept, wp.max(((kept + 7) // 8) * 8, 8)):
                 grid_row[k] = grid_row[0]
-            embed_queries(first_w, layer_w, layer_dims, output_relu, basis_mean, basis, table_inout, grid_row,
-                          grid_center, kept, target_part, target_points, near2, kept_scratch, query_out, count_out)
+            embed_queries(first_w, target_w, first_b, layer_w, layer_dims, output_relu, basis_mean, basis, table_inout,
+                          grid_row, grid_center, kept, target_in, target_points, near2, kept_scratch, query_out,
+                          count_out)
 
 
 @wp.func_native(CUDA_GUARD.format(cuda="", cpu=_HEAD + r"""

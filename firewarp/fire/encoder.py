@@ -307,10 +307,6 @@ class InferenceEncoder:
         filled_host[:] = 0
         self.generation = getattr(self, "generation", -1) + 1
 
-    def target_part(self, x_target) -> np.ndarray:
-        """(T, units): the first layer's value from each x_target."""
-        return np.asarray(x_target, np.float32) @ self.target_w
-
     def head(self, h: np.ndarray) -> np.ndarray:
         """The first layer's pre-activation (N, units) -> (N, latent)."""
         if self.layers or self.output_relu:

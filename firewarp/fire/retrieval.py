@@ -279,6 +279,8 @@ class FireRetriever:
             dims.append((w.shape[0], w.shape[1], offset, offset + w.size))
             flat += [w.ravel(), b]
         self._model = [wp.array(np.concatenate([enc.centre_w, enc.proj_w]), dtype=float, device="cpu"),
+                       wp.array(enc.target_w, dtype=float, device="cpu"),  # (x_target's part: in the kernel)
+                       wp.array(enc.first_b, dtype=float, device="cpu"),
                        wp.array(np.concatenate(flat) if flat else np.zeros(1, np.float32), dtype=float, device="cpu"),
                        wp.array(np.asarray(dims, np.int32).reshape(-1, 4), dtype=wp.int32, device="cpu"),
                        int(enc.output_relu), wp.array(self.basis_mean, dtype=float, device="cpu"),
@@ -286,9 +288,9 @@ class FireRetriever:
         # per number of targets (2: start and goal; 1: the goal alone): the embedding's target rows and launch
         self._targets = {}
         for count in (1, 2):
-            part = wp.zeros((count, enc.units), dtype=float, device="cpu")
+            target = wp.zeros((count, db.dof), dtype=float, device="cpu")
             points = wp.zeros((count, 3 * len(enc.proj_w)), dtype=float, device="cpu")
-            self._targets[count] = {"part": part, "points": points, "part_host": part.numpy(),
+            self._targets[count] = {"target": target, "points": points, "target_host": target.numpy(),
                                     "points_host": points.numpy(), "launch": None, "generation": -1}
         self._workspaces = ObjectCache(SCENES)
         self._grids = None  # the embedding's staging of a workspace's grid rows and centres (`embed_queries`)
@@ -430,7 +432,7 @@ class FireRetriever:
             if kept is None:
                 return None
             (conv_w, conv_b, code_w), keys, key_rows, filled, table, limit = kept
-            slot["part_host"][:] = enc.target_part(targets) + enc.first_b
+            slot["target_host"][:] = targets  # (the kernel takes the first layer's part from them)
             slot["points_host"][:] = p.reshape(len(targets), -1)
             self.index.queries(len(targets) * g)
             run = self._fused
@@ -442,7 +444,7 @@ class FireRetriever:
             run.views["code"][:g] = occupancy.codes
             run.views["point"][:len(p)] = p
             run.set(num_grids=g, side=LW_SIDE_VOXELS * occupancy.grid.size, num_points=len(p),
-                    select2=self._near_select2(), code_limit=limit, target_part=slot["part"],
+                    select2=self._near_select2(), code_limit=limit, target_in=slot["target"],
                     target_points=slot["points"], table_inout=table)  # (the table is replaced when it grows)
             run.launch()
             n = int(run.views["count"][0])
@@ -463,7 +465,7 @@ class FireRetriever:
         slot = self._targets[1]
         launch = wp.launch(latent.near_embed_kernel, dim=1,
                            inputs=[*occupancy_branch, *self._model, io["key"], io["code"], 0, 0.0, io["point"], 0,
-                                   0.0, 0, slot["part"], slot["points"], self._near2, keys, key_rows, filled,
+                                   0.0, 0, slot["target"], slot["points"], self._near2, keys, key_rows, filled,
                                    self.encoder.code_table, *scratch],
                            outputs=[self.index.query, io["count"]], device="cpu", record_cmd=True)
         return RecordedLaunch(launch, io, capacity)
@@ -489,7 +491,7 @@ class FireRetriever:
         embedded into the index's query rows, target after target: every grid's, or with `config.near`
         those of the grids near the target -> rows written."""
         slot = self._targets[len(targets)]
-        slot["part_host"][:] = self.encoder.target_part(targets) + self.encoder.first_b
+        slot["target_host"][:] = targets
         slot["points_host"][:] = np.asarray(points, np.float32).reshape(len(targets), -1)
         self.index.queries(len(targets) * workspace.num_grids)
         padded = len(workspace.grid_row)
@@ -507,7 +509,7 @@ class FireRetriever:
 
             slot["launch"] = RecordedLaunch(self.wp.launch(
                 latent.embed_kernel, dim=1, inputs=[*self._model, self.encoder.code_table, row, center, 0,
-                                                    slot["part"], slot["points"], self._near2, kept],
+                                                    slot["target"], slot["points"], self._near2, kept],
                 outputs=[self.index.query, self._count], device="cpu", record_cmd=True))
             slot["generation"] = self.index.generation
         launch = slot["launch"]

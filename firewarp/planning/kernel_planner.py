@@ -162,6 +162,7 @@ class _Engine:
         self._views: dict[int, np.ndarray] = {}  # CPU: host views of the arrays above, by id
         self._host_copies: dict[int, np.ndarray] = {}  # CUDA: host copies as of the last reset or search
         self._winner = np.full(problems, -1)  # per problem, its solving instance in the last search
+        self._sampler_views = None  # `_sampler_host`'s (arrays, views) once made
         if self._cpu:  # create the views now (~10 us each): set-up, not planning time
             for array in (self.status, t.nodes, t.parent, t.count, self.connection, self.stats, self.checks,
                           t.component_count, sampler_arrays.centers, sampler_arrays.center_columns,
@@ -205,20 +206,30 @@ class _Engine:
         and its sigma^2 and lambda are theirs (or it is uniform: no centres). The recorded launch
         stays valid, so a swap costs microseconds instead of an upload and a re-recorded launch
         (~0.5 ms). False where it cannot: the caller uploads new arrays."""
-        arrays = self._sampler_arrays
         if not self._cpu or self.problems != 1:
             return False
         k = 0 if sampler.is_uniform else len(sampler.centers)
-        same_mixture = np.float32(arrays.mix) == np.float32(sampler.mix) and \
-            np.float32(arrays.sigma) == np.float32(np.sqrt(sampler.sigma2))
-        if k > arrays.centers.shape[0] or (k and not same_mixture):
+        centers, columns, start, mixture = self._sampler_host()
+        if k > len(centers) or (k and mixture != _mixture_key(sampler.mix, math.sqrt(sampler.sigma2))):
             return False
-        self._numpy(arrays.centers)[:k] = sampler.centers
-        if arrays.simd:
-            self._numpy(arrays.center_columns)[:, :k] = sampler.centers.T
-        self._numpy(arrays.center_start)[:] = (0, k)
+        centers[:k] = sampler.centers
+        if columns is not None:
+            columns[:, :k] = centers[:k].T
+        start[0], start[1] = 0, k
         self._numpy(self.trees.component_count)[:] = -1  # Experience.CONNECT: select among the new centres
         return True
+
+    def _sampler_host(self):
+        """CPU: (host views of the centres, their columns or None, center_start; the mixture's float32 key),
+        made once per sampler arrays (reading a Warp struct's fields and numpy scalars cost more than the copy)."""
+        arrays = self._sampler_arrays
+        kept = self._sampler_views
+        if kept is None or kept[0] is not arrays:
+            kept = self._sampler_views = (arrays, (self._numpy(arrays.centers),
+                                                   self._numpy(arrays.center_columns) if arrays.simd else None,
+                                                   self._numpy(arrays.center_start),
+                                                   _mixture_key(arrays.mix, arrays.sigma)))
+        return kept[1]
 
     def _recorded(self, kernel, io: dict, inputs: list, outputs: list, lanes: int = 1) -> RecordedLaunch:
         dim = self.batch * lanes
@@ -412,6 +423,11 @@ class _Engine:
             self._numpy(array)[...] = values
         else:
             array.assign(values)
+
+
+def _mixture_key(mix: float, sigma: float) -> tuple[float, float]:
+    """(lambda, sigma) as the kernels' float32 hold them: a GMM written in place must match both."""
+    return float(np.float32(mix)), float(np.float32(sigma))
 
 
 def _endpoint_failure(robot: RobotModel, checker: Checker | None, start, goal):
