@@ -115,10 +115,16 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
     if is_kernel_planner(name):
         info, retrieval_s, pending = {}, 0.0, None  # info: PlanStats fields of the retrieval
         experience = experience if sampler.kind != "uniform" else Experience.GMM  # nothing retrieved to use
+        # Where an enclosed goal retrieves at once, the planner's reset counts the blocked directions (exact rays,
+        # primitives backend) and the deferred retrieval's first poll decides: no launch and Python of their own.
+        probe = (sampler.kind != "uniform" and sampler.enclosed is not None and not sampler.concurrent
+                 and checker.backend == "primitives")
         config = KernelPlannerConfig(algorithm=KERNEL_PLANNERS[name], range=range_, seed=seed or 0,
                                      simplify=simplify, dynamic_domain=dynamic_domain, balance=dynamic_domain,
                                      experience=experience,
-                                     experience_components=int(sampler.components or CONNECT_COMPONENTS))
+                                     experience_components=int(sampler.components or CONNECT_COMPONENTS),
+                                     goal_probe_link=robot.hand_link if probe else None,
+                                     goal_probe_reach=ENCLOSURE_REACH)
         # Uniform (or a deferred retrieval's STATIC interim) until told otherwise (a concurrent retrieval: until it
         # is ready); allocation untimed. The start sampler carries the mixture's sigma^2 and lambda, so the
         # retrieved GMM is written in place.
@@ -126,7 +132,7 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         start = Sampler(np.zeros((0, robot.dof)), retrieval.sigma2, retrieval.mix, "uniform")
         args = (sampler.kind, problem.scene, problem.start, problem.goal, checker, sampler.db, sampler.model, retrieval)
         enclosed = False
-        if sampler.kind != "uniform" and sampler.enclosed is not None:
+        if sampler.kind != "uniform" and sampler.enclosed is not None and not probe:
             checker.prepare_blocked_directions()  # (set-up, untimed, as the planner's recorded launches)
             t_enc = time.perf_counter()  # (counted in the query's time, as what it decides)
             blocked = checker.blocked_directions(problem.goal, robot.hand_link, ENCLOSURE_REACH)
@@ -143,7 +149,8 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
             if sampler.concurrent:
                 pending = ConcurrentRetrieval(*args)  # started after the set-up: the query's time counts from here
             elif deferred:
-                pending = DeferredRetrieval(*args, after=sampler.defer)
+                at_once = (lambda: planner.goal_blocked_directions() >= sampler.enclosed) if probe else None
+                pending = DeferredRetrieval(*args, after=sampler.defer, at_once=at_once)
             else:
                 retrieved = make_sampler(*args)
                 t_set = time.perf_counter()
@@ -179,6 +186,8 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
                 info["concurrent"] = 1
             else:
                 info["deferred_iterations"] = sampler.defer
+            if probe:
+                info["goal_blocked_directions"] = planner.goal_blocked_directions()
         result.planner = f"{name}:{sampler_label(sampler.kind, experience)}" + (":dd" if dynamic_domain else "")
         if sampler.kind != "uniform":
             info["experience"] = experience.value

@@ -11,7 +11,8 @@ to N nodes each; node i of tree t sits in row `(2 b + t) N + i` of `nodes`.
 import warp as wp
 
 from .collide import segment_free
-from .fk import dist2_rows, dist_rows, interpolate_rows
+from .fk import dist2_rows, dist_rows, fk_links, interpolate_rows
+from .raycast import blocked_count
 from .sampling import sample_listed, sample_near, sample_state, select_nearest_center, uniform01
 from .simd_scan import column_scan
 from .types import EXPERIENCE_CONNECT, EnvArrays, PlannerParams, RobotArrays, SamplerArrays, TreeArrays
@@ -581,6 +582,7 @@ def reset_trees_kernel(
     robot: RobotArrays,
     env: EnvArrays,
     params: PlannerParams,
+    probe_direction: wp.array(dtype=wp.vec3),  # the goal probe's rays (unit vectors; params.probe)
     # In
     env_in: wp.array(dtype=wp.int32),
     start_in: wp.array2d(dtype=float),
@@ -594,11 +596,14 @@ def reset_trees_kernel(
     status_out: wp.array(dtype=wp.int32),
     stats_out: wp.array2d(dtype=wp.int32),
     checks_out: wp.array(dtype=wp.int32),
+    blocked_out: wp.array(dtype=wp.int32),  # with params.probe: the goal probe's blocked rays
 ):
     """Instance b: tree 0 = {start_in[b]}, tree 1 = {goal_in[b]}, fresh random state and counters.
 
     Both roots are checked here (one SIMD block on the CPU) rather than in a launch of their own:
     status STATUS_INVALID_ENDPOINTS if either is invalid (the host then finds out which and why).
+    With params.probe, the goal probe's count too (here, not in a launch of its own: its Python and
+    launch cost more than its rays on the tables' ~1 ms plans).
     """
     b = wp.tid()
     for t in range(2):
@@ -627,6 +632,10 @@ def reset_trees_kernel(
     valid = segment_free(robot, env, env_in[b], start_in, b, goal_in, b, 1, True, trees_out.work, scratch + 2,
                          trees_out.link_pose, trees_out.sphere_world, b * lanes, checks_out, b)
     status_out[b] = wp.where(valid, STATUS_RUNNING, STATUS_INVALID_ENDPOINTS)
+    if params.probe != 0:
+        fk_links(robot, goal_in, b, b * lanes, trees_out.link_pose)
+        origin = wp.transform_get_translation(trees_out.link_pose[b * lanes, params.probe_link])
+        blocked_out[b] = blocked_count(env, env_in[b], origin, params.probe_reach, probe_direction)
     for k in range(stats_out.shape[1]):
         stats_out[b, k] = 0
     checks_out[b] = 0  # the roots' checks are not the search's

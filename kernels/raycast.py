@@ -217,6 +217,24 @@ def first_hit_kernel(
     t_out[tid] = cast_ray(env, 0, origin_in[tid], direction_in[tid])
 
 
+@wp.func
+def blocked_count(
+    # Model
+    env: EnvArrays,
+    # In
+    e: int,
+    origin: wp.vec3,
+    reach: float,
+    direction_in: wp.array(dtype=wp.vec3),  # unit vectors
+) -> int:
+    """The rays from origin along direction_in that meet one of environment e's primitives within reach."""
+    n = int(0)
+    for i in range(direction_in.shape[0]):
+        if cast_ray(env, e, origin, direction_in[i]) <= reach:
+            n += 1
+    return n
+
+
 @wp.kernel
 def blocked_directions_kernel(
     # Model
@@ -234,9 +252,4 @@ def blocked_directions_kernel(
     """count_out[0] = the rays from link `link`'s origin at q_in[0] along direction_in that hit a
     primitive within `reach` (one thread: a query is a few dozen rays)."""
     fk_links(robot, q_in, 0, 0, link_pose_out)
-    o = wp.transform_get_translation(link_pose_out[0, link])
-    n = int(0)
-    for i in range(direction_in.shape[0]):
-        if cast_ray(env, 0, o, direction_in[i]) <= reach:
-            n += 1
-    count_out[0] = n
+    count_out[0] = blocked_count(env, 0, wp.transform_get_translation(link_pose_out[0, link]), reach, direction_in)

@@ -112,6 +112,11 @@ class PlannerParams:
     retreat: float  # RRT-Connect + dynamic domain: step fraction a stuck node retries (0: off)
     experience: int  # RRT-Connect: EXPERIENCE_GMM or EXPERIENCE_CONNECT
     experience_components: int  # EXPERIENCE_CONNECT: the goal tree's components, those nearest the goal
+    # The reset's goal probe (0: off): rays from link probe_link's origin at the goal along the probe's
+    # directions, counted where they meet a primitive within probe_reach (`Checker.blocked_directions`).
+    probe: int
+    probe_link: int
+    probe_reach: float
 
 
 @wp.struct

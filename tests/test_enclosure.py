@@ -53,6 +53,30 @@ def test_blocked_directions_match_the_reference(set_name, fetch_files, mbm_scene
     assert max(counts) > 0  # the scenes' obstacles are met at all
 
 
+@pytest.mark.parametrize("set_name", ["bookshelf_tall", "table_pick"])
+def test_the_planners_reset_counts_as_the_checker(set_name, fetch_files, mbm_scene_file):
+    """`KernelPlanner.goal_blocked_directions` (the reset kernel's probe) equals `Checker.blocked_directions` at
+    MBM goals and random goals (in collision too: the probe runs before the ends are judged)."""
+    from firewarp.datasets.mbm import list_problems, load_problem
+    from firewarp.planning.kernel_planner import KernelPlanner, KernelPlannerConfig
+
+    robot = RobotModel.fetch()
+    path = mbm_scene_file(set_name)
+    problems = [load_problem(f, robot) for f in list_problems(path.parent)[:4]]
+    checker = Checker(robot, problems[0].scene)
+    planner = KernelPlanner(checker, config=KernelPlannerConfig(range=1.0, goal_probe_link=robot.hand_link))
+    assert planner.goal_blocked_directions() is None  # (no reset yet)
+    rng = np.random.default_rng(3)
+    goals = [p.goal for p in problems] + list(rng.uniform(robot.lower, robot.upper, (6, robot.dof)))
+    counts = []
+    for goal in goals:
+        planner.solve(problems[0].start, goal, time_limit=0.05)
+        counts.append(planner.goal_blocked_directions())
+        assert counts[-1] == checker.blocked_directions(goal, robot.hand_link, 0.4), (set_name, goal)
+    assert len(set(counts)) > 1
+    assert KernelPlanner(checker, config=KernelPlannerConfig(range=1.0)).goal_blocked_directions() is None
+
+
 def test_blocked_directions_on_a_hand_made_enclosure():
     """A hand between a floor and a wall: the rays into the floor's half-space and the wall's are blocked,
     the rest open; the voxel backend counts at least as many (occupied voxels overlap the solids)."""

@@ -410,7 +410,8 @@ def test_a_deferred_retrieval_waits_for_its_iterations(setup):
     assert interim.status.solved and validate_path(interim.path, p.start, p.goal, checker, robot).valid
     assert s.interim_sampler == "static" and 0 < s.interim_s < interim.time_s and s.mixture_samples > 0
     assert s.sampler_installed_s is None and s.retrieval_s == 0 and checker.packed_occupancy_if_built is None
-    # With `enclosed`, a goal whose hand is that enclosed retrieves at once (no interim, no deferral); else defers.
+    # With `enclosed`, a goal whose hand is that enclosed retrieves at once, before the first chunk; else it defers.
+    # The planner's reset counts the blocked directions (exact rays); the voxel backend's checker counts them first.
     blocked = Checker(robot, p.scene, device="cpu").blocked_directions(p.goal, robot.hand_link, 0.4)
     assert 1 <= blocked < 26  # (a shelf bin)
     for enclosed, at_once in ((blocked, True), (blocked + 1, False)):
@@ -420,9 +421,18 @@ def test_a_deferred_retrieval_waits_for_its_iterations(setup):
                                            enclosed=enclosed))
         s = r.stats
         assert r.status.solved and validate_path(r.path, p.start, p.goal, checker, robot).valid
-        assert s.goal_blocked_directions == blocked and 0 < s.enclosure_s < r.time_s
-        assert (s.retrieval_s > 0 and s.gmm_components > 0) == at_once
-        assert (s.deferred_iterations is None and s.interim_sampler is None) == at_once
+        assert s.goal_blocked_directions == blocked and s.enclosure_s is None
+        assert (s.retrieval_s > 0 and s.gmm_components > 0 and s.iterations_before_sampler == 0) == at_once
+        assert s.deferred_iterations == 10**9 and s.interim_sampler == "static"
+        assert s.search_s + s.retrieval_s < r.time_s  # (the retrieval inside the solve is not search time)
+    voxels = Checker(robot, p.scene, backend="voxels", device="cpu")
+    count = voxels.blocked_directions(p.goal, robot.hand_link, 0.4)
+    r = plan_query("rrtc", robot, voxels, p, 5.0, seed=3, dynamic_domain=True, experience=Experience.CONNECT,
+                   sampler=SamplerSpec("fire", str(db_path), str(model_path), defer=10**9, interim="static",
+                                       enclosed=count))
+    s = r.stats  # (its conservative voxels may put the goal in collision: the query still counted and retrieved)
+    assert s.goal_blocked_directions == count and s.enclosure_s > 0
+    assert s.retrieval_s > 0 and s.deferred_iterations is None and s.interim_sampler is None
     for bad in ({"enclosed": 0, "defer": 10}, {"enclosed": 27, "defer": 10}, {"enclosed": 21}):
         with pytest.raises(ValueError, match="enclosed goal"):
             SamplerSpec(**{"kind": "fire", "db": str(db_path), "model": str(model_path), **bad})

@@ -29,6 +29,7 @@ from collections import OrderedDict
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -751,21 +752,30 @@ class DeferredRetrieval:
     time, and the planner takes the sampler between two chunks, its trees kept. A query solved within
     `after` iterations pays nothing for experience (on easy problems retrieval costs more than the
     whole plan); counting iterations, not seconds, keeps the switch independent of machine speed.
+    `at_once()`, if given, is asked at the first `due_in` (after the planner's first reset): true retrieves
+    then (firewarp's enclosed goals: `KernelPlanner.goal_blocked_directions`).
     """
 
     def __init__(self, kind: str, problem_scene, start, goal, checker, db_path=None, model_path=None,
-                 config: RetrievalConfig = RetrievalConfig(), after: int = 0):
+                 config: RetrievalConfig = RetrievalConfig(), after: int = 0,
+                 at_once: Callable[[], bool] | None = None):
         if kind == "uniform":
             raise ValueError(f"sampler {kind!r} retrieves nothing: plan with uniform sampling directly")
         if int(after) != after or after < 0:
             raise ValueError(f"a retrieval is deferred by a whole number of iterations, not {after!r}")
         self._args = (kind, *_prepare(kind, problem_scene, checker, db_path, model_path, config, workspace=False))
         self._start, self._goal, self._config, self.after = start, goal, config, int(after)
+        self._at_once = at_once  # asked once, at the first `due_in`: True retrieves then (an enclosed goal)
         self.occupancy_s = 0.0  # built inside the query's time (reported in the retrieval's stats)
         self.retrieval: Retrieval | None = None  # once retrieved
 
     def due_in(self, iterations: int) -> int:
-        """Iterations left before the retrieval is due, given the query's so far."""
+        """Iterations left before the retrieval is due, given the query's so far (0 from the first call on
+        where `at_once()` said so then)."""
+        if self._at_once is not None:
+            at_once, self._at_once = self._at_once(), None
+            if at_once:
+                self.after = 0
         return max(0, self.after - int(iterations))
 
     def poll(self) -> Sampler | None:

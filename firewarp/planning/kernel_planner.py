@@ -18,11 +18,11 @@ from typing import Callable
 
 import numpy as np
 
-from ..collision import Checker
+from ..collision import LATTICE_DIRECTIONS, Checker
 from ..device import RecordedLaunch
 from ..robot import JointLimitError, RobotModel
 from ..upload import check_width, put_robot, put_samplers, put_scenes
-from .samplers import CONNECT_COMPONENTS, Experience, Sampler
+from .samplers import CONNECT_COMPONENTS, ENCLOSURE_REACH, Experience, Sampler
 from .shortcut import PathShortcutter
 from .solve_loop import solve_loop
 from .status import PlanResult, PlanStats, PlanStatus
@@ -74,6 +74,10 @@ class KernelPlannerConfig:
     # GMM, or firewarp's CONNECT over the `experience_components` samples nearest the goal).
     experience: Experience = Experience.GMM
     experience_components: int = CONNECT_COMPONENTS
+    # A link whose enclosure at the goal each reset counts (`KernelPlanner.goal_blocked_directions`: the lattice
+    # directions meeting a primitive within goal_probe_reach m, as `Checker.blocked_directions`); None: off.
+    goal_probe_link: str | None = None
+    goal_probe_reach: float = ENCLOSURE_REACH
 
     def __post_init__(self):
         if self.experience is Experience.CONNECT and self.algorithm is not Algorithm.RRT_CONNECT:
@@ -124,6 +128,9 @@ class _Engine:
         p.retreat = config.retreat
         p.experience = types.EXPERIENCE_CONNECT if config.experience is Experience.CONNECT else types.EXPERIENCE_GMM
         p.experience_components = config.experience_components
+        p.probe = int(config.goal_probe_link is not None)
+        p.probe_link = robot.link_names.index(config.goal_probe_link) if p.probe else 0
+        p.probe_reach = config.goal_probe_reach
         zeros = lambda shape, dtype=float: wp.zeros(shape, dtype=dtype, device=device)  # noqa: E731
         self.trees = t = types.TreeArrays()
         t.nodes, t.parent = zeros((rows, dof)), zeros(rows, wp.int32)
@@ -154,9 +161,12 @@ class _Engine:
         self.rng, self.status = zeros(b * lanes, wp.uint32), zeros(b, wp.int32)
         self.connection = zeros((b, 2), wp.int32)
         self.stats, self.checks = zeros((b, planners.NUM_STATS), wp.int32), zeros(b, wp.int32)
+        self.blocked = zeros(b, wp.int32)  # the reset's goal probe
+        self._probe_directions = wp.array(LATTICE_DIRECTIONS.astype(np.float32), dtype=wp.vec3, device=device)
         self.env_index = wp.array(np.repeat(np.arange(problems), config.instances).astype(np.int32),
                                   dtype=wp.int32, device=device)
         self.chunk = FIRST_CHUNK
+        self.resets = 0  # `start_attempt` calls so far
         self._cpu = str(device) == "cpu"
         self._single = self._cpu and b == 1  # one tree pair on the CPU: `search` and friends on scalars
         self._views: dict[int, np.ndarray] = {}  # CPU: host views of the arrays above, by id
@@ -165,7 +175,7 @@ class _Engine:
         self._sampler_views = None  # `_sampler_host`'s (arrays, views) once made
         if self._cpu:  # create the views now (~10 us each): set-up, not planning time
             for array in (self.status, t.nodes, t.parent, t.count, self.connection, self.stats, self.checks,
-                          t.component_count, sampler_arrays.centers, sampler_arrays.center_columns,
+                          self.blocked, t.component_count, sampler_arrays.centers, sampler_arrays.center_columns,
                           sampler_arrays.center_start):
                 self._numpy(array)
         wp.load_module(planners_lanes if self.cooperative else planners, device=device)
@@ -243,9 +253,9 @@ class _Engine:
         io = {name: wp.zeros(shape, dtype=dtype, device=self.device)
               for name, shape, dtype in (("start", (b, dof), float), ("goal", (b, dof), float), ("seed", b, wp.int32))}
         return self._recorded(P.reset_trees_kernel, io,
-                              [self.robot_arrays, self.env_arrays, self.params, self.env_index, io["start"], io["goal"],
-                               io["seed"], root, self.lanes],
-                              [self.trees, self.rng, self.status, self.stats, self.checks])
+                              [self.robot_arrays, self.env_arrays, self.params, self._probe_directions, self.env_index,
+                               io["start"], io["goal"], io["seed"], root, self.lanes],
+                              [self.trees, self.rng, self.status, self.stats, self.checks, self.blocked])
 
     def _record_run(self) -> RecordedLaunch:
         P = self.planners
@@ -263,6 +273,7 @@ class _Engine:
                       active: np.ndarray) -> np.ndarray:
         """Fresh trees rooted at the problems' starts and goals; per problem, whether both are valid."""
         n, run = self.config.instances, self._reset_launch
+        self.resets += 1
         if self._single:  # one tree pair on the CPU: straight into the launch's views (numpy's calls cost more)
             views = run.views
             views["start"][0], views["goal"][0], views["seed"][0] = starts[0], goals[0], seeds[0]
@@ -387,6 +398,10 @@ class _Engine:
     def iterations(self, problem: int) -> int:
         """Problem `problem`'s iterations as of the last reset or search (its instances summed)."""
         return int(self._host(self.stats)[self._rows(problem), self.planners.STAT_ITERATIONS].sum())
+
+    def goal_blocked_directions(self, problem: int) -> int:
+        """The last reset's goal probe for the problem (`KernelPlannerConfig.goal_probe_link`)."""
+        return int(self._host(self.blocked)[problem * self.config.instances])
 
     def problem_stats(self, problem: int) -> PlanStats:
         if self._single:  # (Python ints in one conversion per array)
@@ -548,6 +563,14 @@ class KernelPlanner:
         """Forget previous queries: the next solve starts with fresh trees and seeds."""
         self._attempt = 0
 
+    def goal_blocked_directions(self) -> int | None:
+        """How enclosed `config.goal_probe_link` is at the current (or last) solve's goal: the directions its
+        reset counted (`Checker.blocked_directions`' rule, exact rays against the scene's primitives); None
+        without a probe or before the first reset. A pending sampler's `pending_due` may read it."""
+        if self.config.goal_probe_link is None or self._engine is None or not self._engine.resets:
+            return None
+        return self._engine.goal_blocked_directions(0)
+
     def solve(self, start, goal, time_limit: float = 10.0, terminate: Callable[[], bool] | None = None,
               problem=None, pending_sampler: Callable[[], Sampler | None] | None = None,
               pending_due: Callable[[int], int] | None = None) -> PlanResult:
@@ -571,6 +594,8 @@ class KernelPlanner:
         stop = lambda: time.perf_counter() >= deadline or bool(terminate and terminate())  # noqa: E731
         stats = PlanStats(restarts=0, range=self.range, search_s=0.0)
 
+        polled = [0.0]  # seconds in the pending sampler's polls (a deferred retrieval's own, reported apart)
+
         def install_pending() -> int | None:
             """Poll the pending retrieval (when due); its sampler is installed once (restarts keep it).
             -> the most iterations the next chunk may run, or None."""
@@ -581,12 +606,14 @@ class KernelPlanner:
                 due = int(pending_due(iterations))
                 if due > 0:
                     return due
+            t_poll = time.perf_counter()
             sampler = pending_sampler()
             if sampler is not None:
                 self.set_sampler(sampler)
                 self._before_pending = own  # restored by the next solve
                 stats.sampler_installed_s = time.perf_counter() - t0
                 stats.iterations_before_sampler = iterations
+            polled[0] += time.perf_counter() - t_poll
             return None
 
         def result(status, path=(), reason=()):
@@ -604,7 +631,7 @@ class KernelPlanner:
         outcome = solve_loop(engine, start[None], goal[None], np.ones(1, bool), stop, seeds, finish, [stats],
                              install_pending)
         self._attempt += outcome.attempts
-        stats.search_s = outcome.search_s
+        stats.search_s = outcome.search_s - polled[0]
         if outcome.invalid[0]:  # collisions: which endpoint, and why
             bad, reasons, _, _ = _endpoint_failure(self.robot, self.checker, start, goal)
             assert bad is not None, "the reset kernel and the checker disagree on the endpoints"

@@ -79,7 +79,7 @@ class PlanStats:
     full_restarts: int | None = None  # searches begun again because every tree pair filled up
     dense_failures: list[str] | None = None
     range: float | None = None
-    search_s: float | None = None  # the kernel loop, without shortcutting
+    search_s: float | None = None  # the kernel loop, without shortcutting and a pending sampler's polls
     sampler_installed_s: float | None = None  # a concurrent retrieval's sampler took over at this time
     iterations_before_sampler: int | None = None
     waypoints: int | None = None
