@@ -397,6 +397,8 @@ class _Engine:
 
     def iterations(self, problem: int) -> int:
         """Problem `problem`'s iterations as of the last reset or search (its instances summed)."""
+        if self._single:  # (polled between chunks: a scalar, not numpy's slice and sum)
+            return int(self._numpy(self.stats)[0, self.planners.STAT_ITERATIONS])
         return int(self._host(self.stats)[self._rows(problem), self.planners.STAT_ITERATIONS].sum())
 
     def goal_blocked_directions(self, problem: int) -> int:
