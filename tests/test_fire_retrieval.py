@@ -76,6 +76,10 @@ def test_uniform_and_static(setup):
     np.testing.assert_array_equal(tuned.centers, expected)
     assert (tuned.mix, tuned.sigma2, again.setup_s) == (0.9, 0.1, 0.0)
     assert again.stats.gmm_components == len(expected) and not again.fallback_uniform
+    # The same mixture again: the sampler made for the first query (one per sigma^2 and lambda), not a new one.
+    assert make_sampler("static", p.scene, p.start, p.goal, checker, db_path, None).sampler is sampler
+    assert make_sampler("static", p.scene, p.start, p.goal, checker, db_path, None,
+                        RetrievalConfig.with_mixture(mix=0.9, sigma2=0.1)).sampler is tuned is not sampler
     with pytest.raises(ValueError, match="mix"):
         RetrievalConfig(mix=1.5)
     with pytest.raises(ValueError):

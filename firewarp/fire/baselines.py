@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from ..planning.samplers import Sampler
 from .database import FireDatabase
 from .flame import FLAME_MATCH_RADIUS, match_offsets, require_flame_database
 from .primitives import local_grids
@@ -119,6 +120,18 @@ class StaticRetriever:
         self.rows = np.unique(rows) if config.unique else rows
         self.samples = db.samples[self.rows]  # the same for every query (read-only)
         self.samples.flags.writeable = False
+        self._fixed: dict = {}  # `fixed_sampler`'s, by (sigma^2, lambda, name)
 
     def retrieve(self, checker, start, goal) -> tuple[np.ndarray, RetrievalStats]:
         return self.samples, RetrievalStats(retrieved_entries=int(len(self.rows)), gmm_components=int(len(self.rows)))
+
+    def fixed_sampler(self, sigma2: float, mix: float, name: str) -> tuple[Sampler, RetrievalStats]:
+        """`retrieve`'s mixture as a sampler, the same for every query: made once per sigma^2, lambda and name
+        (a deferred query's interim sampler; read-only, as its stats)."""
+        key = (float(sigma2), float(mix), name)
+        kept = self._fixed.get(key)
+        if kept is None:
+            samples, stats = self.retrieve(None, None, None)
+            kept = self._fixed[key] = (Sampler.gmm(samples, sigma2=sigma2, mix=mix, name=name) if len(samples)
+                                       else Sampler.uniform(self.db.dof), stats)
+        return kept

@@ -689,6 +689,10 @@ def _retrieve(kind: str, retriever, checker, start, goal, config: RetrievalConfi
               prepared: tuple[float, float]) -> Retrieval:
     """The timed retrieval proper -> make_sampler's Retrieval."""
     t0 = time.perf_counter()
+    fixed = getattr(retriever, "fixed_sampler", None)  # STATIC: the same mixture for every query, made once
+    if fixed is not None:
+        sampler, stats = fixed(config.sigma2, config.mix, kind)
+        return Retrieval(sampler, time.perf_counter() - t0, stats, *prepared)
     centers, stats = retriever.retrieve(checker, start, goal)
     if len(centers):
         sampler = Sampler.gmm(centers, sigma2=config.sigma2, mix=config.mix, name=kind)
