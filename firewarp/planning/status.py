@@ -102,8 +102,9 @@ class PlanStats:
     deferred_iterations: int | None = None  # the retrieval was due after these iterations (interim sampler's)
     interim_sampler: str | None = None  # a deferred retrieval's sampler until it is due ("static"; absent: uniform)
     interim_s: float | None = None  # making that sampler (inside the query's time; the planner's set-up uploads it)
-    goal_blocked_directions: int | None = None  # with SamplerSpec.enclosed: `Checker.blocked_directions` at the goal
-    enclosure_s: float | None = None  # computing it (inside the query's time)
+    # with SamplerSpec.enclosed: `Checker.blocked_directions`' count at the goal (the planner's reset casts the rays)
+    goal_blocked_directions: int | None = None
+    enclosure_s: float | None = None  # the checker counting them before the solve (voxel backend; in the query's time)
     retrieval_error: str | None = None
     # OMPL planners
     time_limit_s: float | None = None
