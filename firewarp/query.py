@@ -117,8 +117,8 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         experience = experience if sampler.kind != "uniform" else Experience.GMM  # nothing retrieved to use
         # Where an enclosed goal retrieves at once, the planner's reset counts the blocked directions (exact rays,
         # primitives backend) and the deferred retrieval's first poll decides: no launch and Python of their own.
-        probe = (sampler.kind != "uniform" and sampler.enclosed is not None and not sampler.concurrent
-                 and checker.backend == "primitives")
+        enclosure = sampler.kind != "uniform" and sampler.enclosed is not None
+        probe = enclosure and not sampler.concurrent and checker.backend == "primitives"
         config = KernelPlannerConfig(algorithm=KERNEL_PLANNERS[name], range=range_, seed=seed or 0,
                                      simplify=simplify, dynamic_domain=dynamic_domain, balance=dynamic_domain,
                                      experience=experience,
@@ -132,7 +132,7 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         start = Sampler(np.zeros((0, robot.dof)), retrieval.sigma2, retrieval.mix, "uniform")
         args = (sampler.kind, problem.scene, problem.start, problem.goal, checker, sampler.db, sampler.model, retrieval)
         enclosed = False
-        if sampler.kind != "uniform" and sampler.enclosed is not None and not probe:
+        if enclosure and not probe:  # (the voxel backend: the checker counts the directions before the solve)
             checker.prepare_blocked_directions()  # (set-up, untimed, as the planner's recorded launches)
             t_enc = time.perf_counter()  # (counted in the query's time, as what it decides)
             blocked = checker.blocked_directions(problem.goal, robot.hand_link, ENCLOSURE_REACH)

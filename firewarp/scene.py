@@ -484,7 +484,7 @@ def _fill_by_kernels(target, grid: VoxelGrid, prims: list, rows: np.ndarray, hal
             lo, hi = target.touched if packed else ((0, 0, 0), (0, 0, 0))
             occupied = target.device_array(wp)
             kept, last = (params, occupied, edges, blocks), tables.get("kept")  # the same objects, query after query
-            if last is None or any(a is not b for a, b in zip(last, kept)):  # (`set` skips them too, but passing
+            if last is None or any(map(operator.is_not, last, kept)):  # (`set` skips them too, but passing
                 # 16 names costs ~20 us with cold caches; `kept` holds them, so no id is reused while compared)
                 launch.set(**params, list_blocks=int(packed), occupied_inout=occupied, edge_out=edges,
                            edge_count_out=count, block_out=blocks[0], code_out=blocks[1], block_count_out=blocks[2])
