@@ -225,7 +225,11 @@ class RobotModel:
         return np.array([float(mapping[j]) for j in self.joint_names])
 
     def prepare_state(self, q) -> np.ndarray:
-        """Clamp values within 1e-4 of a limit (MBM stores roll goals at ±π); reject the rest."""
+        """Clamp values within 1e-4 of a limit (MBM stores roll goals at ±π); reject the rest. A new array."""
+        if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.dof,):  # one state within limits:
+            lower, upper = self._limit_lists()  # plain floats (a cold numpy call costs ~10 us inside a query)
+            if all(lo <= v <= hi for v, lo, hi in zip(q.tolist(), lower, upper)):
+                return q.copy()
         q = np.asarray(q, np.float64)
         if q.ndim == 0 or q.shape[-1] != self.dof:
             raise ValueError(f"state has {q.shape[-1] if q.ndim else 1} value(s), the group has {self.dof} joints")
@@ -240,6 +244,12 @@ class RobotModel:
         j = int(np.flatnonzero(outside.any(axis=0))[0])
         raise JointLimitError(f"joint {self.joint_names[j]} = {rows[outside[:, j], j][0]:.6f} "
                               f"is outside its limits [{self.lower[j]:.5f}, {self.upper[j]:.5f}]")
+
+    def _limit_lists(self) -> tuple[list[float], list[float]]:
+        cached = self.source.get("_limit_lists")
+        if cached is None:
+            cached = self.source["_limit_lists"] = (self.lower.tolist(), self.upper.tolist())
+        return cached
 
     def sample_uniform(self, n: int, rng: np.random.Generator) -> np.ndarray:
         return rng.uniform(self.lower, self.upper, size=(n, self.dof))

@@ -533,6 +533,25 @@ def _voxelizer_launch(wp, packed: bool, n: int):
     return kept
 
 
+class NearBlocksModel:
+    """A grid's part of a near-blocks launch (`kernels.voxelize.near_blocks`): its parameters (`params`, in the
+    kernel's order), its packed blocks (`occupied`, all zero between launches), the voxeliser's scratch
+    (`scratch`) and how many blocks the grid has (`blocks`: the most a launch can list)."""
+
+    def __init__(self, grid: VoxelGrid):
+        wp = init_warp()
+        first, offset, shape, voxel0 = _packed_layout(*grid.key, _PackedTarget.SIDE)
+        self.blocks = int(np.prod(shape))
+        origin, size, _ = grid.key
+        self.params = [wp.vec3d(*origin), wp.float64(size), wp.float64(size / 2), wp.vec3i(*offset),
+                       wp.float64(_EDGE_TOL), wp.vec3i(*(int(v) for v in first)), wp.vec3i(*voxel0),
+                       wp.vec3i(*grid.shape)]
+        self.occupied = wp.zeros(shape, dtype=wp.uint64, device="cpu")
+        self.scratch = [wp.zeros((_EDGE_ROWS, 4), dtype=wp.int32, device="cpu"),
+                        wp.zeros(1, dtype=wp.int32, device="cpu"),
+                        wp.zeros((self.blocks, 3), dtype=wp.int32, device="cpu")]
+
+
 class _NearBlocks:
     """`PackedOccupancy.near_points`' recorded launch for one grid: its blocks (all zero between launches), the
     primitive table (`capacity` rows) and the outputs' host views. One launch at a time (_NEAR_LOCK)."""
@@ -543,24 +562,17 @@ class _NearBlocks:
         from .kernels import voxelize
 
         wp = init_warp()
-        first, offset, shape, voxel0 = _packed_layout(*grid.key, _PackedTarget.SIDE)
-        blocks = int(np.prod(shape))
+        model = NearBlocksModel(grid)
         io = {"prim": wp.zeros((capacity, voxelize.PRIM_COLUMNS), dtype=wp.float64, device="cpu"),
               "point": wp.zeros(self.MAX_POINTS, dtype=wp.vec3, device="cpu"),
-              "blocks": wp.zeros(shape, dtype=wp.uint64, device="cpu"),
-              "key": wp.zeros((blocks, 3), dtype=wp.int64, device="cpu"),
-              "code": wp.zeros(blocks, dtype=wp.uint64, device="cpu"),
+              "key": wp.zeros((model.blocks, 3), dtype=wp.int64, device="cpu"),
+              "code": wp.zeros(model.blocks, dtype=wp.uint64, device="cpu"),
               "count": wp.zeros(1, dtype=wp.int32, device="cpu")}
-        origin, size, _ = grid.key
         launch = wp.launch(
             voxelize.near_blocks_kernel, dim=1,
-            inputs=[wp.vec3d(*origin), wp.float64(size), wp.float64(size / 2), wp.vec3i(*offset),
-                    wp.float64(_EDGE_TOL), wp.vec3i(*(int(v) for v in first)), wp.vec3i(*voxel0),
-                    wp.vec3i(*grid.shape), 0, io["prim"], wp.float64(0.0), io["point"], 0, io["blocks"],
-                    wp.zeros((_EDGE_ROWS, 4), dtype=wp.int32, device="cpu"), wp.zeros(1, dtype=wp.int32, device="cpu"),
-                    wp.zeros((blocks, 3), dtype=wp.int32, device="cpu")],
+            inputs=[*model.params, 0, io["prim"], wp.float64(0.0), io["point"], 0, model.occupied, *model.scratch],
             outputs=[io["key"], io["code"], io["count"]], device="cpu", record_cmd=True)
-        self.run, self.capacity = RecordedLaunch(launch, io, capacity), capacity
+        self.run, self.capacity, self.model = RecordedLaunch(launch, io, capacity), capacity, model
 
     def __call__(self, rows: np.ndarray, points: np.ndarray, near: float) -> tuple[np.ndarray, np.ndarray] | None:
         """(keys, codes) of the listed blocks (copies), or None where the kernel left voxels to the host."""

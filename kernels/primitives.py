@@ -9,6 +9,7 @@ import warp as wp
 
 from .fk import fk_links
 from .types import RobotArrays
+from .voxelize import near_blocks
 
 wp.set_module_options({"enable_backward": False})
 
@@ -31,6 +32,50 @@ def projection_points_kernel(
     fk_links(robot, q_in, tid, slot, link_pose)
     for p in range(proj_link_in.shape[0]):
         point_out[tid, p] = wp.transform_get_translation(link_pose[slot, proj_link_in[p]])
+
+
+@wp.kernel
+def goal_blocks_kernel(
+    # Model (the robot, as `projection_points_kernel`; the grid, as `voxelize.near_blocks_kernel`)
+    robot: RobotArrays,
+    proj_link_in: wp.array(dtype=wp.int32),
+    origin: wp.vec3d,
+    size: wp.float64,
+    half: wp.float64,
+    offset: wp.vec3i,
+    edge_tol: wp.float64,
+    first: wp.vec3i,
+    voxel0: wp.vec3i,
+    shape: wp.vec3i,
+    # In
+    q_in: wp.array2d(dtype=float),  # row 0: the target
+    num_prims: int,
+    prim_in: wp.array2d(dtype=wp.float64),
+    near: wp.float64,
+    # In/Out (all zero before and after)
+    occupied_inout: wp.array3d(dtype=wp.uint64),
+    # Scratch
+    link_pose: wp.array2d(dtype=wp.transform),
+    edge_out: wp.array2d(dtype=wp.int32),
+    edge_count: wp.array(dtype=wp.int32),
+    block_index: wp.array2d(dtype=wp.int32),
+    # Out
+    point_out: wp.array(dtype=wp.vec3),  # the target's projection points
+    flat_point_out: wp.array2d(dtype=float),  # the same, row 0 = x, y, z of each (the embedding's layout)
+    key_out: wp.array2d(dtype=wp.int64),
+    code_out: wp.array(dtype=wp.uint64),
+    count_out: wp.array(dtype=wp.int32),  # as `voxelize.near_blocks_kernel`'s
+):
+    """One thread: a near FIRE query's occupancy in one launch: the target's projection points (as
+    `projection_points_kernel`), then the packed blocks near them (`voxelize.near_blocks_kernel`)."""
+    fk_links(robot, q_in, 0, 0, link_pose)
+    for p in range(proj_link_in.shape[0]):
+        point = wp.transform_get_translation(link_pose[0, proj_link_in[p]])
+        point_out[p] = point
+        for k in range(3):
+            flat_point_out[0, 3 * p + k] = point[k]
+    near_blocks(origin, size, half, offset, edge_tol, first, voxel0, shape, num_prims, prim_in, near, point_out,
+                proj_link_in.shape[0], occupied_inout, edge_out, edge_count, block_index, key_out, code_out, count_out)
 
 
 @wp.kernel

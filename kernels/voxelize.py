@@ -520,6 +520,45 @@ def primitives_kernel(
                         host_lo, host_hi, occupied_inout, edge_out, edge_count_out, block_out, code_out, block_count_out)
 
 
+@wp.func
+def near_blocks(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp.vec3i, edge_tol: wp.float64,
+                first: wp.vec3i, voxel0: wp.vec3i, shape: wp.vec3i, num_prims: int, prim_in: wp.array2d(dtype=wp.float64),
+                near: wp.float64, point_in: wp.array(dtype=wp.vec3), num_points: int,
+                occupied_inout: wp.array3d(dtype=wp.uint64), edge_out: wp.array2d(dtype=wp.int32),
+                edge_count: wp.array(dtype=wp.int32), block_index: wp.array2d(dtype=wp.int32),
+                key_out: wp.array2d(dtype=wp.int64), code_out: wp.array(dtype=wp.uint64),
+                count_out: wp.array(dtype=wp.int32)):
+    """`near_blocks_kernel`'s work (also inside `primitives.goal_blocks_kernel`)."""
+    side_m = wp.float64(4) * size
+    lo = wp.vec3i(0, 0, 0)
+    hi = wp.vec3i(0, 0, 0)
+    for a in range(3):
+        low = wp.float64(point_in[0][a])
+        high = low
+        for p in range(1, num_points):
+            v = wp.float64(point_in[p][a])
+            low = wp.min(low, v)
+            high = wp.max(high, v)
+        b0 = int(wp.ceil((low - near) / side_m - wp.float64(0.5)))
+        b1 = int(wp.floor((high + near) / side_m - wp.float64(0.5))) + 1
+        lo[a] = wp.min(wp.max(b0 * 4 - voxel0[a], 0), shape[a])
+        hi[a] = wp.min(wp.max(b1 * 4 - voxel0[a], 0), shape[a])
+    edge_count[0] = 0
+    empty = wp.vec3i(occupied_inout.shape[0], occupied_inout.shape[1], occupied_inout.shape[2])
+    voxelize_primitives(origin, size, half, offset, edge_tol, lo, hi, num_prims, prim_in, 1, empty,
+                        wp.vec3i(0, 0, 0), occupied_inout, edge_out, edge_count, block_index, code_out,
+                        count_out)
+    if count_out[0] < 0:  # (not listed, so not cleared: every block the clip box reaches)
+        for i in range((lo[0] + offset[0]) // 4, (hi[0] - 1 + offset[0]) // 4 + 1):
+            for j in range((lo[1] + offset[1]) // 4, (hi[1] - 1 + offset[1]) // 4 + 1):
+                for k in range((lo[2] + offset[2]) // 4, (hi[2] - 1 + offset[2]) // 4 + 1):
+                    occupied_inout[i, j, k] = wp.uint64(0)
+        return
+    for n in range(count_out[0]):
+        for a in range(3):
+            key_out[n, a] = wp.int64(block_index[n, a] + first[a])
+
+
 @wp.kernel
 def near_blocks_kernel(
     # Model (the grid, as `voxelize.primitives_kernel`; `first`: the lattice index of packed block 0, `voxel0`: the
@@ -553,34 +592,8 @@ def near_blocks_kernel(
     voxelised (`primitives_kernel`'s work, clipped to them), listed with their lattice keys and codes in C
     order, and cleared (`PackedOccupancy.near_points`). A primitive that leaves voxels to the host's
     per-voxel test gives count_out[0] = -1, the blocks cleared (the caller voxelises on the host)."""
-    side_m = wp.float64(4) * size
-    lo = wp.vec3i(0, 0, 0)
-    hi = wp.vec3i(0, 0, 0)
-    for a in range(3):
-        low = wp.float64(point_in[0][a])
-        high = low
-        for p in range(1, num_points):
-            v = wp.float64(point_in[p][a])
-            low = wp.min(low, v)
-            high = wp.max(high, v)
-        b0 = int(wp.ceil((low - near) / side_m - wp.float64(0.5)))
-        b1 = int(wp.floor((high + near) / side_m - wp.float64(0.5))) + 1
-        lo[a] = wp.min(wp.max(b0 * 4 - voxel0[a], 0), shape[a])
-        hi[a] = wp.min(wp.max(b1 * 4 - voxel0[a], 0), shape[a])
-    edge_count[0] = 0
-    empty = wp.vec3i(occupied_inout.shape[0], occupied_inout.shape[1], occupied_inout.shape[2])
-    voxelize_primitives(origin, size, half, offset, edge_tol, lo, hi, num_prims, prim_in, 1, empty,
-                        wp.vec3i(0, 0, 0), occupied_inout, edge_out, edge_count, block_index, code_out,
-                        count_out)
-    if count_out[0] < 0:  # (not listed, so not cleared: every block the clip box reaches)
-        for i in range((lo[0] + offset[0]) // 4, (hi[0] - 1 + offset[0]) // 4 + 1):
-            for j in range((lo[1] + offset[1]) // 4, (hi[1] - 1 + offset[1]) // 4 + 1):
-                for k in range((lo[2] + offset[2]) // 4, (hi[2] - 1 + offset[2]) // 4 + 1):
-                    occupied_inout[i, j, k] = wp.uint64(0)
-        return
-    for n in range(count_out[0]):
-        for a in range(3):
-            key_out[n, a] = wp.int64(block_index[n, a] + first[a])
+    near_blocks(origin, size, half, offset, edge_tol, first, voxel0, shape, num_prims, prim_in, near, point_in,
+                num_points, occupied_inout, edge_out, edge_count, block_index, key_out, code_out, count_out)
 
 
 # Both targets: a dense grid of bytes (OccupancyGrid) and packed 4^3 blocks (PackedOccupancy). Launch

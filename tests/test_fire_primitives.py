@@ -190,7 +190,7 @@ def _assert_occupancy(scene, grid, err_msg="", region: bool = True):
         part = PackedOccupancy.near_points(scene, grid, points, near)
         NEAR_POINTS_ANSWERED.append(part is not None)
         if grid.key in scene_module._NEAR_RUNS:  # (blocks left all zero, answered or not)
-            assert not scene_module._NEAR_RUNS[grid.key].run.views["blocks"].any(), err_msg
+            assert not scene_module._NEAR_RUNS[grid.key].model.occupied.numpy().any(), err_msg
         if part is not None:
             inside = np.all((blocks.keys >= lo) & (blocks.keys < hi), axis=1)
             np.testing.assert_array_equal(part.keys, blocks.keys[inside], err_msg=err_msg)

@@ -14,7 +14,7 @@ from firewarp.fire.mining import MiningConfig, process_experience
 from firewarp.fire.primitives import code_bits, decompose
 from firewarp.fire.retrieval import RetrievalConfig, make_sampler
 from firewarp.robot import RobotModel
-from firewarp.scene import Scene
+from firewarp.scene import Primitive, Scene
 
 
 @pytest.fixture(scope="module")
@@ -207,7 +207,7 @@ def test_prepare_leaves_the_first_query_nothing_to_record(setup):
     config = RetrievalConfig(goal_only=True, near=0.2)
     cold, warm = (FireRetriever.from_files(db_path, model_path, config) for _ in range(2))
     warm.prepare(Checker(robot, p.scene, device="cpu"))
-    assert warm._fused is not None and cold._fused is None  # (the near query's one launch)
+    assert not cold._goal_blocks and [b.retrieve is not None for _, b in warm._goal_blocks.values()] == [True]
     a, _ = cold.retrieve(Checker(robot, p.scene, device="cpu"), p.start, p.goal)
     b, _ = warm.retrieve(Checker(robot, p.scene, device="cpu"), p.start, p.goal)
     np.testing.assert_array_equal(a, b)
@@ -244,6 +244,42 @@ def test_one_launch_near_query_matches_its_three_steps(setup, goal_only):
     finally:
         one.encoder.kept_codes = full
     np.testing.assert_array_equal(c, b)
+
+
+def test_goal_query_in_two_launches_matches_its_steps(setup):
+    """A near query of the goal alone in two launches (`_near_goal`: the projections and the blocks near them,
+    then the embedding and the union) retrieves what its steps (`_near_occupancy`, `_near_embed`,
+    `LatentIndex.run`) do, over several scenes; it declines (None: the steps run) where the checker built its
+    workspace, a tilted cylinder leaves voxels to the host, or the code table could pass its limit."""
+    from firewarp.fire.retrieval import FireRetriever, RetrievalConfig
+
+    robot, problems, _, db_path, model_path, _ = setup
+    config = RetrievalConfig(goal_only=True, near=0.3)
+    fused, steps = (FireRetriever.from_files(db_path, model_path, config) for _ in range(2))
+    steps._near_goal = lambda checker, goal: None
+    for p in problems:
+        checker = Checker(robot, p.scene, device="cpu")
+        assert fused._near_goal(checker, p.goal)[2] > 0
+        a, one = fused.retrieve(checker, p.start, p.goal)
+        b, four = steps.retrieve(checker, p.start, p.goal)
+        np.testing.assert_array_equal(a, b)
+        assert (one.query_primitives, one.retrieved_entries) == (four.query_primitives, four.retrieved_entries)
+        assert one.occupancy_s > 0 and one.primitives_s == one.embed_s == 0.0  # (two launches: two times)
+    built = Checker(robot, p.scene, device="cpu")
+    built.packed_occupancy
+    tilted = Primitive("tilted", "cylinder", (0.03, 0.08), np.array([0.5, 0.5, 0.5]),
+                       np.array([0.3826834, 0.0, 0.0, 0.9238795]))
+    host = Checker(robot, Scene(primitives=[*p.scene.primitives, tilted]), device="cpu")
+    full = fused.encoder.kept_codes
+    fused.encoder.kept_codes = lambda n: None
+    try:
+        assert fused._near_goal(checker, p.goal) is None
+    finally:
+        fused.encoder.kept_codes = full
+    assert fused._near_goal(built, p.goal) is None and fused._near_goal(host, p.goal) is None
+    for c in (built, host, checker):  # (and the steps answer those)
+        np.testing.assert_array_equal(fused.retrieve(c, p.start, p.goal)[0], steps.retrieve(c, p.start, p.goal)[0])
+    assert not any(b.model.occupied.numpy().any() for _, b in fused._goal_blocks.values())  # (left all zero)
 
 
 @pytest.mark.parametrize("latent", [3, 8, 12, 20])

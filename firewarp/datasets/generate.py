@@ -267,11 +267,8 @@ class ProblemGenerator:
                                                     seed=(int(self.options.seed) * 100003 + index) * 101 + attempt))
         budget = self.options.check_iterations
 
-        def over_budget() -> bool:  # between chunks; without the engine's counters the time cap rules
-            try:
-                return planner._engine.problem_stats(0)["iterations"] > budget
-            except (AttributeError, KeyError, TypeError):
-                return False
+        def over_budget() -> bool:  # between chunks: the attempt alone past the budget fails the sum's test below
+            return planner.iterations() > budget
 
         result = planner.solve(start, goal, self.options.check_solvable, terminate=over_budget)
         return result.solved and (result.stats.iterations if result.stats.iterations is not None else budget + 1) <= budget

@@ -191,6 +191,12 @@ class Projector:
     def num_projections(self) -> int:
         return len(self.links)
 
+    @property
+    def arrays(self) -> tuple:
+        """(the robot's uploaded tables, the projection links' indices, the number of links): what
+        `kernels.primitives.projection_points_kernel` and `goal_blocks_kernel` read of the robot."""
+        return self._robot_arrays, self._links, self._num_links
+
     def _grow(self, batch: int) -> None:
         wp = self.wp
         self._capacity = max(batch, 2 * self._capacity)

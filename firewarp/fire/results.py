@@ -17,9 +17,10 @@ class RetrievalStats:
     matched_primitives: int = 0  # FLAME: local grids with an exact match in the database
     primitives_s: float = 0.0  # projections (and the workspace's local grids and code rows, if not built before)
     embed_s: float = 0.0
-    query_s: float = 0.0  # latent search and the GMM's rows
+    query_s: float = 0.0  # latent search and the GMM's rows (a near query of the goal alone: the embedding too)
     # FIRE with `near`: the local grids near the targets that this call voxelised and coded itself (the
-    # workspace had not been built), seconds inside the call that `Retrieval` reports as occupancy
+    # workspace had not been built), seconds inside the call that `Retrieval` reports as occupancy (a near
+    # query of the goal alone: its projections too, one launch)
     occupancy_s: float = 0.0
 
 

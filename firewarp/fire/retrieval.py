@@ -35,7 +35,7 @@ import numpy as np
 
 from ..device import RecordedLaunch
 from ..planning.samplers import SAMPLER_KINDS, Sampler, check_mixture
-from ..scene import PackedOccupancy
+from ..scene import NearBlocksModel, PackedOccupancy
 from .database import FireDatabase
 from .primitives import LW_SIDE_VOXELS, ObjectCache, Projector, local_grids
 from .results import Retrieval, RetrievalStats
@@ -205,18 +205,23 @@ class LatentIndex:
         -> (the view's distinct sample rows hit, ascending; entries hit; kernel counts)."""
         self.queries(n)
         if view.generation != self.generation:
-            wp, k = self.wp, self._kernels
-            view.launch = RecordedLaunch(wp.launch(
-                k.union_kernel, dim=1,
-                inputs=[self.info, self.lo, self.hi, self.count, self.columns, view.leaf, view.bit, view.sample, 0,
-                        QUERY_LEAF_SIZE, QUERY_GROUP_SIZE, 0.0, self._q_tmp, self._q_info, self._q_lo, self._q_hi,
-                        self._q_reach, self._q_group, self._stack, self.hitbits, self.done, view.marks],
+            database, scratch = self.union_arrays(view)
+            view.launch = RecordedLaunch(self.wp.launch(
+                self._kernels.union_kernel, dim=1, inputs=[*database, 0, QUERY_LEAF_SIZE, QUERY_GROUP_SIZE, 0.0, *scratch],
                 outputs=[self.query, view.rows, view.entries, view.counts], device="cpu", record_cmd=True))
             view.generation = self.generation
         view.launch.set(num_queries=int(n), r2=float(r2))
         view.launch.launch()
         counts = view.counts_host.copy()
         return view.rows_host[:counts[0]].copy(), int(counts[1]), counts
+
+    def union_arrays(self, view: _EntryView) -> tuple[list, list]:
+        """`kernels.latent.radius_union`'s database arguments (the tree, the view's entries) and scratch (the
+        query buffers as of `generation`), in its order; its outputs are `query` and the view's rows, entries
+        and counts."""
+        return ([self.info, self.lo, self.hi, self.count, self.columns, view.leaf, view.bit, view.sample],
+                [self._q_tmp, self._q_info, self._q_lo, self._q_hi, self._q_reach, self._q_group, self._stack,
+                 self.hitbits, self.done, view.marks])
 
     def union(self, zq, r: float) -> np.ndarray:
         """Sorted rows of z within distance r of any row of zq (n, latent)."""
@@ -229,6 +234,34 @@ class LatentIndex:
         rows[:len(zq)] = 0.0
         rows[:len(zq), :self.latent] = zq
         return self.run(self._primitives, len(zq), float(r) ** 2)[0].astype(np.int64)
+
+
+class _GoalBlocks:
+    """`kernels.primitives.goal_blocks_kernel`'s recorded launch for one robot's projections and one grid: the
+    goal's projection points and the blocks near them (`FireRetriever._near_goal`). `capacity`: primitive rows."""
+
+    def __init__(self, wp, projector: Projector, grid, target, capacity: int):
+        from ..kernels import primitives, voxelize
+
+        robot_arrays, links, num_links = projector.arrays
+        self.model = model = NearBlocksModel(grid)
+        points = projector.num_projections
+        io = {"prim": wp.zeros((capacity, voxelize.PRIM_COLUMNS), dtype=wp.float64, device="cpu"),
+              "point": wp.zeros(points, dtype=wp.vec3, device="cpu"),
+              "flat": wp.zeros((1, 3 * points), dtype=float, device="cpu"),
+              "key": wp.zeros((model.blocks, 3), dtype=wp.int64, device="cpu"),
+              "code": wp.zeros(model.blocks, dtype=wp.uint64, device="cpu"),
+              "count": wp.zeros(1, dtype=wp.int32, device="cpu")}
+        pose = wp.zeros((1, num_links), dtype=wp.transform, device="cpu")
+        launch = wp.launch(primitives.goal_blocks_kernel, dim=1,
+                           inputs=[robot_arrays, links, *model.params, target, 0, io["prim"], wp.float64(0.0),
+                                   model.occupied, pose, *model.scratch],
+                           outputs=[io["point"], io["flat"], io["key"], io["code"], io["count"]], device="cpu",
+                           record_cmd=True)
+        self.run, self.capacity, self.io = RecordedLaunch(launch, io, capacity), capacity, io
+        self.side = LW_SIDE_VOXELS * grid.size  # the local grids' side (m)
+        self.retrieve: RecordedLaunch | None = None  # `kernels.latent.near_retrieve_kernel`'s, over these outputs
+        self.recorded_with = None  # the index generation `retrieve` was recorded with
 
 
 @dataclass
@@ -299,6 +332,7 @@ class FireRetriever:
         self._near_run: RecordedLaunch | None = None  # `_near_workspace`'s grid selection
         self._fused: RecordedLaunch | None = None  # `_near_embed`'s launch
         self._fused_generation = -1  # the index's query buffers it was recorded with
+        self._goal_blocks: dict = {}  # (id of a projector, grid key) -> (the projector, its `_GoalBlocks`)
         self._count = wp.zeros(1, dtype=wp.int32, device="cpu")  # the embedding's query rows
         self._count_host = self._count.numpy()
         self._projectors = ObjectCache(4)  # robots
@@ -451,6 +485,76 @@ class FireRetriever:
             n = int(run.views["count"][0])
         return None if n < 0 else n
 
+    def _near_goal(self, checker, goal: np.ndarray) -> tuple[np.ndarray, int, int, float] | None:
+        """A near query of the goal alone in two launches (`_GoalBlocks`, then `kernels.latent.near_retrieve_kernel`:
+        the Python between the steps' four launches cost as much as their kernels) -> (the sample rows hit, the
+        entries hit, the query rows, the occupancy's seconds: the goal's projections and the blocks near them);
+        None where the steps run instead (a workspace the checker built, a scene whose voxels the host must test,
+        a code table that could pass its limit: the steps can start it afresh)."""
+        scene = checker.scene
+        if checker.packed_occupancy_if_built is not None or scene.is_point_cloud:
+            return None
+        table = scene.primitive_table()
+        if len(table.tilted_cylinders):
+            return None
+        t0 = time.perf_counter()
+        projector, prims = self.projector(checker), table.voxel_rows
+        slot = self._targets[1]
+        key = (id(projector), checker.grid.key)
+        kept = self._goal_blocks.get(key)
+        if kept is None or kept[0] is not projector or kept[1].capacity < len(prims):
+            capacity = max(len(prims), 2 * kept[1].capacity if kept else 64)
+            kept = self._goal_blocks[key] = (projector, _GoalBlocks(self.wp, projector, checker.grid, slot["target"],
+                                                                    capacity))
+        blocks = kept[1]
+        slot["target_host"][0] = goal
+        run = blocks.run
+        run.views["prim"][:len(prims)] = prims
+        run.set(num_prims=len(prims), near=float(self.config.near))
+        run.launch()
+        g = run.views["count"].item(0)
+        occupancy_s = time.perf_counter() - t0
+        if g < 0:
+            return None
+        enc = self.encoder
+        with enc.codes_lock:
+            codes = enc.kept_codes(g)
+            if codes is None:
+                return None
+            self.index.queries(g)
+            if blocks.recorded_with != self.index.generation:  # (its query buffers grew)
+                blocks.retrieve = self._near_retrieve_launch(blocks, codes)
+                blocks.recorded_with = self.index.generation
+            launch = blocks.retrieve
+            launch.set(code_limit=codes[-1], table_inout=codes[-2])  # (the table is replaced when it grows)
+            launch.launch()
+        n = launch.views["embed_count"].item(0)
+        if n < 0:
+            return None
+        counts = self._entries.counts_host
+        return self._entries.rows_host[:counts[0]].copy(), int(counts[1]), n, occupancy_s
+
+    def _near_retrieve_launch(self, blocks: _GoalBlocks, codes) -> RecordedLaunch:
+        """`kernels.latent.near_retrieve_kernel`'s recorded launch over `blocks`' outputs (room for every block
+        of its grid) and the index's query buffers as of now."""
+        from ..kernels import latent
+
+        wp, (occupancy_branch, keys, key_rows, filled, table, limit) = self.wp, codes
+        rows = blocks.model.blocks + 8  # (a padded SIMD block)
+        scratch = [wp.zeros(rows, dtype=wp.uint64, device="cpu"), wp.zeros(rows, dtype=wp.int32, device="cpu"),
+                   wp.zeros((3, rows), dtype=float, device="cpu"), wp.zeros(rows, dtype=wp.int32, device="cpu")]
+        database, union_scratch = self.index.union_arrays(self._entries)
+        io, view = {"embed_count": wp.zeros(2, dtype=wp.int32, device="cpu")}, self._entries
+        launch = wp.launch(latent.near_retrieve_kernel, dim=1,
+                           inputs=[*occupancy_branch, *self._model, *database, blocks.io["key"], blocks.io["code"],
+                                   blocks.io["count"], wp.float64(blocks.side), blocks.io["point"], self._near_select2(), limit,
+                                   self._targets[1]["target"], blocks.io["flat"], self._near2, QUERY_LEAF_SIZE,
+                                   QUERY_GROUP_SIZE, self.radius, keys, key_rows, filled, table, *scratch,
+                                   *union_scratch],
+                           outputs=[self.index.query, io["embed_count"], view.rows, view.entries, view.counts],
+                           device="cpu", record_cmd=True)
+        return RecordedLaunch(launch, io)
+
     def _fused_launch(self, capacity: int, occupancy_branch, keys, key_rows, filled) -> RecordedLaunch:
         """`kernels.latent.near_embed_kernel`'s recorded launch with room for `capacity` grids and points."""
         from ..kernels import latent
@@ -533,7 +637,11 @@ class FireRetriever:
         occupancy_s = 0.0
         with self._lock:
             t0 = time.perf_counter()
-            if self.config.near is None:
+            fused = self._near_goal(checker, targets[-1]) if self.config.near is not None and len(targets) == 1 else None
+            if fused is not None:  # (two launches: the projections in the occupancy's, the embedding in the query's)
+                rows, entries, n, occupancy_s = fused
+                t1 = t2 = t0 + occupancy_s
+            elif self.config.near is None:
                 workspace = self.workspace(checker.packed_occupancy)
                 points = self.projector(checker)(targets) if workspace.num_grids else None
                 t1 = time.perf_counter()
@@ -549,9 +657,10 @@ class FireRetriever:
                 if n is None:  # (the code table could pass its limit: the two steps, which can start it afresh)
                     workspace = self._near_workspace(occupancy, p)
                     n = self.embed_queries(workspace, targets, points) if workspace.num_grids else 0
-            t2 = time.perf_counter()
-            rows, entries = (self.index.run(self._entries, n, self.radius)[:2] if n
-                             else (np.zeros(0, np.int32), 0))
+            if fused is None:
+                t2 = time.perf_counter()
+                rows, entries = (self.index.run(self._entries, n, self.radius)[:2] if n
+                                 else (np.zeros(0, np.int32), 0))
             if not self.config.unique:
                 hit = self._entries.entries_host[:entries]
                 rows = self.entry_sample[hit]

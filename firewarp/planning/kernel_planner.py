@@ -24,7 +24,7 @@ from ..robot import JointLimitError, RobotModel
 from ..upload import check_width, put_robot, put_samplers, put_scenes
 from .samplers import CONNECT_COMPONENTS, ENCLOSURE_REACH, Experience, Sampler
 from .shortcut import PathShortcutter
-from .solve_loop import solve_loop
+from .solve_loop import AttemptCounters, solve_loop
 from .status import PlanResult, PlanStats, PlanStatus
 from .validate import validate_path
 
@@ -278,10 +278,10 @@ class _Engine:
             views = run.views
             views["start"][0], views["goal"][0], views["seed"][0] = starts[0], goals[0], seeds[0]
             run.launch()
-            return np.array([self._numpy(self.status)[0] != self.planners.STATUS_INVALID_ENDPOINTS])
+            return [int(self._numpy(self.status)[0]) != self.planners.STATUS_INVALID_ENDPOINTS]
         run.put("start", np.repeat(starts, n, axis=0).astype(np.float32))
         run.put("goal", np.repeat(goals, n, axis=0).astype(np.float32))
-        run.put("seed", seeds[:self.batch].astype(np.int32))
+        run.put("seed", np.asarray(seeds[:self.batch], np.int32))
         run.launch()
         self._host_copies = {}
         status = self._numpy(self.status).reshape(self.problems, n)
@@ -298,7 +298,7 @@ class _Engine:
         """
         if self._single:
             return self._search_single(stop, active, between_chunks)
-        cfg, P = self.config, self.planners
+        cfg, P, active = self.config, self.planners, np.asarray(active, bool)
         t_run = time.perf_counter()
         self._winner = winner = np.full(self.problems, -1)
         found_s = np.full(self.problems, np.nan)
@@ -367,8 +367,8 @@ class _Engine:
                 solved, found_s = True, time.perf_counter() - t_run
             if status != P.STATUS_RUNNING:
                 break
-        self._winner = np.array([0 if solved else -1])
-        return np.array([solved]), np.array([found_s])
+        self._winner = [0 if solved else -1]
+        return [solved], [found_s]
 
     def raw_path(self, problem: int) -> np.ndarray:
         """The path through the trees of the problem's solving instance (start .. goal)."""
@@ -387,9 +387,9 @@ class _Engine:
             chain = []
             while row >= 0:
                 chain.append(row - base)
-                row = int(parent[row - base])
+                row = parent.item(row - base)  # (a Python int: no numpy scalar per node)
             halves.append(chain)
-        return nodes[halves[0][::-1] + halves[1]].astype(np.float64)
+        return nodes.take(halves[0][::-1] + halves[1], axis=0).astype(np.float64)  # (take: ~2/3 of indexing's time)
 
     def _rows(self, problem: int) -> slice:
         """The rows (tree-pair instances) of problem `problem` in the per-instance arrays."""
@@ -405,17 +405,16 @@ class _Engine:
         """The last reset's goal probe for the problem (`KernelPlannerConfig.goal_probe_link`)."""
         return int(self._host(self.blocked)[problem * self.config.instances])
 
-    def problem_stats(self, problem: int) -> PlanStats:
+    def problem_stats(self, problem: int) -> AttemptCounters:
         if self._single:  # (Python ints in one conversion per array)
             P, s = self.planners, self._numpy(self.stats)[0].tolist()
-            return PlanStats(iterations=s[P.STAT_ITERATIONS], mixture_samples=s[P.STAT_MIXTURE],
-                             uniform_samples=s[P.STAT_UNIFORM], checks=int(self._numpy(self.checks)[0]),
-                             tree_sizes=self._numpy(self.trees.count)[0].tolist())
+            return AttemptCounters(s[P.STAT_ITERATIONS], s[P.STAT_MIXTURE], s[P.STAT_UNIFORM],
+                                   self._numpy(self.checks).item(0), self._numpy(self.trees.count)[0].tolist())
         rows = self._rows(problem)
         s, P = self._host(self.stats)[rows].sum(0), self.planners
-        return PlanStats(iterations=int(s[P.STAT_ITERATIONS]), mixture_samples=int(s[P.STAT_MIXTURE]),
-                         uniform_samples=int(s[P.STAT_UNIFORM]), checks=int(self._host(self.checks)[rows].sum()),
-                         tree_sizes=self._host(self.trees.count)[rows].sum(0).tolist())
+        return AttemptCounters(int(s[P.STAT_ITERATIONS]), int(s[P.STAT_MIXTURE]), int(s[P.STAT_UNIFORM]),
+                               int(self._host(self.checks)[rows].sum()),
+                               self._host(self.trees.count)[rows].sum(0).tolist())
 
     def _host(self, array):
         """Host values of `array` as of the last reset or search (on CUDA one copy per array, not per problem)."""
@@ -449,23 +448,21 @@ def _mixture_key(mix: float, sigma: float) -> tuple[float, float]:
 
 def _endpoint_failure(robot: RobotModel, checker: Checker | None, start, goal):
     """(status, reasons, start, goal): clamp both to the limits and (with a checker) check them in one batch."""
-    try:
-        prepared = robot.prepare_state(np.array([start, goal], np.float64))
-    except (JointLimitError, ValueError):  # which one, and why
-        for q, status in ((start, PlanStatus.INVALID_START), (goal, PlanStatus.INVALID_GOAL)):
-            try:
-                robot.prepare_state(q)
-            except (JointLimitError, ValueError) as exc:
-                return status, [f"limit: {exc}"], None, None
-        raise
+    prepared = []
+    for q, status in ((start, PlanStatus.INVALID_START), (goal, PlanStatus.INVALID_GOAL)):
+        try:
+            prepared.append(robot.prepare_state(q))
+        except (JointLimitError, ValueError) as exc:
+            return status, [f"limit: {exc}"], None, None
+    start, goal = prepared
     if checker is None:
-        return None, [], prepared[0], prepared[1]
-    ok = checker.valid_states(prepared)
+        return None, [], start, goal
+    ok = checker.valid_states(np.array(prepared))
     if not ok[0]:
-        return PlanStatus.INVALID_START, checker.explain(prepared[0]), None, None
+        return PlanStatus.INVALID_START, checker.explain(start), None, None
     if not ok[1]:
-        return PlanStatus.INVALID_GOAL, checker.explain(prepared[1]), None, None
-    return None, [], prepared[0], prepared[1]
+        return PlanStatus.INVALID_GOAL, checker.explain(goal), None, None
+    return None, [], start, goal
 
 
 _MASK64, _GOLDEN64 = (1 << 64) - 1, 0x9E3779B97F4A7C15
@@ -477,7 +474,7 @@ def _splitmix64(z: int) -> int:
     return z ^ (z >> 31)
 
 
-def _derived_seeds(keys: list[int], n: int = 1) -> np.ndarray:
+def _derived_seeds(keys: list[int], n: int = 1) -> list[int]:
     """n seeds in [1, 2^31 - 1) from `keys`: SplitMix64 over the keys, then over the index.
 
     One derivation per attempt, inside the timed solve: numpy's SeedSequence costs ~25 us, this ~5 us.
@@ -485,8 +482,7 @@ def _derived_seeds(keys: list[int], n: int = 1) -> np.ndarray:
     h = 0
     for key in keys:
         h = _splitmix64((h + _GOLDEN64 + (int(key) & _MASK64)) & _MASK64)
-    return np.array([_splitmix64((h + (i + 1) * _GOLDEN64) & _MASK64) % (2**31 - 2) + 1 for i in range(n)],
-                    np.int64)
+    return [_splitmix64((h + (i + 1) * _GOLDEN64) & _MASK64) % (2**31 - 2) + 1 for i in range(n)]
 
 
 def finish_path(checker: Checker, path: np.ndarray, start, goal, shortcutter: PathShortcutter | None, seed: int):
@@ -565,6 +561,10 @@ class KernelPlanner:
         """Forget previous queries: the next solve starts with fresh trees and seeds."""
         self._attempt = 0
 
+    def iterations(self) -> int:
+        """The current (or last) attempt's iterations so far: a `terminate` callback may read it between chunks."""
+        return self._engine.iterations(0) if self._engine is not None else 0
+
     def goal_blocked_directions(self) -> int | None:
         """How enclosed `config.goal_probe_link` is at the current (or last) solve's goal: the directions its
         reset counted (`Checker.blocked_directions`' rule, exact rays against the scene's primitives); None
@@ -630,8 +630,7 @@ class KernelPlanner:
         seeds = lambda a: _derived_seeds([self.config.seed, first + a], engine.batch + 1)  # noqa: E731 (last: shortcut's)
         finish = lambda p, raw, s: finish_path(self.checker, raw, start, goal, self._shortcutter,  # noqa: E731
                                                int(s[-1]))
-        outcome = solve_loop(engine, start[None], goal[None], np.ones(1, bool), stop, seeds, finish, [stats],
-                             install_pending)
+        outcome = solve_loop(engine, [start], [goal], [True], stop, seeds, finish, [stats], install_pending)
         self._attempt += outcome.attempts
         stats.search_s = outcome.search_s - polled[0]
         if outcome.invalid[0]:  # collisions: which endpoint, and why
@@ -700,7 +699,7 @@ def plan_batch(robot: RobotModel, checkers: list[Checker], starts, goals, sample
         return finish_path(checkers[i], raw, prepared_s[i], prepared_g[i], shortcutter,
                            int(_derived_seeds([config.seed, i, 1])[0]))
 
-    outcome = solve_loop(engine, prepared_s, prepared_g, np.array([r is None for r in results]),
+    outcome = solve_loop(engine, prepared_s, prepared_g, [r is None for r in results],
                          lambda: time.perf_counter() >= deadline,
                          lambda a: _derived_seeds([config.seed, a], engine.batch), finish)
     search_s = outcome.search_s

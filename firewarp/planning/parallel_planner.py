@@ -25,7 +25,7 @@ from ..upload import put_samplers, put_scenes
 from .kernel_planner import _derived_seeds, _endpoint_failure, check_batch, finish_path
 from .samplers import Sampler
 from .shortcut import PathShortcutter
-from .solve_loop import solve_loop
+from .solve_loop import AttemptCounters, solve_loop
 from .specialized import robot_module
 from .status import PlanResult, PlanStats, PlanStatus
 
@@ -197,7 +197,7 @@ class _Engine:
     def start_attempt(self, starts: np.ndarray, goals: np.ndarray, seeds: np.ndarray,
                       active: np.ndarray) -> np.ndarray:
         """`reset`, keeping the statuses for `search`; per problem, whether both ends are valid."""
-        self._status = self.reset(starts, goals, seeds[:self.problems], active)
+        self._status = self.reset(starts, goals, seeds[:self.problems], np.asarray(active, bool))
         return self._status != self.K.STATUS_INVALID_ENDPOINTS
 
     def search(self, stop: Callable[[], bool], active: np.ndarray,
@@ -232,11 +232,10 @@ class _Engine:
             halves.append(chain)
         return nodes[halves[0][::-1] + halves[1]].astype(np.float64)
 
-    def problem_stats(self, p: int) -> PlanStats:
+    def problem_stats(self, p: int) -> AttemptCounters:
         K, s = self.K, self.mirror(self.stats)[int(p)]
-        return PlanStats(iterations=int(s[K.STAT_ITERATIONS]), checks=int(s[K.STAT_CHECKS]),
-                         mixture_samples=int(s[K.STAT_MIXTURE]), uniform_samples=int(s[K.STAT_UNIFORM]),
-                         tree_sizes=self.mirror(self.published)[int(p)].tolist())
+        return AttemptCounters(int(s[K.STAT_ITERATIONS]), int(s[K.STAT_MIXTURE]), int(s[K.STAT_UNIFORM]),
+                               int(s[K.STAT_CHECKS]), self.mirror(self.published)[int(p)].tolist())
 
 
 def _cpu_checker(checker: Checker) -> Checker:
@@ -310,7 +309,7 @@ class ParallelPlanner:
         seeds = lambda a: _derived_seeds([self.config.seed, first + a], 2)  # noqa: E731 (the last: shortcut's)
         finish = lambda p, raw, s: finish_path(self.finish_checker, raw, start, goal, self._shortcutter,  # noqa: E731
                                                int(s[-1]))
-        outcome = solve_loop(engine, start[None], goal[None], np.ones(1, bool), stop, seeds, finish, [stats])
+        outcome = solve_loop(engine, [start], [goal], [True], stop, seeds, finish, [stats])
         self._attempt += outcome.attempts
         stats.search_s = outcome.search_s
         if outcome.invalid[0]:

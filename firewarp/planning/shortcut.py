@@ -53,19 +53,18 @@ class PathShortcutter:
         # coarse pass would have taken too, so it rarely replaces that edge: the caller plans again).
         self.failure = None
         for coarse in (True, False) if self.verify else (False,):
-            run.put("meta", np.array([len(path), self.rounds, self.candidates, seed % (2**31 - 1), self.verify,
-                                      coarse], np.int32))
-            run.put("checks", np.zeros(1, np.int32))
+            run.put("meta", (len(path), self.rounds, self.candidates, seed % (2**31 - 1), self.verify, coarse))
+            run.put("checks", (0,))
             run.launch()
-            self.checks += int(run.get("checks", 1)[0])
-            self.verified = self.verify and bool(run.get("verified", 1)[0])
+            self.checks += _item(run, "checks")
+            self.verified = self.verify and _item(run, "verified") != 0
             if self.verified or not self.verify:
                 break
-            row = int(run.get("failed", 1)[0])
-            self.failure = (row, int(run.get("dense", row + 1)[row]) == self._kernels.EDGE_INPUT)
+            row = _item(run, "failed")
+            self.failure = (row, _item(run, "dense", row) == self._kernels.EDGE_INPUT)
             if self.failure[1]:
                 break
-        n = int(run.get("waypoints", 1)[0])
+        n = _item(run, "waypoints")
         out = run.get("path_out", n).astype(np.float64)
         out[0], out[-1] = path[0], path[-1]  # exact endpoints, not their float32 copies
         return out
@@ -93,3 +92,11 @@ class PathShortcutter:
                            io["sphere_world"], io["path_out"], io["dense"], io["waypoints"], io["verified"],
                            io["failed"], io["checks"]],
             threads=lambda n: 1)
+
+
+def _item(run, key: str, i: int = 0) -> int:
+    """Element i of an int output as a Python int (on the CPU from its host view: a numpy call on a small array
+    costs ~10 us with the caches a search leaves)."""
+    if run.views is not None:
+        return run.views[key].item(i)
+    return int(run.get(key, i + 1)[i])
