@@ -13,8 +13,8 @@ import numpy as np
 from .fire.retrieval import ConcurrentRetrieval, DeferredRetrieval, RetrievalConfig, check_near, make_sampler, preload
 from .planning.factory import KERNEL_PLANNERS, PARALLEL_PLANNER, is_kernel_planner, resolve_range
 from .planning.kernel_planner import KernelPlanner, KernelPlannerConfig
-from .planning.samplers import (CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2, ENCLOSURE_REACH,
-                                SAMPLER_KINDS, Experience, Sampler)
+from .planning.samplers import (CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2, CONNECT_WIDE,
+                                ENCLOSURE_REACH, SAMPLER_KINDS, Experience, Sampler)
 from .planning.status import PlanResult
 
 __all__ = ["SAMPLER_KINDS", "Experience", "SamplerSpec", "plan_query", "sampler_label"]
@@ -48,6 +48,7 @@ class SamplerSpec:
     # goal's hand meet an obstacle within ENCLOSURE_REACH (`Checker.blocked_directions`: a goal in a shelf
     # bin, where experience pays at once; firewarp's); None: always defer
     enclosed: int | None = None
+    wide: float | None = None  # the share of mixture samples at twice sigma; None: the paper's 0 (CONNECT: CONNECT_WIDE)
 
     def __post_init__(self):
         if self.targets not in (None, "both", "goal"):
@@ -55,6 +56,8 @@ class SamplerSpec:
         check_near(self.near)
         if self.components is not None and not (int(self.components) == self.components and self.components >= 1):
             raise ValueError(f"CONNECT keeps a whole number >= 1 of components, not {self.components!r}")
+        if self.wide is not None and not 0 <= self.wide <= 1:
+            raise ValueError(f"the wide share is a probability in [0, 1], not {self.wide!r}")
         if self.interim not in ("uniform", "static"):
             raise ValueError(f"the interim sampler is 'uniform' or 'static', not {self.interim!r}")
         if self.interim == "static" and not (self.defer > 0 and self.db is not None):
@@ -72,7 +75,8 @@ class SamplerSpec:
         sigma2 = self.sigma2 if self.sigma2 is not None or not connect else CONNECT_SIGMA2
         targets = self.targets or ("goal" if connect else "both")
         near = self.near if self.near is not None or not connect else CONNECT_NEAR
-        return RetrievalConfig.with_mixture(mix, sigma2, goal_only=targets == "goal", near=near)
+        wide = self.wide if self.wide is not None else CONNECT_WIDE if connect else 0.0
+        return RetrievalConfig.with_mixture(mix, sigma2, goal_only=targets == "goal", near=near, wide=wide)
 
     def preload(self, experience: Experience = Experience.GMM) -> float:
         """Load what this sampler (and its interim sampler) reads, once per process -> seconds; a damaged
@@ -129,7 +133,7 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
         # is ready); allocation untimed. The start sampler carries the mixture's sigma^2 and lambda, so the
         # retrieved GMM is written in place.
         retrieval = sampler.retrieval_config(experience)
-        start = Sampler(np.zeros((0, robot.dof)), retrieval.sigma2, retrieval.mix, "uniform")
+        start = Sampler(np.zeros((0, robot.dof)), retrieval.sigma2, retrieval.mix, "uniform", retrieval.wide)
         args = (sampler.kind, problem.scene, problem.start, problem.goal, checker, sampler.db, sampler.model, retrieval)
         enclosed = False
         if enclosure and not probe:  # (the voxel backend: the checker counts the directions before the solve)
@@ -157,7 +161,7 @@ def plan_query(name: str, robot, checker, problem, time_limit: float, *, range_=
                 planner.set_sampler(retrieved.sampler)
                 retrieval_s = retrieved.time_s + time.perf_counter() - t_set
                 info.update(retrieved.plan_stats())
-            info.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2)
+            info.update(gmm_lambda=retrieval.mix, gmm_sigma2=retrieval.sigma2, gmm_wide=retrieval.wide)
         if pending is None:
             before = retrieval_s + info.get("enclosure_s", 0.0)
             result = planner.solve(problem.start, problem.goal, time_limit=max(time_limit - before, 1e-3),
@@ -220,6 +224,8 @@ def _plan_parallel(robot, checker, problem, time_limit: float, range_, seed, sim
     retrieval_s, info, planned_with = 0.0, {}, None
     if sampler.kind != "uniform":
         retrieval = sampler.retrieval_config(experience)
+        if retrieval.wide:
+            raise ValueError("prrtc's GMM has one spread: no wide share")
         retrieved = make_sampler(sampler.kind, problem.scene, problem.start, problem.goal, checker, sampler.db,
                                  sampler.model, retrieval)
         retrieval_s, info, planned_with = retrieved.time_s, retrieved.plan_stats(), retrieved.sampler

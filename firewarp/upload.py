@@ -200,7 +200,7 @@ def put_samplers(samplers: list, dof: int, device: str, simd: bool = False, capa
     """The `SamplerArrays` of several environments (environment e uses samplers[e], each a
     `planning.samplers.Sampler`: centres, sigma^2, lambda).
 
-    sigma^2 and lambda are per launch, so all samplers of a batch must share them; a batch of uniform
+    sigma^2, lambda and the wide share are per launch, so all samplers of a batch must share them; a batch of uniform
     samplers takes the first one's (unused until a mixture is written in place: a planner started
     uniformly with the mixture it will receive swaps in microseconds). `simd` (CPU
     only: the collision arrays' `native` flag) adds the centres' column layout for SIMD scans.
@@ -211,8 +211,8 @@ def put_samplers(samplers: list, dof: int, device: str, simd: bool = False, capa
     mixtures = [s for s in samplers if not s.is_uniform]
     for s in mixtures:
         check_width(s, dof)
-    if len({(s.sigma2, s.mix) for s in mixtures}) > 1:
-        raise ValueError("samplers planned in one batch must share sigma2 and mix")
+    if len({(s.sigma2, s.mix, s.wide) for s in mixtures}) > 1:
+        raise ValueError("samplers planned in one batch must share sigma2, mix and wide")
     centers = [s.centers if not s.is_uniform else np.zeros((0, dof)) for s in samplers]
     start = np.cumsum([0] + [len(c) for c in centers]).astype(np.int32)
     table = np.concatenate(centers) if start[-1] else np.zeros((1, dof))
@@ -223,6 +223,7 @@ def put_samplers(samplers: list, dof: int, device: str, simd: bool = False, capa
     ref = mixtures[0] if mixtures else samplers[0] if samplers else None
     arrays.sigma = float(np.sqrt(ref.sigma2)) if ref is not None else 1.0
     arrays.mix = float(ref.mix) if ref is not None else 0.0
+    arrays.wide = float(ref.wide) if ref is not None else 0.0
     simd = bool(simd) and dof <= SIMD_MAX_DOF
     arrays.simd = int(simd)
     columns = np.zeros((dof, len(table) + 8) if simd else (1, 1), np.float32)

@@ -32,6 +32,8 @@ def clamp_to_limits(robot: RobotArrays, j: int, x: float) -> float:
 @wp.func_native("""
 wp::uint32 state = wp::index(rng, b);
 const int dof = robot.dof;
+// sampler.wide of the samples at twice sigma (no draw without: the paper's GMM keeps its stream)
+const float sigma = sampler.wide > 0.0f && wp::randf(state) < sampler.wide ? 2.0f * sampler.sigma : sampler.sigma;
 for (int j = 0; j < dof; j += 2) {
     // Marsaglia's polar method: two independent N(0, 1) numbers per point drawn in the unit disc
     // (one log and one square root per pair; wp::randn spends a log, a root and a cosine on each).
@@ -44,7 +46,7 @@ for (int j = 0; j < dof; j += 2) {
     const float f = wp::sqrt(-2.0f * wp::log(s) / s);
     const float z[2] = {u * f, v * f};
     for (int i = 0; i < 2 && j + i < dof; ++i) {
-        const float x = wp::index(sampler.centers, k, j + i) + sampler.sigma * z[i];
+        const float x = wp::index(sampler.centers, k, j + i) + sigma * z[i];
         wp::index(out, row, j + i) = wp::clamp(x, robot.lower.data[j + i], robot.upper.data[j + i]);
     }
 }
@@ -52,7 +54,7 @@ wp::index(rng, b) = state;
 """)
 def perturb_center(sampler: SamplerArrays, robot: RobotArrays, k: int, rng: wp.array(dtype=wp.uint32), b: int,
                    out: wp.array2d(dtype=float), row: int):
-    """out[row] = centre k + N(0, sigma^2 I), clamped to the limits."""
+    """out[row] = centre k + N(0, sigma^2 I) (a share `sampler.wide` of them N(0, 4 sigma^2 I)), clamped to the limits."""
     ...
 
 

@@ -90,6 +90,7 @@ class SamplerArrays:
     center_start: wp.array(dtype=wp.int32)  # environment e owns centres [start[e], start[e+1])
     sigma: float
     mix: float
+    wide: float  # the share of mixture samples drawn at twice sigma (0: one spread, the paper's GMM)
     # CPU: the centres by coordinate (row j = coordinate j of every centre, 8 columns of padding), so
     # BiEST's search for centres near a node tests 8 centres per vector operation; simd = 0 on CUDA.
     center_columns: wp.array2d(dtype=float)

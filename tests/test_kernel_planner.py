@@ -328,6 +328,9 @@ def test_samplers_written_in_place_plan_as_freshly_uploaded_ones(toy, algorithm)
         assert (a.stats.mixture_samples > 0) == (not sampler.is_uniform)
     reused.set_sampler(other)  # another sigma^2: new arrays, the old ones' host views let go
     assert reused._engine.sampler_arrays is not arrays and id(arrays.centers) not in reused._engine._views
+    arrays = reused._engine.sampler_arrays
+    reused.set_sampler(Sampler.gmm([[0.0, 0.5]], sigma2=0.002, wide=0.5))  # another wide share: new arrays too
+    assert reused._engine.sampler_arrays is not arrays and reused._engine.sampler_arrays.wide == 0.5
 
 
 @pytest.mark.parametrize("algorithm", list(Algorithm))

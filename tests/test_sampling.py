@@ -61,13 +61,13 @@ def _sample_kernel(sampler: types.SamplerArrays, robot: types.RobotArrays, mix: 
         from_mix[row] = wp.where(sampling.sample_state(sampler, robot, 0, mix, rng, i, out, row), 1, 0)
 
 
-def _draw(centers, sigma2, mix, lower, upper, n=40_000, per=4):
+def _draw(centers, sigma2, mix, lower, upper, n=40_000, per=4, wide=0.0):
     dof = len(lower)
     robot = types.RobotArrays()
     robot.lower = wp.array(np.asarray(lower, np.float32), dtype=float, device="cpu")
     robot.upper = wp.array(np.asarray(upper, np.float32), dtype=float, device="cpu")
     robot.dof = dof
-    arrays = put_samplers([Sampler.gmm(centers, sigma2=sigma2, mix=max(mix, 1e-6))], dof, "cpu")
+    arrays = put_samplers([Sampler.gmm(centers, sigma2=sigma2, mix=max(mix, 1e-6), wide=wide)], dof, "cpu")
     out = wp.zeros((n, dof), dtype=float, device="cpu")
     flags = wp.zeros(n, dtype=wp.int32, device="cpu")
     wp.launch(_sample_kernel, dim=n // per, inputs=[arrays, robot, mix, per, wp.zeros(n // per, dtype=wp.uint32),
@@ -100,6 +100,29 @@ def test_gmm_sampler_has_the_mixture_distribution(dof):
     u = x[~from_mix]
     for j in range(dof):
         assert stats.kstest(u[:, j], "uniform", args=(lower[j], upper[j] - lower[j])).pvalue > 1e-4, j
+
+
+def test_wide_share_draws_that_share_at_twice_sigma():
+    """`Sampler.wide` (firewarp's CONNECT): a sample's whole deviation is N(0, sigma^2 I) or, with probability
+    `wide`, N(0, 4 sigma^2 I): its squared length over sigma^2 is chi^2(dof) mixed with 4 chi^2(dof), and its
+    direction is isotropic either way; the mixture's share and the components' balance stay as they are."""
+    from scipy import stats
+
+    dof, sigma2, mix, wide = 8, 0.2, 0.6, 0.3
+    lower, upper = np.full(dof, -40.0), np.full(dof, 40.0)  # far: no clamping
+    centers = np.zeros((2, dof))
+    centers[:, 0] = [-15.0, 15.0]
+    x, from_mix = _draw(centers, sigma2, mix, lower, upper, wide=wide)
+    assert abs(from_mix.mean() - mix) < 5 * np.sqrt(mix * (1 - mix) / len(x))
+    g = x[from_mix]
+    component = (g[:, 0] > 0).astype(int)
+    assert stats.chisquare(np.bincount(component, minlength=2)).pvalue > 1e-4
+    d = g - centers[component]
+    r2 = (d ** 2).sum(1) / sigma2
+    mixed = lambda t: (1 - wide) * stats.chi2.cdf(t, dof) + wide * stats.chi2.cdf(t / 4, dof)  # noqa: E731
+    assert stats.kstest(r2, mixed).pvalue > 1e-4
+    assert stats.kstest(r2, "chi2", args=(dof,)).pvalue < 1e-6  # (not one spread)
+    np.testing.assert_allclose(np.cov(d.T) / sigma2, np.eye(dof) * (1 - wide + 4 * wide), atol=0.1)
 
 
 def test_gmm_sampler_matches_numpy_with_clamping():

@@ -57,7 +57,7 @@ def test_scene_and_sampler_uploads_name_bad_input():
         put_scenes(scenes, "cpu", "voxels", grid=VoxelGrid.covering(np.zeros(3), np.ones(3)), fields=[None])
     with pytest.raises(ValueError, match="7-joint centres; the robot plans 8 joints"):
         put_samplers([Sampler.gmm(np.zeros((4, 7)))], 8, "cpu")
-    with pytest.raises(ValueError, match="share sigma2 and mix"):
+    with pytest.raises(ValueError, match="share sigma2, mix and wide"):
         put_samplers([Sampler.gmm(np.zeros((2, 8)), mix=0.5), Sampler.gmm(np.zeros((2, 8)), mix=0.3)], 8, "cpu")
 
 

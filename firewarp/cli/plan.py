@@ -14,8 +14,8 @@ from typing import Any
 
 import click
 
-from ..planning.samplers import (CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2, ENCLOSED_DIRECTIONS,
-                                 ENCLOSURE_REACH)
+from ..planning.samplers import (CONNECT_COMPONENTS, CONNECT_MIX, CONNECT_NEAR, CONNECT_SIGMA2, CONNECT_WIDE,
+                                 ENCLOSED_DIRECTIONS, ENCLOSURE_REACH)
 from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_label, device_callback, fail, fetch_robot,
                       hold_exclusive, ids_callback, latest_by_problem, load_problem_or_fail, make_checker,
                       planner_callback, planner_label, read_results, select_problems_or_fail, sensed_backend,
@@ -51,11 +51,14 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
 @click.option("--sigma2", type=FiniteFloatRange(min=0, min_open=True), default=None,
               help="fire/flame/static: the GMM's variance sigma^2. "
                    f"Default: the paper's 0.2 ({CONNECT_SIGMA2} with --experience connect).")
+@click.option("--wide", type=FiniteFloatRange(0, 1), default=None,
+              help="fire/flame/static with rrtc: the share of GMM samples drawn at twice the standard deviation "
+                   f"(firewarp's). Default: the paper's 0 ({CONNECT_WIDE} with --experience connect).")
 @click.option("--experience", type=click.Choice(["gmm", "connect"]), default="gmm", show_default=True,
               help="fire/flame/static with rrtc: how the retrieved critical samples are used. gmm: the paper's "
                    "(both trees sample the GMM with probability lambda). connect: firewarp's extension, not the "
                    f"paper's: only the goal tree samples a GMM of the {CONNECT_COMPONENTS} critical samples nearest "
-                   f"the goal (lambda default {CONNECT_MIX}, sigma^2 {CONNECT_SIGMA2}) and grows on towards each such sample; the start tree "
+                   f"the goal (lambda default {CONNECT_MIX}, sigma^2 {CONNECT_SIGMA2}, half of them at twice sigma) and grows on towards each such sample; the start tree "
                    "samples uniformly.")
 @click.option("--query-targets", type=click.Choice(["both", "goal"]), default=None,
               help="fire: the query primitives' x_target: both start and goal (the paper's) or the goal alone. "
@@ -114,7 +117,7 @@ from .options import (BACKENDS, DEFAULT_PLANNER, FiniteFloatRange, describe_labe
 @click.option("--overwrite", is_flag=True, help="Start the results file afresh instead of resuming.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: when on a terminal).")
 def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampler, db, model, mix, sigma2,
-         experience: str, query_targets: str | None, query_near: float | None, connect_components: int | None,
+         wide: float | None, experience: str, query_targets: str | None, query_near: float | None, connect_components: int | None,
          concurrent_retrieval: bool, retrieve_after: int, interim_sampler: str, enclosed: int | None, dynamic_domain,
          seed, backend: str, sensed: bool, device,
          simplify: bool, edge_step: float, out: Path, overwrite: bool, progress) -> None:
@@ -147,10 +150,10 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
     if sampler == "mpnet" and db is not None:
         raise click.BadParameter("--sampler mpnet reads no database (MPNet predicts its samples from --model); "
                                  "drop --db", param_hint="--db")
-    if sampler == "uniform" and (mix is not None or sigma2 is not None or concurrent_retrieval
+    if sampler == "uniform" and (mix is not None or sigma2 is not None or wide is not None or concurrent_retrieval
                                  or experience != "gmm" or retrieve_after):
-        raise click.BadParameter("--mix, --sigma2, --experience, --concurrent-retrieval and --retrieve-after are "
-                                 "for fire, flame or static (and mpnet)", param_hint="--sampler")
+        raise click.BadParameter("--mix, --sigma2, --wide, --experience, --concurrent-retrieval and --retrieve-after "
+                                 "are for fire, flame or static (and mpnet)", param_hint="--sampler")
     for value, option in ((query_targets, "--query-targets"), (query_near, "--query-near")):
         if value is not None and sampler != "fire":
             raise click.BadParameter(f"{option} is for --sampler fire", param_hint=option)
@@ -168,12 +171,14 @@ def plan(problems_dir: Path, ids, planner: str, time_limit: float, range_, sampl
         raise click.BadParameter("--connect-components is for --experience connect", param_hint="--connect-components")
     if experience is Experience.CONNECT and planner != "rrtc":
         raise click.BadParameter(f"--experience connect is rrtc's, not {planner}'s", param_hint="--experience")
+    if planner == "prrtc" and wide:
+        raise click.BadParameter("prrtc's GMM has one spread: no --wide", param_hint="--planner")
     if planner == "prrtc" and (concurrent_retrieval or retrieve_after):
         raise click.BadParameter("prrtc takes its sampler before it starts: no --concurrent-retrieval or "
                                  "--retrieve-after", param_hint="--planner")
     spec = SamplerSpec(sampler, None if db is None else str(db), None if model is None else str(model), mix, sigma2,
                        concurrent_retrieval, retrieve_after, query_targets, query_near, connect_components,
-                       interim_sampler, enclosed)
+                       interim_sampler, enclosed, wide)
     if sampler != "uniform":  # a damaged database or model stops here, before any problem is planned
         try:
             spec.preload(experience)

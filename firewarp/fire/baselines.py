@@ -125,13 +125,13 @@ class StaticRetriever:
     def retrieve(self, checker, start, goal) -> tuple[np.ndarray, RetrievalStats]:
         return self.samples, RetrievalStats(retrieved_entries=int(len(self.rows)), gmm_components=int(len(self.rows)))
 
-    def fixed_sampler(self, sigma2: float, mix: float, name: str) -> tuple[Sampler, RetrievalStats]:
-        """`retrieve`'s mixture as a sampler, the same for every query: made once per sigma^2, lambda and name
-        (a deferred query's interim sampler; read-only, as its stats)."""
-        key = (float(sigma2), float(mix), name)
+    def fixed_sampler(self, sigma2: float, mix: float, name: str, wide: float = 0.0) -> tuple[Sampler, RetrievalStats]:
+        """`retrieve`'s mixture as a sampler, the same for every query: made once per sigma^2, lambda, name and
+        wide share (a deferred query's interim sampler; read-only, as its stats)."""
+        key = (float(sigma2), float(mix), name, float(wide))
         kept = self._fixed.get(key)
         if kept is None:
             samples, stats = self.retrieve(None, None, None)
-            kept = self._fixed[key] = (Sampler.gmm(samples, sigma2=sigma2, mix=mix, name=name) if len(samples)
+            kept = self._fixed[key] = (Sampler.gmm(samples, sigma2=sigma2, mix=mix, name=name, wide=wide) if len(samples)
                                        else Sampler.uniform(self.db.dof), stats)
         return kept

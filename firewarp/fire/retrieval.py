@@ -58,6 +58,7 @@ class RetrievalConfig:
 
     sigma2: float = 0.2  # GMM sigma^2 (FLAME's, as the paper)
     mix: float = 0.5  # lambda: probability of sampling the GMM
+    wide: float = 0.0  # the share of mixture samples at twice sigma (firewarp's, for Experience.CONNECT; the paper: 0)
     radius: float | None = None  # R on squared latent distance; None: the model's (0.2 d_m)
     unique: bool = True  # one mixture component per distinct critical sample (as pyre)
     # FIRE: query primitives with x_target = the goal alone, not the start too (firewarp's, for
@@ -69,7 +70,7 @@ class RetrievalConfig:
     near: float | None = None
 
     def __post_init__(self):
-        check_mixture(self.sigma2, self.mix)
+        check_mixture(self.sigma2, self.mix, self.wide)
         if self.radius is not None and not self.radius > 0:
             raise ValueError(f"the retrieval radius must be positive, got {self.radius}")
         check_near(self.near)
@@ -78,10 +79,10 @@ class RetrievalConfig:
 
     @classmethod
     def with_mixture(cls, mix: float | None = None, sigma2: float | None = None,
-                     goal_only: bool = False, near: float | None = None) -> "RetrievalConfig":
+                     goal_only: bool = False, near: float | None = None, wide: float = 0.0) -> "RetrievalConfig":
         """The paper's retrieval, with these GMM settings where given (and goal-side queries alone, from
         the grids near the target)."""
-        return cls(goal_only=goal_only, near=near,
+        return cls(goal_only=goal_only, near=near, wide=wide,
                    **{k: v for k, v in (("mix", mix), ("sigma2", sigma2)) if v is not None})
 
 
@@ -240,7 +241,7 @@ class _GoalBlocks:
     """`kernels.primitives.goal_blocks_kernel`'s recorded launch for one robot's projections and one grid: the
     goal's projection points and the blocks near them (`FireRetriever._near_goal`). `capacity`: primitive rows."""
 
-    def __init__(self, wp, projector: Projector, grid, target, capacity: int):
+    def __init__(self, wp, projector: Projector, grid, target, capacity: int, near: float):
         from ..kernels import primitives, voxelize
 
         robot_arrays, links, num_links = projector.arrays
@@ -254,12 +255,13 @@ class _GoalBlocks:
               "count": wp.zeros(1, dtype=wp.int32, device="cpu")}
         pose = wp.zeros((1, num_links), dtype=wp.transform, device="cpu")
         launch = wp.launch(primitives.goal_blocks_kernel, dim=1,
-                           inputs=[robot_arrays, links, *model.params, target, 0, io["prim"], wp.float64(0.0),
+                           inputs=[robot_arrays, links, *model.params, target, 0, io["prim"], wp.float64(near),
                                    model.occupied, pose, *model.scratch],
                            outputs=[io["point"], io["flat"], io["key"], io["code"], io["count"]], device="cpu",
                            record_cmd=True)
         self.run, self.capacity, self.io = RecordedLaunch(launch, io, capacity), capacity, io
         self.side = LW_SIDE_VOXELS * grid.size  # the local grids' side (m)
+        self.table = None  # the primitive table in `io["prim"]`
         self.retrieve: RecordedLaunch | None = None  # `kernels.latent.near_retrieve_kernel`'s, over these outputs
         self.recorded_with = None  # the index generation `retrieve` was recorded with
 
@@ -336,6 +338,7 @@ class FireRetriever:
         self._count = wp.zeros(1, dtype=wp.int32, device="cpu")  # the embedding's query rows
         self._count_host = self._count.numpy()
         self._projectors = ObjectCache(4)  # robots
+        self._last_projector = (None, None, None)  # (robot, device, its projector): `projector`'s last answer
         self._lock = threading.RLock()  # (re-entrant: `retrieve` takes `workspace`)
         self._warmed: set = set()  # (robot, device) pairs `prepare` has run a warm-up retrieval for
 
@@ -381,9 +384,13 @@ class FireRetriever:
 
     def projector(self, checker) -> Projector:
         """The projections for the checker's robot on its device (one per robot and device, kept)."""
+        last = self._last_projector
+        if last[0] is checker.robot and last[1] == checker.device:  # (the common case: plain attribute reads)
+            return last[2]
         per_device = self._projectors.get(checker.robot, lambda robot: {})
         if checker.device not in per_device:
             per_device[checker.device] = Projector.for_robot(checker.robot, checker.device)
+        self._last_projector = (checker.robot, checker.device, per_device[checker.device])
         return per_device[checker.device]
 
     def _workspace(self, occupancy) -> _Workspace:
@@ -498,19 +505,20 @@ class FireRetriever:
         if len(table.tilted_cylinders):
             return None
         t0 = time.perf_counter()
-        projector, prims = self.projector(checker), table.voxel_rows
-        slot = self._targets[1]
+        projector, slot = self.projector(checker), self._targets[1]
         key = (id(projector), checker.grid.key)
         kept = self._goal_blocks.get(key)
-        if kept is None or kept[0] is not projector or kept[1].capacity < len(prims):
-            capacity = max(len(prims), 2 * kept[1].capacity if kept else 64)
+        if kept is None or kept[0] is not projector or kept[1].capacity < len(table.voxel_rows):
+            capacity = max(len(table.voxel_rows), 2 * kept[1].capacity if kept else 64)
             kept = self._goal_blocks[key] = (projector, _GoalBlocks(self.wp, projector, checker.grid, slot["target"],
-                                                                    capacity))
+                                                                    capacity, self.config.near))
         blocks = kept[1]
         slot["target_host"][0] = goal
         run = blocks.run
-        run.views["prim"][:len(prims)] = prims
-        run.set(num_prims=len(prims), near=float(self.config.near))
+        if blocks.table is not table:  # (a robot at one shelf plans many queries there)
+            run.views["prim"][:len(table.voxel_rows)] = table.voxel_rows
+            run.set(num_prims=len(table.voxel_rows))
+            blocks.table = table
         run.launch()
         g = run.views["count"].item(0)
         occupancy_s = time.perf_counter() - t0
@@ -800,11 +808,11 @@ def _retrieve(kind: str, retriever, checker, start, goal, config: RetrievalConfi
     t0 = time.perf_counter()
     fixed = getattr(retriever, "fixed_sampler", None)  # STATIC: the same mixture for every query, made once
     if fixed is not None:
-        sampler, stats = fixed(config.sigma2, config.mix, kind)
+        sampler, stats = fixed(config.sigma2, config.mix, kind, config.wide)
         return Retrieval(sampler, time.perf_counter() - t0, stats, *prepared)
     centers, stats = retriever.retrieve(checker, start, goal)
     if len(centers):
-        sampler = Sampler.gmm(centers, sigma2=config.sigma2, mix=config.mix, name=kind)
+        sampler = Sampler.gmm(centers, sigma2=config.sigma2, mix=config.mix, name=kind, wide=config.wide)
     else:
         sampler = Sampler.uniform(checker.robot.dof)  # nothing retrieved: uniform (as FLAME)
     setup_s, occupancy_s = prepared

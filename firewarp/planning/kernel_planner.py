@@ -213,14 +213,14 @@ class _Engine:
 
     def write_sampler(self, sampler: Sampler) -> bool:
         """CPU, one problem: write `sampler` into the current arrays in place, where its centres fit
-        and its sigma^2 and lambda are theirs (or it is uniform: no centres). The recorded launch
+        and its sigma^2, lambda and wide share are theirs (or it is uniform: no centres). The recorded launch
         stays valid, so a swap costs microseconds instead of an upload and a re-recorded launch
         (~0.5 ms). False where it cannot: the caller uploads new arrays."""
         if not self._cpu or self.problems != 1:
             return False
         k = 0 if sampler.is_uniform else len(sampler.centers)
         centers, columns, start, mixture = self._sampler_host()
-        if k > len(centers) or (k and mixture != _mixture_key(sampler.mix, math.sqrt(sampler.sigma2))):
+        if k > len(centers) or (k and mixture != _mixture_key(sampler.mix, math.sqrt(sampler.sigma2), sampler.wide)):
             return False
         centers[:k] = sampler.centers
         if columns is not None:
@@ -238,7 +238,7 @@ class _Engine:
             kept = self._sampler_views = (arrays, (self._numpy(arrays.centers),
                                                    self._numpy(arrays.center_columns) if arrays.simd else None,
                                                    self._numpy(arrays.center_start),
-                                                   _mixture_key(arrays.mix, arrays.sigma)))
+                                                   _mixture_key(arrays.mix, arrays.sigma, arrays.wide)))
         return kept[1]
 
     def _recorded(self, kernel, io: dict, inputs: list, outputs: list, lanes: int = 1) -> RecordedLaunch:
@@ -441,9 +441,9 @@ class _Engine:
             array.assign(values)
 
 
-def _mixture_key(mix: float, sigma: float) -> tuple[float, float]:
-    """(lambda, sigma) as the kernels' float32 hold them: a GMM written in place must match both."""
-    return float(np.float32(mix)), float(np.float32(sigma))
+def _mixture_key(mix: float, sigma: float, wide: float) -> tuple[float, float, float]:
+    """(lambda, sigma, the wide share) as the kernels' float32 hold them: a GMM written in place must match them."""
+    return float(np.float32(mix)), float(np.float32(sigma)), float(np.float32(wide))
 
 
 def _endpoint_failure(robot: RobotModel, checker: Checker | None, start, goal):

@@ -37,6 +37,10 @@ CONNECT_MIX = 0.8  # Experience.CONNECT: the goal tree's default lambda
 # Experience.CONNECT: the default sigma^2 (the paper's GMM: 0.2); chosen on generated problems, not the MBM
 # ones: 7-15% faster than 0.2 on the shelves and Cage, as fast on the easy sets (docs/results/connect-sigma2-validation.txt).
 CONNECT_SIGMA2 = 0.4
+# Experience.CONNECT: the share of the goal tree's mixture samples drawn at twice sigma (the paper's GMM: 0, one
+# spread); chosen on generated problems: Tall-Shelf's checks -15% (MBM's -8%), the other sets within 4%, where one
+# wider sigma^2 (0.7-1.0) that helps Tall as much costs Thin 30-40% (docs/benchmarks.md).
+CONNECT_WIDE = 0.5
 # A deferred retrieval that retrieves at once where the goal's hand is enclosed (`SamplerSpec.enclosed`; firewarp's).
 # The threshold from the distributions on 40 generated problems per set: shelf bins 95-100% at >= 21 of 26,
 # tables 5-7%, box and Cage none (docs/benchmarks.md).
@@ -47,32 +51,35 @@ ENCLOSED_DIRECTIONS = 21  # blocked directions of 26 that make a goal enclosed: 
 CONNECT_NEAR = 0.2
 
 
-def check_mixture(sigma2: float, mix: float) -> None:
-    """A GMM mixed with uniform needs sigma^2 > 0 and a probability lambda in [0, 1]."""
-    if not sigma2 > 0 or not 0 <= mix <= 1:
-        raise ValueError(f"need sigma2 > 0 and 0 <= mix <= 1, got sigma2={sigma2}, mix={mix}")
+def check_mixture(sigma2: float, mix: float, wide: float = 0.0) -> None:
+    """A GMM mixed with uniform needs sigma^2 > 0, a probability lambda in [0, 1] and a wide share in [0, 1]."""
+    if not sigma2 > 0 or not 0 <= mix <= 1 or not 0 <= wide <= 1:
+        raise ValueError(f"need sigma2 > 0, 0 <= mix <= 1 and 0 <= wide <= 1, got sigma2={sigma2}, mix={mix}, "
+                         f"wide={wide}")
 
 
 @dataclass(frozen=True)
 class Sampler:
-    """`centers` (K, D) empty means uniform sampling."""
+    """`centers` (K, D) empty means uniform sampling; a share `wide` of the mixture samples is drawn at twice
+    the standard deviation (firewarp's CONNECT; 0, the paper's GMM: one spread)."""
 
     centers: np.ndarray = field(default_factory=lambda: np.zeros((0, 8)))
     sigma2: float = 0.2
     mix: float = 0.5
     name: str = "uniform"
+    wide: float = 0.0
 
     @classmethod
     def uniform(cls, dof: int = 8) -> "Sampler":
         return cls(centers=np.zeros((0, dof)), name="uniform")
 
     @classmethod
-    def gmm(cls, centers, sigma2: float = 0.2, mix: float = 0.5, name: str = "gmm") -> "Sampler":
+    def gmm(cls, centers, sigma2: float = 0.2, mix: float = 0.5, name: str = "gmm", wide: float = 0.0) -> "Sampler":
         centers = np.asarray(centers, np.float64)
         if centers.ndim != 2:
             raise ValueError(f"GMM centres must be a (K, D) array, got shape {centers.shape}")
-        check_mixture(sigma2, mix)
-        return cls(centers=centers, sigma2=sigma2, mix=mix, name=name)
+        check_mixture(sigma2, mix, wide)
+        return cls(centers=centers, sigma2=sigma2, mix=mix, name=name, wide=wide)
 
     @property
     def is_uniform(self) -> bool:

@@ -98,6 +98,7 @@ class PlanStats:
     fallback_uniform: bool | None = None
     gmm_lambda: float | None = None
     gmm_sigma2: float | None = None
+    gmm_wide: float | None = None  # the share of mixture samples drawn at twice sigma
     concurrent: int | None = None
     deferred_iterations: int | None = None  # the retrieval was due after these iterations (interim sampler's)
     interim_sampler: str | None = None  # a deferred retrieval's sampler until it is due ("static"; absent: uniform)
