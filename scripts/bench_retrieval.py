@@ -25,8 +25,9 @@ moved by N(0, 0.05^2) per joint and its entries' x_proj recomputed, the same mod
 workload for timing; the retrieved share is not the real one's). `--query-targets goal` queries the
 goal's primitives alone (`plan --query-targets goal`, the default for `--experience connect`), and
 `--query-near 0.2` only those of the grids within 0.2 m of its projection points (that default's too):
-then the retrieval voxelises and codes the blocks near the target itself, and "occupancy" is that
-(the codes included; each query builds its own: the repeat's is not shown).
+then the retrieval voxelises the blocks near the target itself, and "occupancy" is that (each query builds
+its own: the repeat's is not shown). With both, the query is two launches: "occupancy" holds the target's
+projections, "query" the grids' code rows, the embedding and the union (prim and embed read 0).
 The machine is named first: run it with nothing else running. Problem i of every set runs before problem i + 1 of any (the machine's speed drifts).
 """
 
