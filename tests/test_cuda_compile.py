@@ -11,7 +11,7 @@ from firewarp.device import init_warp
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["collide", "planners", "planners_lanes", "mining", "shortcut"])
+@pytest.mark.parametrize("name", ["collide", "planners", "planners_lanes", "mining", "shortcut", "primitives", "latent"])
 def test_kernel_module_compiles_for_cuda(name, tmp_path):
     wp = init_warp()
     module = importlib.import_module(f"firewarp.kernels.{name}")

@@ -496,10 +496,10 @@ class FireRetriever:
         """A near query of the goal alone in two launches (`_GoalBlocks`, then `kernels.latent.near_retrieve_kernel`:
         the Python between the steps' four launches cost as much as their kernels) -> (the sample rows hit, the
         entries hit, the query rows, the occupancy's seconds: the goal's projections and the blocks near them);
-        None where the steps run instead (a workspace the checker built, a scene whose voxels the host must test,
-        a code table that could pass its limit: the steps can start it afresh)."""
+        None where the steps run instead (a checker off the CPU or that built its workspace, a scene whose voxels the
+        host must test, a code table that could pass its limit: the steps can start it afresh)."""
         scene = checker.scene
-        if checker.packed_occupancy_if_built is not None or scene.is_point_cloud:
+        if str(checker.device) != "cpu" or checker.packed_occupancy_if_built is not None or scene.is_point_cloud:
             return None
         table = scene.primitive_table()
         if len(table.tilted_cylinders):
