@@ -208,6 +208,7 @@ def test_prepare_leaves_the_first_query_nothing_to_record(setup):
     cold, warm = (FireRetriever.from_files(db_path, model_path, config) for _ in range(2))
     warm.prepare(Checker(robot, p.scene, device="cpu"))
     assert not cold._goal_blocks and [b.retrieve is not None for _, b in warm._goal_blocks.values()] == [True]
+    assert warm._fused is not None and cold._fused is None  # (the steps' launches too)
     a, _ = cold.retrieve(Checker(robot, p.scene, device="cpu"), p.start, p.goal)
     b, _ = warm.retrieve(Checker(robot, p.scene, device="cpu"), p.start, p.goal)
     np.testing.assert_array_equal(a, b)

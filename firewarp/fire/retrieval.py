@@ -335,6 +335,7 @@ class FireRetriever:
         self._fused: RecordedLaunch | None = None  # `_near_embed`'s launch
         self._fused_generation = -1  # the index's query buffers it was recorded with
         self._goal_blocks: dict = {}  # (id of a projector, grid key) -> (the projector, its `_GoalBlocks`)
+        self._steps_only = False  # `prepare`: a goal query by its steps (their launches recorded too)
         self._count = wp.zeros(1, dtype=wp.int32, device="cpu")  # the embedding's query rows
         self._count_host = self._count.numpy()
         self._projectors = ObjectCache(4)  # robots
@@ -378,6 +379,11 @@ class FireRetriever:
                 self.index.queries(WARM_QUERY_ROWS)  # (room a query would otherwise grow, re-recording launches)
                 warm = Checker(robot, Scene([box]), device=checker.device)
                 self.retrieve(warm, q, q)
+                self._steps_only = True  # (and the steps, which run where the two launches decline)
+                try:
+                    self.retrieve(warm, q, q)
+                finally:
+                    self._steps_only = False
                 if self.config.near is not None:  # (the host's voxeliser, where `near_points` declines)
                     PackedOccupancy.from_scene(warm.scene, warm.grid, blocks=((0, 0, 0), (1, 1, 1)))
                 self._warmed.add(key)
@@ -645,7 +651,8 @@ class FireRetriever:
         occupancy_s = 0.0
         with self._lock:
             t0 = time.perf_counter()
-            fused = self._near_goal(checker, targets[-1]) if self.config.near is not None and len(targets) == 1 else None
+            goal_query = self.config.near is not None and len(targets) == 1 and not self._steps_only
+            fused = self._near_goal(checker, targets[-1]) if goal_query else None
             if fused is not None:  # (two launches: the projections in the occupancy's, the embedding in the query's)
                 rows, entries, n, occupancy_s = fused
                 t1 = t2 = t0 + occupancy_s
