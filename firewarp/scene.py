@@ -534,18 +534,21 @@ def _voxelizer_launch(wp, packed: bool, n: int):
 
 
 class NearBlocksModel:
-    """A grid's part of a near-blocks launch (`kernels.voxelize.near_blocks`): its parameters (`params`, in the
-    kernel's order), its packed blocks (`occupied`, all zero between launches), the voxeliser's scratch
+    """A grid's part of a near-blocks launch (`kernels.voxelize.near_blocks`): its `kernels.types.BlockGrid` (`grid`),
+    its packed blocks (`occupied`, all zero between launches), the voxeliser's scratch
     (`scratch`) and how many blocks the grid has (`blocks`: the most a launch can list)."""
 
     def __init__(self, grid: VoxelGrid):
+        from .kernels import types
+
         wp = init_warp()
         first, offset, shape, voxel0 = _packed_layout(*grid.key, _PackedTarget.SIDE)
         self.blocks = int(np.prod(shape))
         origin, size, _ = grid.key
-        self.params = [wp.vec3d(*origin), wp.float64(size), wp.float64(size / 2), wp.vec3i(*offset),
-                       wp.float64(_EDGE_TOL), wp.vec3i(*(int(v) for v in first)), wp.vec3i(*voxel0),
-                       wp.vec3i(*grid.shape)]
+        self.grid = g = types.BlockGrid()
+        g.origin, g.size, g.half, g.offset = wp.vec3d(*origin), wp.float64(size), wp.float64(size / 2), wp.vec3i(*offset)
+        g.edge_tol, g.first, g.voxel0 = wp.float64(_EDGE_TOL), wp.vec3i(*(int(v) for v in first)), wp.vec3i(*voxel0)
+        g.shape = wp.vec3i(*grid.shape)
         self.occupied = wp.zeros(shape, dtype=wp.uint64, device="cpu")
         self.scratch = [wp.zeros((_EDGE_ROWS, 4), dtype=wp.int32, device="cpu"),
                         wp.zeros(1, dtype=wp.int32, device="cpu"),
@@ -570,7 +573,7 @@ class _NearBlocks:
               "count": wp.zeros(1, dtype=wp.int32, device="cpu")}
         launch = wp.launch(
             voxelize.near_blocks_kernel, dim=1,
-            inputs=[*model.params, 0, io["prim"], wp.float64(0.0), io["point"], 0, model.occupied, *model.scratch],
+            inputs=[model.grid, 0, io["prim"], wp.float64(0.0), io["point"], 0, model.occupied, *model.scratch],
             outputs=[io["key"], io["code"], io["count"]], device="cpu", record_cmd=True)
         self.run, self.capacity, self.model = RecordedLaunch(launch, io, capacity), capacity, model
 

@@ -8,7 +8,7 @@ every axis (half-open like octomap keys, so a point lies in at most one grid of 
 import warp as wp
 
 from .fk import fk_links
-from .types import RobotArrays
+from .types import BlockGrid, RobotArrays
 from .voxelize import near_blocks
 
 wp.set_module_options({"enable_backward": False})
@@ -39,14 +39,7 @@ def goal_blocks_kernel(
     # Model (the robot, as `projection_points_kernel`; the grid, as `voxelize.near_blocks_kernel`)
     robot: RobotArrays,
     proj_link_in: wp.array(dtype=wp.int32),
-    origin: wp.vec3d,
-    size: wp.float64,
-    half: wp.float64,
-    offset: wp.vec3i,
-    edge_tol: wp.float64,
-    first: wp.vec3i,
-    voxel0: wp.vec3i,
-    shape: wp.vec3i,
+    grid: BlockGrid,
     # In
     q_in: wp.array2d(dtype=float),  # row 0: the target
     num_prims: int,
@@ -74,8 +67,8 @@ def goal_blocks_kernel(
         point_out[p] = point
         for k in range(3):
             flat_point_out[0, 3 * p + k] = point[k]
-    near_blocks(origin, size, half, offset, edge_tol, first, voxel0, shape, num_prims, prim_in, near, point_out,
-                proj_link_in.shape[0], occupied_inout, edge_out, edge_count, block_index, key_out, code_out, count_out)
+    near_blocks(grid, num_prims, prim_in, near, point_out, proj_link_in.shape[0], occupied_inout, edge_out, edge_count,
+                block_index, key_out, code_out, count_out)
 
 
 @wp.kernel

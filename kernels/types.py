@@ -85,6 +85,20 @@ class EnvArrays:
 
 
 @wp.struct
+class BlockGrid:
+    """A voxel grid as the packed-block voxeliser reads it (`voxelize.near_blocks`; `scene.NearBlocksModel`)."""
+
+    origin: wp.vec3d  # the grid's corner (m)
+    size: wp.float64  # voxel side (m)
+    half: wp.float64  # size / 2
+    offset: wp.vec3i  # grid voxel 0's index within its packed block array
+    edge_tol: wp.float64  # the voxeliser's tolerance at voxel boundaries
+    first: wp.vec3i  # the lattice index of packed block 0
+    voxel0: wp.vec3i  # the world voxel index of grid voxel 0
+    shape: wp.vec3i  # the grid's voxels
+
+
+@wp.struct
 class SamplerArrays:
     centers: wp.array2d(dtype=float)  # (K, D): all environments' mixture centres
     center_start: wp.array(dtype=wp.int32)  # environment e owns centres [start[e], start[e+1])

@@ -27,7 +27,7 @@ from typing import Any
 
 import warp as wp
 
-from .types import PRIM_BOX, PRIM_SPHERE
+from .types import PRIM_BOX, PRIM_SPHERE, BlockGrid
 
 wp.set_module_options({"enable_backward": False, "fuse_fp": False})
 
@@ -521,14 +521,13 @@ def primitives_kernel(
 
 
 @wp.func
-def near_blocks(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp.vec3i, edge_tol: wp.float64,
-                first: wp.vec3i, voxel0: wp.vec3i, shape: wp.vec3i, num_prims: int, prim_in: wp.array2d(dtype=wp.float64),
-                near: wp.float64, point_in: wp.array(dtype=wp.vec3), num_points: int,
-                occupied_inout: wp.array3d(dtype=wp.uint64), edge_out: wp.array2d(dtype=wp.int32),
-                edge_count: wp.array(dtype=wp.int32), block_index: wp.array2d(dtype=wp.int32),
-                key_out: wp.array2d(dtype=wp.int64), code_out: wp.array(dtype=wp.uint64),
-                count_out: wp.array(dtype=wp.int32)):
+def near_blocks(grid: BlockGrid, num_prims: int, prim_in: wp.array2d(dtype=wp.float64), near: wp.float64,
+                point_in: wp.array(dtype=wp.vec3), num_points: int, occupied_inout: wp.array3d(dtype=wp.uint64),
+                edge_out: wp.array2d(dtype=wp.int32), edge_count: wp.array(dtype=wp.int32),
+                block_index: wp.array2d(dtype=wp.int32), key_out: wp.array2d(dtype=wp.int64),
+                code_out: wp.array(dtype=wp.uint64), count_out: wp.array(dtype=wp.int32)):
     """`near_blocks_kernel`'s work (also inside `primitives.goal_blocks_kernel`)."""
+    size, offset, voxel0, shape = grid.size, grid.offset, grid.voxel0, grid.shape
     side_m = wp.float64(4) * size
     lo = wp.vec3i(0, 0, 0)
     hi = wp.vec3i(0, 0, 0)
@@ -545,7 +544,7 @@ def near_blocks(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp
         hi[a] = wp.min(wp.max(b1 * 4 - voxel0[a], 0), shape[a])
     edge_count[0] = 0
     empty = wp.vec3i(occupied_inout.shape[0], occupied_inout.shape[1], occupied_inout.shape[2])
-    voxelize_primitives(origin, size, half, offset, edge_tol, lo, hi, num_prims, prim_in, 1, empty,
+    voxelize_primitives(grid.origin, size, grid.half, offset, grid.edge_tol, lo, hi, num_prims, prim_in, 1, empty,
                         wp.vec3i(0, 0, 0), occupied_inout, edge_out, edge_count, block_index, code_out,
                         count_out)
     if count_out[0] < 0:  # (not listed, so not cleared: every block the clip box reaches)
@@ -556,21 +555,13 @@ def near_blocks(origin: wp.vec3d, size: wp.float64, half: wp.float64, offset: wp
         return
     for n in range(count_out[0]):
         for a in range(3):
-            key_out[n, a] = wp.int64(block_index[n, a] + first[a])
+            key_out[n, a] = wp.int64(block_index[n, a] + grid.first[a])
 
 
 @wp.kernel
 def near_blocks_kernel(
-    # Model (the grid, as `voxelize.primitives_kernel`; `first`: the lattice index of packed block 0, `voxel0`: the
-    # world voxel index of grid voxel 0, `shape`: the grid's voxels)
-    origin: wp.vec3d,
-    size: wp.float64,
-    half: wp.float64,
-    offset: wp.vec3i,
-    edge_tol: wp.float64,
-    first: wp.vec3i,
-    voxel0: wp.vec3i,
-    shape: wp.vec3i,
+    # Model
+    grid: BlockGrid,
     # In
     num_prims: int,
     prim_in: wp.array2d(dtype=wp.float64),
@@ -592,8 +583,8 @@ def near_blocks_kernel(
     voxelised (`primitives_kernel`'s work, clipped to them), listed with their lattice keys and codes in C
     order, and cleared (`PackedOccupancy.near_points`). A primitive that leaves voxels to the host's
     per-voxel test gives count_out[0] = -1, the blocks cleared (the caller voxelises on the host)."""
-    near_blocks(origin, size, half, offset, edge_tol, first, voxel0, shape, num_prims, prim_in, near, point_in,
-                num_points, occupied_inout, edge_out, edge_count, block_index, key_out, code_out, count_out)
+    near_blocks(grid, num_prims, prim_in, near, point_in, num_points, occupied_inout, edge_out, edge_count, block_index,
+                key_out, code_out, count_out)
 
 
 # Both targets: a dense grid of bytes (OccupancyGrid) and packed 4^3 blocks (PackedOccupancy). Launch

@@ -255,7 +255,7 @@ class _GoalBlocks:
               "count": wp.zeros(1, dtype=wp.int32, device="cpu")}
         pose = wp.zeros((1, num_links), dtype=wp.transform, device="cpu")
         launch = wp.launch(primitives.goal_blocks_kernel, dim=1,
-                           inputs=[robot_arrays, links, *model.params, target, 0, io["prim"], wp.float64(near),
+                           inputs=[robot_arrays, links, model.grid, target, 0, io["prim"], wp.float64(near),
                                    model.occupied, pose, *model.scratch],
                            outputs=[io["point"], io["flat"], io["key"], io["code"], io["count"]], device="cpu",
                            record_cmd=True)
