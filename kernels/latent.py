@@ -32,6 +32,7 @@ import warp as wp
 
 from . import primitives
 from .collide import CUDA_GUARD
+from .types import EncoderArrays
 
 wp.set_module_options({"enable_backward": False, "optimization_level": 3})
 
@@ -474,49 +475,35 @@ def embed_kernel(
 
 
 @wp.func
-def near_embed(conv_w: wp.array2d(dtype=float), conv_b: wp.array(dtype=float), code_w: wp.array2d(dtype=float),
-               first_w: wp.array2d(dtype=float), target_w: wp.array2d(dtype=float), first_b: wp.array(dtype=float),
-               layer_w: wp.array(dtype=float), layer_dims: wp.array2d(dtype=wp.int32), output_relu: int,
-               basis_mean: wp.array(dtype=float), basis: wp.array2d(dtype=float), key_in: wp.array2d(dtype=wp.int64),
-               code_in: wp.array(dtype=wp.uint64), num_grids: int, side: wp.float64, point_in: wp.array(dtype=wp.vec3),
-               num_points: int, select2: float, code_limit: int, target_in: wp.array2d(dtype=float),
-               target_points: wp.array2d(dtype=float), near2: float, key_inout: wp.array(dtype=wp.uint64),
-               key_row_inout: wp.array(dtype=wp.int32), filled_inout: wp.array(dtype=wp.int32),
-               table_inout: wp.array2d(dtype=float), kept_code: wp.array(dtype=wp.uint64),
-               grid_row: wp.array(dtype=wp.int32), grid_center: wp.array2d(dtype=float),
-               kept_scratch: wp.array(dtype=wp.int32), query_out: wp.array2d(dtype=float),
-               count_out: wp.array(dtype=wp.int32)):
+def near_embed(encoder: EncoderArrays, key_in: wp.array2d(dtype=wp.int64), code_in: wp.array(dtype=wp.uint64),
+               num_grids: int, side: wp.float64, point_in: wp.array(dtype=wp.vec3), num_points: int, select2: float,
+               code_limit: int, target_in: wp.array2d(dtype=float), target_points: wp.array2d(dtype=float),
+               near2: float, key_inout: wp.array(dtype=wp.uint64), key_row_inout: wp.array(dtype=wp.int32),
+               filled_inout: wp.array(dtype=wp.int32), table_inout: wp.array2d(dtype=float),
+               kept_code: wp.array(dtype=wp.uint64), grid_row: wp.array(dtype=wp.int32),
+               grid_center: wp.array2d(dtype=float), kept_scratch: wp.array(dtype=wp.int32),
+               query_out: wp.array2d(dtype=float), count_out: wp.array(dtype=wp.int32)):
     """`near_embed_kernel`'s work (also inside `near_retrieve_kernel`)."""
     kept = primitives.select_near_grids(key_in, code_in, num_grids, side, point_in, num_points, select2,
                                         grid_center, kept_code)
     count_out[0] = 0
     count_out[1] = kept
     if kept > 0:
-        if assign_code_rows(conv_w, conv_b, code_w, kept_code, kept, code_limit, key_inout, key_row_inout,
-                            filled_inout, table_inout, grid_row) == 0:
+        if assign_code_rows(encoder.conv_w, encoder.conv_b, encoder.code_w, kept_code, kept, code_limit, key_inout,
+                            key_row_inout, filled_inout, table_inout, grid_row) == 0:
             count_out[0] = -1
         else:
             for k in range(kept, wp.max(((kept + 7) // 8) * 8, 8)):
                 grid_row[k] = grid_row[0]
-            embed_queries(first_w, target_w, first_b, layer_w, layer_dims, output_relu, basis_mean, basis, table_inout,
-                          grid_row, grid_center, kept, target_in, target_points, near2, kept_scratch, query_out,
-                          count_out)
+            embed_queries(encoder.first_w, encoder.target_w, encoder.first_b, encoder.layer_w, encoder.layer_dims,
+                          encoder.output_relu, encoder.basis_mean, encoder.basis, table_inout, grid_row, grid_center,
+                          kept, target_in, target_points, near2, kept_scratch, query_out, count_out)
 
 
 @wp.kernel
 def near_embed_kernel(
-    # Model (the occupancy branch, as `code_rows_kernel`; the rest, as `embed_kernel`)
-    conv_w: wp.array2d(dtype=float),
-    conv_b: wp.array(dtype=float),
-    code_w: wp.array2d(dtype=float),
-    first_w: wp.array2d(dtype=float),
-    target_w: wp.array2d(dtype=float),
-    first_b: wp.array(dtype=float),
-    layer_w: wp.array(dtype=float),
-    layer_dims: wp.array2d(dtype=wp.int32),
-    output_relu: int,
-    basis_mean: wp.array(dtype=float),
-    basis: wp.array2d(dtype=float),
+    # Model
+    encoder: EncoderArrays,
     # In
     key_in: wp.array2d(dtype=wp.int64),
     code_in: wp.array(dtype=wp.uint64),
@@ -546,10 +533,9 @@ def near_embed_kernel(
     """One thread: a near query's local grids to its query rows in one launch, as the three launches of
     `primitives.near_grids_kernel` (within sqrt(select2) of point_in), `code_rows_kernel` and
     `embed_kernel` give them (the grids' rows padded to 8 with their first)."""
-    near_embed(conv_w, conv_b, code_w, first_w, target_w, first_b, layer_w, layer_dims, output_relu, basis_mean, basis,
-               key_in, code_in, num_grids, side, point_in, num_points, select2, code_limit, target_in, target_points,
-               near2, key_inout, key_row_inout, filled_inout, table_inout, kept_code, grid_row, grid_center,
-               kept_scratch, query_out, count_out)
+    near_embed(encoder, key_in, code_in, num_grids, side, point_in, num_points, select2, code_limit, target_in,
+               target_points, near2, key_inout, key_row_inout, filled_inout, table_inout, kept_code, grid_row,
+               grid_center, kept_scratch, query_out, count_out)
 
 
 @wp.func_native(CUDA_GUARD.format(cuda="", cpu=_HEAD + r"""
@@ -832,17 +818,7 @@ def union_kernel(
 @wp.kernel
 def near_retrieve_kernel(
     # Model (the encoder, as `near_embed_kernel`; the database, as `union_kernel`)
-    conv_w: wp.array2d(dtype=float),
-    conv_b: wp.array(dtype=float),
-    code_w: wp.array2d(dtype=float),
-    first_w: wp.array2d(dtype=float),
-    target_w: wp.array2d(dtype=float),
-    first_b: wp.array(dtype=float),
-    layer_w: wp.array(dtype=float),
-    layer_dims: wp.array2d(dtype=wp.int32),
-    output_relu: int,
-    basis_mean: wp.array(dtype=float),
-    basis: wp.array2d(dtype=float),
+    encoder: EncoderArrays,
     db_info: wp.array2d(dtype=wp.int32),
     db_lo: wp.array2d(dtype=float),
     db_hi: wp.array2d(dtype=float),
@@ -900,8 +876,7 @@ def near_retrieve_kernel(
     embed_count_out[0] = 0
     embed_count_out[1] = 0
     if grid_count_in[0] > 0:
-        near_embed(conv_w, conv_b, code_w, first_w, target_w, first_b, layer_w, layer_dims, output_relu, basis_mean,
-                   basis, key_in, code_in, grid_count_in[0], side, point_in, point_in.shape[0], select2, code_limit,
+        near_embed(encoder, key_in, code_in, grid_count_in[0], side, point_in, point_in.shape[0], select2, code_limit,
                    target_in, target_points, near2, key_inout, key_row_inout, filled_inout, table_inout, kept_code,
                    grid_row, grid_center, kept_scratch, query_out, embed_count_out)
     if embed_count_out[0] > 0:

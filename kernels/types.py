@@ -99,6 +99,25 @@ class BlockGrid:
 
 
 @wp.struct
+class EncoderArrays:
+    """FIRE's inference encoder as the near query's kernels read it (`kernels.latent.near_embed`): the occupancy branch
+    (`code_part`: convolution by nibble, its bias, the first layer's weights on the pooled cells) and the layers after
+    it with the retriever's basis (`embed_queries`)."""
+
+    conv_w: wp.array2d(dtype=float)
+    conv_b: wp.array(dtype=float)
+    code_w: wp.array2d(dtype=float)
+    first_w: wp.array2d(dtype=float)  # the first layer's weights on [v, x_proj] (the standardisation folded in)
+    target_w: wp.array2d(dtype=float)  # its weights on x_target
+    first_b: wp.array(dtype=float)
+    layer_w: wp.array(dtype=float)  # the later layers' weights and biases, row-major
+    layer_dims: wp.array2d(dtype=wp.int32)  # per layer: inputs, outputs, weight offset, bias offset
+    output_relu: int
+    basis_mean: wp.array(dtype=float)
+    basis: wp.array2d(dtype=float)
+
+
+@wp.struct
 class SamplerArrays:
     centers: wp.array2d(dtype=float)  # (K, D): all environments' mixture centres
     center_start: wp.array(dtype=wp.int32)  # environment e owns centres [start[e], start[e+1])

@@ -336,6 +336,7 @@ class FireRetriever:
         self._fused_generation = -1  # the index's query buffers it was recorded with
         self._goal_blocks: dict = {}  # (id of a projector, grid key) -> (the projector, its `_GoalBlocks`)
         self._steps_only = False  # `prepare`: a goal query by its steps (their launches recorded too)
+        self._encoder_struct = None  # (the occupancy branch's first array, `_encoder_arrays`' struct)
         self._count = wp.zeros(1, dtype=wp.int32, device="cpu")  # the embedding's query rows
         self._count_host = self._count.numpy()
         self._projectors = ObjectCache(4)  # robots
@@ -554,20 +555,38 @@ class FireRetriever:
         from ..kernels import latent
 
         wp, (occupancy_branch, keys, key_rows, filled, table, limit) = self.wp, codes
-        rows = blocks.model.blocks + 8  # (a padded SIMD block)
-        scratch = [wp.zeros(rows, dtype=wp.uint64, device="cpu"), wp.zeros(rows, dtype=wp.int32, device="cpu"),
-                   wp.zeros((3, rows), dtype=float, device="cpu"), wp.zeros(rows, dtype=wp.int32, device="cpu")]
         database, union_scratch = self.index.union_arrays(self._entries)
         io, view = {"embed_count": wp.zeros(2, dtype=wp.int32, device="cpu")}, self._entries
         launch = wp.launch(latent.near_retrieve_kernel, dim=1,
-                           inputs=[*occupancy_branch, *self._model, *database, blocks.io["key"], blocks.io["code"],
+                           inputs=[self._encoder_arrays(occupancy_branch), *database, blocks.io["key"], blocks.io["code"],
                                    blocks.io["count"], wp.float64(blocks.side), blocks.io["point"], self._near_select2(), limit,
                                    self._targets[1]["target"], blocks.io["flat"], self._near2, QUERY_LEAF_SIZE,
-                                   QUERY_GROUP_SIZE, self.radius, keys, key_rows, filled, table, *scratch,
-                                   *union_scratch],
+                                   QUERY_GROUP_SIZE, self.radius, keys, key_rows, filled, table,
+                                   *self._embed_scratch(blocks.model.blocks), *union_scratch],
                            outputs=[self.index.query, io["embed_count"], view.rows, view.entries, view.counts],
                            device="cpu", record_cmd=True)
         return RecordedLaunch(launch, io)
+
+    def _encoder_arrays(self, occupancy_branch):
+        """The encoder as `kernels.types.EncoderArrays` (the occupancy branch's arrays from the encoder, made once;
+        the layers and basis: `_model`)."""
+        from ..kernels import types
+
+        kept = self._encoder_struct
+        if kept is None or kept[0] is not occupancy_branch[0]:
+            arrays = types.EncoderArrays()
+            (arrays.conv_w, arrays.conv_b, arrays.code_w, arrays.first_w, arrays.target_w, arrays.first_b,
+             arrays.layer_w, arrays.layer_dims, arrays.output_relu, arrays.basis_mean, arrays.basis) = (
+                *occupancy_branch, *self._model)
+            kept = self._encoder_struct = (occupancy_branch[0], arrays)
+        return kept[1]
+
+    def _embed_scratch(self, grids: int) -> list:
+        """`kernels.latent.near_embed`'s scratch for up to `grids` grids (kept codes, rows, centres, kept grids;
+        padded by a SIMD block)."""
+        wp, rows = self.wp, grids + 8
+        return [wp.zeros(rows, dtype=wp.uint64, device="cpu"), wp.zeros(rows, dtype=wp.int32, device="cpu"),
+                wp.zeros((3, rows), dtype=float, device="cpu"), wp.zeros(rows, dtype=wp.int32, device="cpu")]
 
     def _fused_launch(self, capacity: int, occupancy_branch, keys, key_rows, filled) -> RecordedLaunch:
         """`kernels.latent.near_embed_kernel`'s recorded launch with room for `capacity` grids and points."""
@@ -578,14 +597,11 @@ class FireRetriever:
               "code": wp.zeros(capacity, dtype=wp.uint64, device="cpu"),
               "point": wp.zeros(capacity, dtype=wp.vec3, device="cpu"),
               "count": wp.zeros(2, dtype=wp.int32, device="cpu")}
-        rows = capacity + 8  # (a padded SIMD block)
-        scratch = [wp.zeros(rows, dtype=wp.uint64, device="cpu"), wp.zeros(rows, dtype=wp.int32, device="cpu"),
-                   wp.zeros((3, rows), dtype=float, device="cpu"), wp.zeros(rows, dtype=wp.int32, device="cpu")]
         slot = self._targets[1]
         launch = wp.launch(latent.near_embed_kernel, dim=1,
-                           inputs=[*occupancy_branch, *self._model, io["key"], io["code"], 0, 0.0, io["point"], 0,
+                           inputs=[self._encoder_arrays(occupancy_branch), io["key"], io["code"], 0, 0.0, io["point"], 0,
                                    0.0, 0, slot["target"], slot["points"], self._near2, keys, key_rows, filled,
-                                   self.encoder.code_table, *scratch],
+                                   self.encoder.code_table, *self._embed_scratch(capacity)],
                            outputs=[self.index.query, io["count"]], device="cpu", record_cmd=True)
         return RecordedLaunch(launch, io, capacity)
 
