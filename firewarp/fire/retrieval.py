@@ -12,7 +12,8 @@ which a query's total counts), and kept for the next queries there; a query then
 projections of its targets (one FK launch), the embedding of its primitives and the latent radius
 union (`kernels/latent.py`, on the host). A near query (`RetrievalConfig.near`) over a checker that has
 not built its workspace voxelises only the blocks near its targets, in one launch where the voxeliser
-needs no host test (`PackedOccupancy.near_points`), timed as its occupancy.
+needs no host test (`PackedOccupancy.near_points`), timed as its occupancy; of the goal alone on the CPU,
+the whole query is two launches (`FireRetriever._near_goal`).
 
 `make_sampler(kind, scene, start, goal, checker, db_path, model_path)` serves `firewarp plan
 --sampler fire|flame|static|mpnet|uniform`; the returned retrieval time (decomposition, projections,
