@@ -239,6 +239,13 @@ class RecordedLaunch:
             return self.views[key][:n]
         return self.io[key].numpy()[:n]
 
+    def item(self, key: str, i: int = 0):
+        """Element i of output `key` as a Python number (on the CPU from its host view: a numpy call on a small
+        array costs ~10 us with the caches a search leaves)."""
+        if self.views is not None:
+            return self.views[key].item(i)
+        return self.io[key].numpy()[i].item()
+
 
 _UNSET = object()  # RecordedLaunch.set: a parameter not set there yet
 # ctypes field types of Warp's packed scalar kernel arguments -> the Python type a field takes.

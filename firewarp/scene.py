@@ -533,6 +533,15 @@ def _voxelizer_launch(wp, packed: bool, n: int):
     return kept
 
 
+def near_blocks_table(scene: Scene) -> PrimitiveTable | None:
+    """The scene's primitive table where the near-blocks kernel may voxelise it alone (`kernels.voxelize.near_blocks`:
+    no point cloud, no tilted cylinder; the kernel still reports voxels it leaves to the host), else None."""
+    if scene.is_point_cloud:
+        return None
+    table = scene.primitive_table()
+    return None if len(table.tilted_cylinders) else table
+
+
 class NearBlocksModel:
     """A grid's part of a near-blocks launch (`kernels.voxelize.near_blocks`): its `kernels.types.BlockGrid` (`grid`),
     its packed blocks (`occupied`, all zero between launches), the voxeliser's scratch
@@ -686,8 +695,8 @@ class PackedOccupancy:
         one kernel launch (`kernels.voxelize.near_blocks_kernel`: the Python of the steps cost more than the
         kernel); None where the voxeliser needs the host (a point cloud, a tilted cylinder, voxels it leaves
         to the per-voxel test): then `from_scene(scene, grid, blocks)`."""
-        table = scene.primitive_table() if not scene.is_point_cloud else None
-        if table is None or len(table.tilted_cylinders) or not 0 < len(points) <= _NearBlocks.MAX_POINTS:
+        table = near_blocks_table(scene)
+        if table is None or not 0 < len(points) <= _NearBlocks.MAX_POINTS:
             return None
         with _NEAR_LOCK:
             near_run = _NEAR_RUNS.get(grid.key)

@@ -36,7 +36,7 @@ import numpy as np
 
 from ..device import RecordedLaunch
 from ..planning.samplers import SAMPLER_KINDS, Sampler, check_mixture
-from ..scene import NearBlocksModel, PackedOccupancy
+from ..scene import NearBlocksModel, PackedOccupancy, near_blocks_table
 from .database import FireDatabase
 from .primitives import LW_SIDE_VOXELS, ObjectCache, Projector, local_grids
 from .results import Retrieval, RetrievalStats
@@ -506,11 +506,8 @@ class FireRetriever:
         entries hit, the query rows, the occupancy's seconds: the goal's projections and the blocks near them);
         None where the steps run instead (a checker off the CPU or that built its workspace, a scene whose voxels the
         host must test, a code table that could pass its limit: the steps can start it afresh)."""
-        scene = checker.scene
-        if str(checker.device) != "cpu" or checker.packed_occupancy_if_built is not None or scene.is_point_cloud:
-            return None
-        table = scene.primitive_table()
-        if len(table.tilted_cylinders):
+        table = near_blocks_table(checker.scene)
+        if str(checker.device) != "cpu" or checker.packed_occupancy_if_built is not None or table is None:
             return None
         t0 = time.perf_counter()
         projector, slot = self.projector(checker), self._targets[1]
@@ -528,7 +525,7 @@ class FireRetriever:
             run.set(num_prims=len(table.voxel_rows))
             blocks.table = table
         run.launch()
-        g = run.views["count"].item(0)
+        g = run.item("count")
         occupancy_s = time.perf_counter() - t0
         if g < 0:
             return None
@@ -544,7 +541,7 @@ class FireRetriever:
             launch = blocks.retrieve
             launch.set(code_limit=codes[-1], table_inout=codes[-2])  # (the table is replaced when it grows)
             launch.launch()
-        n = launch.views["embed_count"].item(0)
+        n = launch.item("embed_count")
         if n < 0:
             return None
         counts = self._entries.counts_host

@@ -56,15 +56,15 @@ class PathShortcutter:
             run.put("meta", (len(path), self.rounds, self.candidates, seed % (2**31 - 1), self.verify, coarse))
             run.put("checks", (0,))
             run.launch()
-            self.checks += _item(run, "checks")
-            self.verified = self.verify and _item(run, "verified") != 0
+            self.checks += run.item("checks")
+            self.verified = self.verify and run.item("verified") != 0
             if self.verified or not self.verify:
                 break
-            row = _item(run, "failed")
-            self.failure = (row, _item(run, "dense", row) == self._kernels.EDGE_INPUT)
+            row = run.item("failed")
+            self.failure = (row, run.item("dense", row) == self._kernels.EDGE_INPUT)
             if self.failure[1]:
                 break
-        n = _item(run, "waypoints")
+        n = run.item("waypoints")
         out = run.get("path_out", n).astype(np.float64)
         out[0], out[-1] = path[0], path[-1]  # exact endpoints, not their float32 copies
         return out
@@ -93,10 +93,3 @@ class PathShortcutter:
                            io["failed"], io["checks"]],
             threads=lambda n: 1)
 
-
-def _item(run, key: str, i: int = 0) -> int:
-    """Element i of an int output as a Python int (on the CPU from its host view: a numpy call on a small array
-    costs ~10 us with the caches a search leaves)."""
-    if run.views is not None:
-        return run.views[key].item(i)
-    return int(run.get(key, i + 1)[i])
